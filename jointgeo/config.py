@@ -193,9 +193,17 @@ class OptimConfig:
     weight_decay: float = 0.0
     #: Clip the global gradient norm (0: off).
     grad_clip: float = 0.0
+    #: DepthNet is held fixed (its constant initial depth) for the first N global iterations while
+    #: PoseNet and FlowNet train. Not in the paper (which starts from an ImageNet encoder); from
+    #: scratch, measured on the synthetic drive at 208×64: without it the depth falls into a sigmoid
+    #: bound within 5 iterations and never leaves it (AbsRel frozen at 0.634); with 80 iterations
+    #: PoseNet first learns the forward motion against the constant depth, then the depth gains
+    #: structure (jointgeo/nets/depth_decoder.py says why the initial depth is constant).
+    depth_frozen_iterations: int = 200
 
     def __post_init__(self):
         _require(self.lr > 0 and self.batch_size >= 1, "optim.lr must be > 0 and optim.batch_size >= 1")
+        _require(self.depth_frozen_iterations >= 0, "optim.depth_frozen_iterations must be >= 0")
 
 
 @dataclass(frozen=True)

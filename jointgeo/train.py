@@ -350,6 +350,9 @@ class Trainer:
                                      f"(terms: { {k: float(v) for k, v in out.terms.items()} })")
         self.optimizer.zero_grad(set_to_none=True)
         out.total.backward()
+        if self.iteration < stage.optim.depth_frozen_iterations:
+            for p in self.model.depth.parameters():  # Adam skips parameters without a gradient
+                p.grad = None
         if stage.optim.grad_clip > 0:
             nn.utils.clip_grad_norm_(self.model.parameters(), stage.optim.grad_clip)
         self.optimizer.step()

@@ -119,6 +119,15 @@ def test_disp_to_depth_maps_the_sigmoid_range_onto_the_depth_range():
     assert depth[1].item() == pytest.approx(1.0 / (0.01 + 0.5 * 9.99))
 
 
+def test_untrained_depth_is_nearly_constant():
+    # The disparity heads start near zero (see depth_decoder.py): a coherent initial depth, not noise.
+    torch.manual_seed(0)
+    with torch.no_grad():
+        sig = jointgeo.DepthNet().eval().sigmoid_disparities(torch.rand(2, 3, 64, 208))
+    for s in sig:  # (Kaiming-initialised heads: std 0.29)
+        assert abs(float(s.mean()) - 0.5) < 0.03 and float(s.std()) < 0.01
+
+
 def test_residual_blocks_start_as_identity():
     # zero-γ on each block's last BN: at init a block passes (non-negative) input through unchanged
     block = jointgeo.DepthNet().encoder.layer3[1].eval()

@@ -277,7 +277,7 @@ TINY = {
     "data": {"width": 96, "height": 48, "sources": [{"synthetic": {"seed": 0, "num_frames": 8}}],
              "static_flow_px": 0.0},
     "validation": {"sources": [{"synthetic": {"seed": 1000, "num_frames": 3}}], "max_triplets": 1},
-    "optim": {"lr": 2.0e-4, "batch_size": 2},
+    "optim": {"lr": 2.0e-4, "batch_size": 2, "depth_frozen_iterations": 2},
     "log": {"every": 1, "checkpoint_every": 3, "keep_stage_checkpoints": False, "tensorboard": False},
     "stages": [
         {"name": "independent", "iterations": 6, "loss": {"dynamic_mask": False, "weights": PAPER_LAMBDAS[0]}},
@@ -333,6 +333,25 @@ def test_tiny_run_total_loss_falls_in_stage_one(tiny_run):
     totals = [r["total"] for r in read_metrics(out) if r["kind"] == "train" and r["stage"] == "independent"]
     print("stage-1 total loss:", [round(v, 3) for v in totals])
     assert np.mean(totals[-2:]) < 0.8 * np.mean(totals[:2])
+
+
+def test_depth_net_is_held_for_the_frozen_iterations_then_trains(tmp_path):
+    trainer = Trainer(tiny_config(), tmp_path / "frozen", progress=False)
+    stage = trainer.config.stage(0)
+    assert stage.optim.depth_frozen_iterations == 2
+
+    def snapshot(net):
+        return [p.detach().clone() for p in net.parameters()]
+
+    depth0, pose0 = snapshot(trainer.model.depth), snapshot(trainer.model.pose)
+    for it in range(2):
+        trainer.iteration = it
+        trainer._step(stage)
+    assert all(torch.equal(a, b) for a, b in zip(depth0, snapshot(trainer.model.depth)))
+    assert not all(torch.equal(a, b) for a, b in zip(pose0, snapshot(trainer.model.pose)))
+    trainer.iteration = 2
+    trainer._step(stage)
+    assert not all(torch.equal(a, b) for a, b in zip(depth0, snapshot(trainer.model.depth)))
 
 
 def test_killed_run_resumes_at_its_checkpoint_and_ends_identically(tiny_run, tmp_path, monkeypatch):

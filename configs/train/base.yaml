@@ -62,6 +62,8 @@ optim:
   batch_size: 4
   weight_decay: 0.0
   grad_clip: 0.0           # 0: off
+  depth_frozen_iterations: 200   # DepthNet fixed at its constant initial depth while PoseNet
+                                 # learns the motion first (from scratch; see jointgeo/config.py)
 
 log:
   every: 10                # metrics.jsonl line every N iterations (averaged over them)

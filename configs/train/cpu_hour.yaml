@@ -1,10 +1,9 @@
-# About an hour on a shared 2-core CPU: the synthetic drive plus the real KITTI 00 frames 0-150
+# About an hour on a shared 2-core CPU: two synthetic drives plus the real KITTI 00 frames 0-150
 # (never KITTI 01: it is held out), at 208x64 (416x128 gives ~4x fewer iterations in the hour;
-# measured here: 0.52 it/s at 208x64, batch 4, one thread, with colleagues' jobs running; the
-# 1300 iterations took 42 min),
-# lite networks, all three stages (stage 1 longest: it is where the flow learns; see the report of
-# issue 6 for what the joint stages do to it while depth-pose has not converged); validated on a
-# held-back synthetic drive (another seed) before training, every 250 iterations and after each
+# measured here: ~0.5 it/s at 208x64, batch 4, one thread), lite networks, all three stages
+# (stage 1 longest: it is where depth, pose and flow learn; the joint stages refine), DepthNet held
+# at its constant initial depth for the first 80 iterations (jointgeo/config.py says why); validated
+# on a held-back synthetic drive (another seed) before training, every 250 iterations and after each
 # stage; stage{n}_{name}.pt keeps each stage's weights beside the final checkpoint.
 #   nohup .venv/bin/vo-train --config configs/train/cpu_hour.yaml --out runs/cpu_hour > runs/cpu_hour.log 2>&1 &
 base: base.yaml
@@ -18,6 +17,7 @@ data:
   height: 64
   sources:
     - synthetic: {seed: 0, num_frames: 200}
+    - synthetic: {seed: 1, num_frames: 200}
     - images: ../../../shared/data/kitti00_f000-150_gray
       calib: ../../../shared/data/kitti00_f000-150_gray/calib_P0P1.txt
   static_flow_px: 0.5
@@ -34,6 +34,7 @@ loss:
 optim:
   lr: 2.0e-4               # twice the paper's: a short run
   batch_size: 4
+  depth_frozen_iterations: 80  # measured: PoseNet's forward motion is learnt by ~50 (jointgeo/config.py)
 
 log:
   every: 10
@@ -41,11 +42,11 @@ log:
 
 stages:
   - name: independent
-    iterations: 1000
+    iterations: 1200
     loss: {dynamic_mask: false, weights: [1.0, 1.0, 0.1, 0.01, 0.0, 10.0, 0.5, 0.0]}
   - name: joint
-    iterations: 150
+    iterations: 200
     loss: {weights: [1.0, 1.0, 0.1, 0.01, 1.0, 10.0, 0.5, 0.0]}
   - name: epipolar
-    iterations: 150
+    iterations: 200
     loss: {weights: [1.0, 1.0, 0.1, 0.01, 1.0, 10.0, 0.5, 0.1]}

@@ -24,6 +24,7 @@ loss:
 optim:
   lr: 2.0e-4
   batch_size: 2
+  depth_frozen_iterations: 4   # a fifth of the run, as the CPU hour's 80 of its first stage
 
 log:
   every: 1

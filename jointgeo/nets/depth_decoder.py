@@ -54,6 +54,15 @@ class DispNetDecoder(nn.Module):
             if isinstance(m, nn.Conv2d):
                 nn.init.kaiming_normal_(m.weight, nonlinearity="relu")  # ELU ≈ ReLU for x > 0
                 nn.init.zeros_(m.bias)
+        # The disparity heads start near zero, so the untrained DepthNet predicts a (nearly) constant
+        # depth (σ = 0.5). Measured here: with Kaiming-initialised heads the untrained depth is
+        # per-pixel noise (σ std 0.29); its random parallax is worse than none, so PoseNet's
+        # translation turns backwards and the disparity runs into a sigmoid bound (constant depth,
+        # no gradient) within 5 Adam steps, a sink the training never leaves. A constant initial
+        # depth gives a coherent expansion field against which PoseNet learns the forward motion.
+        for head in self.dispconv.values():
+            nn.init.normal_(head[1].weight, std=1e-3)
+            nn.init.zeros_(head[1].bias)
 
     def forward(self, features: list[torch.Tensor], output_size: tuple[int, int]) -> list[torch.Tensor]:
         x = features[-1]
