@@ -238,6 +238,7 @@ class Trainer:
                              "dtype": "float32"},
             "validation": self.validation_records,
             "elapsed_s": self._elapsed(),
+            "machine": _machine(self.device),
         }
         if with_optimizer:
             payload["optimizer"] = self.optimizer.state_dict()
@@ -360,6 +361,17 @@ class Trainer:
         record.update({k: float(v.detach()) for k, v in out.terms.items()})
         record.update({f"mask_{k}": v for k, v in out.stats.items() if not math.isnan(v)})
         return record
+
+
+def _machine(device: torch.device) -> dict:
+    """Where the run trained (for the model card): platform, CPU cores, torch threads, device."""
+    import platform
+
+    info = {"platform": platform.platform(terse=True), "cpu_cores": os.cpu_count(),
+            "torch_threads": torch.get_num_threads(), "device": str(device)}
+    if device.type == "cuda":
+        info["gpu"] = torch.cuda.get_device_name(device)
+    return info
 
 
 def _comparable(config_dict: dict) -> dict:

@@ -467,3 +467,32 @@ def test_torchrun_two_processes_train_one_model(tmp_path, repo_root):
     train = [r["iteration"] for r in read_metrics(tmp_path / "ddp") if r["kind"] == "train"]
     assert train == list(range(1, 11))
     assert load_checkpoint(tmp_path / "ddp" / "checkpoint.pt")["iteration"] == 10
+
+
+# --- shipping a checkpoint: half-precision weights and the model card ---------------------------
+
+def test_model_card_ships_half_weights_with_measured_unseen_metrics(tiny_run, tmp_path, shared_data):
+    from jointgeo.model_card import main as model_card
+
+    out, _ = tiny_run
+    assert model_card(["--checkpoint", str(out / "checkpoint.pt"), "--out", str(tmp_path / "w"),
+                       "--data-root", str(shared_data)]) == 0
+    weights, card = tmp_path / "w" / "default.pt", (tmp_path / "w" / "MODEL_CARD.md").read_text()
+    assert load_checkpoint(weights)["architecture"]["dtype"] == "float16"
+    unseen = json.loads((tmp_path / "w" / "unseen_metrics.json").read_text())
+    syn, kitti = unseen["synthetic seed 2024 (60 frames)"], unseen["KITTI 01 frames 0-50"]
+    # the synthetic set has GT depth, flow and poses; KITTI 01 poses only
+    assert syn["trained"]["depth_abs_rel"] > 0 and syn["trained"]["flow_epe_all"] > 0
+    assert kitti["trained"]["depth_abs_rel"] is None and kitti["trained"]["ate3_mean"] > 0
+    assert syn["trained"] != syn["untrained"]  # the trained networks are the ones scored
+    for needle in ("## Training", "stage 1 `independent`: 6 iterations", "Training time", "Machine: platform",
+                   "## Metrics on data the model never saw", "KITTI 01 frames 0-50 | trained", "median scaling",
+                   '"source": "synthetic"'):
+        assert needle in card, needle
+
+
+def test_model_card_refuses_a_missing_checkpoint(tmp_path, capsys):
+    from jointgeo.model_card import main as model_card
+
+    assert model_card(["--checkpoint", str(tmp_path / "none.pt"), "--out", str(tmp_path)]) == 2
+    assert "checkpoint not found" in capsys.readouterr().err

@@ -1,0 +1,210 @@
+"""Ship a trained checkpoint: the half-precision weights and the model card beside them.
+
+    python -m jointgeo.model_card --checkpoint runs/cpu_hour/stage1_independent.pt \\
+        --out vo_app/weights [--comparison runs/comparison/results.csv]
+
+writes ``OUT/default.pt`` (:func:`jointgeo.checkpoint.export_half`) and ``OUT/MODEL_CARD.md``: the
+data the networks were trained on, the iterations of each stage, the config, the training time and
+machine, the validation log of the run, and the metrics measured on data the run never saw —
+scored with :func:`jointgeo.validation.validate` (depth AbsRel, flow EPE, 3-frame snippet ATE) for
+the trained networks *and* for untrained ones of the same architecture, so the card says what the
+training bought. ``--comparison`` adds the ``learned``/``hybrid`` rows of a ``vo-eval`` suite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+
+from vo_app.errors import InputError
+
+from .checkpoint import export_half, load_checkpoint, load_networks
+from .config import ValidationConfig
+from .factory import build_networks
+from .validation import ValidationSet, validate
+
+__all__ = ["UNSEEN_SETS", "unseen_metrics", "render_model_card", "main"]
+
+#: Held-out evaluation sets of the shipped model (never in a training config of this project):
+#: a synthetic drive of another seed (GT depth, flow, poses) and the real KITTI 01 frames (GT poses).
+UNSEEN_SETS: dict[str, dict] = {
+    "synthetic seed 2024 (60 frames)": {"sources": [{"synthetic": {"seed": 2024, "num_frames": 60}}],
+                                         "max_triplets": 40},
+    "KITTI 01 frames 0-50": {"sources": [{"images": "kitti01_f000-050_gray",
+                                          "calib": "kitti01_f000-050_gray/calib_P0P1.txt",
+                                          "gt": "kitti01_f000-050_gray/poses.txt"}],
+                             "max_triplets": 40, "needs_data_root": True},
+}
+
+_METRICS = (("depth_abs_rel", "depth AbsRel"), ("depth_a1", "depth δ<1.25"),
+            ("flow_epe_all", "flow EPE all (px)"), ("flow_epe_noc", "flow EPE noc (px)"),
+            ("ate3_mean", "snippet ATE-3 (m)"))
+
+
+def _resolve(spec: dict, data_root: Path | None) -> dict:
+    out = {}
+    for key, value in spec.items():
+        if key in ("images", "calib", "gt") and data_root is not None:
+            value = str(data_root / value)
+        out[key] = value
+    return out
+
+
+def unseen_metrics(checkpoint: str | Path, data_root: str | Path | None = None,
+                   sets: dict[str, dict] | None = None, device: str = "cpu") -> dict[str, dict]:
+    """``{set name: {"trained": scores, "untrained": scores, "triplets": n}}`` of a checkpoint.
+
+    Scores are :func:`jointgeo.validation.validate`'s at the checkpoint's input size; the untrained
+    networks are built from the same architecture with seed 0. A set whose files need ``data_root``
+    is skipped (and says so) when no data root is given or its files are missing.
+    """
+    depth, pose, flow, meta = load_networks(checkpoint, device)
+    W, H = meta["architecture"]["input_size"]
+    torch.manual_seed(0)
+    fresh = build_networks(meta["architecture"]["model"])
+    fresh = [fresh[k].to(device).eval() for k in ("depth", "pose", "flow")]
+    root = Path(data_root) if data_root is not None else None
+    results: dict[str, dict] = {}
+    for name, spec in (sets or UNSEEN_SETS).items():
+        spec = dict(spec)
+        needs_root = spec.pop("needs_data_root", False)
+        if needs_root and (root is None or not root.is_dir()):
+            results[name] = {"skipped": f"data root {root} not found"}
+            continue
+        sources = tuple(_resolve(s, root) for s in spec.pop("sources"))
+        val_set = ValidationSet(ValidationConfig(sources=sources, **spec), (W, H))
+        results[name] = {"trained": validate(depth, pose, flow, val_set, device),
+                         "untrained": validate(*fresh, val_set, device), "triplets": len(val_set)}
+    return results
+
+
+def _fmt(value) -> str:
+    return "–" if value is None else f"{value:.3f}"
+
+
+def _comparison_rows(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return [r for r in rows if str(r.get("method", "")).split("+")[0] in ("learned", "hybrid")]
+
+
+def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, unseen: dict[str, dict],
+                      comparison: list[dict] | None = None, source: str = "") -> str:
+    """The model card (Markdown) of a checkpoint dict (``load_checkpoint``'s) and its unseen scores."""
+    cfg = ckpt.get("config") or {}
+    arch = ckpt.get("architecture") or {}
+    stage = ckpt.get("stage") or {}
+    machine = ckpt.get("machine") or {}
+    W, H = arch.get("input_size", ["?", "?"])
+    stages = cfg.get("stages") or []
+    done_index = int(stage.get("index", len(stages)))
+    lines = [f"# Model card: `{weights_name}`", "",
+             "The default weights of `vo-run --frontend learned|hybrid` (DepthNet, PoseNet with attention, "
+             "FlowNet), trained self-supervised with `vo-train` (jointgeo). Written by "
+             "`python -m jointgeo.model_card`; every number below was measured, none is copied.", "",
+             "## What it is", "",
+             f"- Architecture: model preset `{(cfg.get('model') or {}).get('preset', '?')}` "
+             f"({json.dumps(arch.get('model', {}), sort_keys=True)})",
+             f"- Input resolution: {W}×{H} (the front ends resize frames to it and rescale K)",
+             f"- Stored as {arch.get('dtype', 'float32')}, {size_bytes / 1e6:.1f} MB; loaded as float32",
+             f"- Trained from: `{source}`" if source else "- Trained from: (unknown file)",
+             "", "## Training", ""]
+    lines.append(f"- Iterations: {ckpt.get('iteration', '?')} in all")
+    for i, s in enumerate(stages):
+        status = "done" if i < done_index else ("stopped here" if i == done_index else "not run")
+        weights = (s.get("loss") or {}).get("weights")
+        lines.append(f"  - stage {i + 1} `{s.get('name')}`: {s.get('iterations')} iterations ({status}); "
+                     f"λ = {weights}")
+    optim = cfg.get("optim") or {}
+    lines += [f"- Optimiser: Adam lr {optim.get('lr')}, batch {optim.get('batch_size')}, "
+              f"DepthNet held for the first {optim.get('depth_frozen_iterations', 0)} iterations",
+              f"- Training time: {float(ckpt.get('elapsed_s', 0.0)) / 60:.1f} min",
+              "- Machine: " + (", ".join(f"{k} {v}" for k, v in machine.items()) if machine
+                               else "not recorded in the checkpoint")]
+    data = ckpt.get("data") or {}
+    lines += ["", "### Data", "", f"{data.get('triplets', '?')} training triplets "
+              f"({data.get('static_dropped', 0)} static triplets dropped) from:", ""]
+    for src in data.get("sources") or []:
+        lines.append("- " + json.dumps(src, sort_keys=True, default=str))
+    lines += ["", "### Validation during training (held-back synthetic drive)", "",
+              "| when | iteration | " + " | ".join(label for _, label in _METRICS) + " |",
+              "|---|---|" + "---|" * len(_METRICS)]
+    for r in ckpt.get("validation") or []:
+        lines.append(f"| {r.get('label')} | {r.get('iteration')} | "
+                     + " | ".join(_fmt(r.get(k)) for k, _ in _METRICS) + " |")
+    lines += ["", "## Metrics on data the model never saw", "",
+              "Protocol (jointgeo.validation): depth — finest DepthNet map of each triplet's centre "
+              "frame, GT depth < 80 m, per-image median scaling, mean AbsRel; flow — EPE of the finest "
+              "forward flow t→t+1 over all / non-occluded pixels; pose — snippet ATE of 3-frame windows "
+              "from PoseNet's triplet output, each window scaled by least squares (SfMLearner). "
+              "\"untrained\" is the same architecture at its initialisation.", "",
+              "| data | networks | triplets | " + " | ".join(label for _, label in _METRICS) + " |",
+              "|---|---|---|" + "---|" * len(_METRICS)]
+    for name, res in unseen.items():
+        if "skipped" in res:
+            lines.append(f"| {name} | skipped: {res['skipped']} | | " + " | ".join("" for _ in _METRICS) + " |")
+            continue
+        for which in ("trained", "untrained"):
+            scores = res[which]
+            lines.append(f"| {name} | {which} | {res['triplets']} | "
+                         + " | ".join(_fmt(scores.get(k)) for k, _ in _METRICS) + " |")
+    if comparison:
+        keys = [k for k in ("sequence", "method", "ate_m", "t_err_pct", "r_err_deg_per_100m", "ate5_mean",
+                            "fps") if k in comparison[0]]
+        lines += ["", "## Odometry with these weights (vo-eval suite)", "",
+                  "Trajectory ATE after the suite's alignment (see the suite's results.md for the protocol).", "",
+                  "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+        for r in comparison:
+            lines.append("| " + " | ".join(str(r.get(k, "")) for k in keys) + " |")
+    lines += ["", "## Limits", "",
+              f"Trained for {ckpt.get('iteration', '?')} iterations "
+              f"({float(ckpt.get('elapsed_s', 0.0)) / 60:.0f} min) at {W}×{H}: far from the paper's "
+              "300 K iterations at 832×256. Use it to run the pipeline end to end and as a starting "
+              "point (`vo-train --config ...` on your data); compare against the classical baselines "
+              "before trusting it.", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m jointgeo.model_card", description=__doc__.split("\n\n")[0])
+    p.add_argument("--checkpoint", required=True, help="a vo-train checkpoint (checkpoint.pt or stage*.pt)")
+    p.add_argument("--out", default="vo_app/weights", help="folder for default.pt and MODEL_CARD.md")
+    p.add_argument("--name", default="default.pt", help="file name of the exported weights")
+    p.add_argument("--data-root", default="../shared/data", help="folder holding kitti01_f000-050_gray")
+    p.add_argument("--comparison", default=None, help="results.csv of a vo-eval suite run with these weights")
+    p.add_argument("--max-mb", type=float, default=40.0, help="refuse to ship a larger file")
+    args = p.parse_args(argv)
+    try:
+        src = Path(args.checkpoint)
+        if not src.is_file():
+            raise InputError(f"checkpoint not found: {src}", "pass the path of a vo-train checkpoint")
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        weights = out / args.name
+        size = export_half(src, weights)
+        if size > args.max_mb * 1e6:
+            weights.unlink()
+            raise InputError(f"the exported weights are {size / 1e6:.1f} MB, over {args.max_mb} MB",
+                             "ship a smaller model preset (lite)")
+        unseen = unseen_metrics(weights, args.data_root)
+        comparison = _comparison_rows(Path(args.comparison)) if args.comparison else None
+        card = render_model_card(load_checkpoint(weights), args.name, size, unseen, comparison, source=str(src))
+        (out / "MODEL_CARD.md").write_text(card)
+        (out / "unseen_metrics.json").write_text(json.dumps(unseen, indent=1, default=float))
+    except InputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return InputError.exit_code
+    print(yaml.safe_dump({"weights": str(weights), "size_mb": round(size / 1e6, 2),
+                          "card": str(out / "MODEL_CARD.md")}, sort_keys=False), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
