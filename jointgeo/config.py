@@ -129,9 +129,16 @@ class LossConfig:
 
 @dataclass(frozen=True)
 class AugmentConfig:
-    """Training augmentation: colour jitter (network inputs only) and horizontal flip (K adjusted)."""
+    """Training augmentation: colour jitter (network inputs only), horizontal flip (K adjusted) and
+    time reversal."""
 
     flip_prob: float = 0.5
+    #: Play the triplet backwards, ``(t+1, t, t−1)``. Not in the paper. Measured here without it:
+    #: a driving camera always moves forward, so PoseNet learnt one *constant* motion for both
+    #: neighbours (T_t_{t−1} = T_t_{t+1}, whatever the images) — right for the previous frame, and the
+    #: occlusion mask, which keeps the better-reconstructed direction per pixel, hid the other.
+    #: Reversed clips make a constant answer wrong half the time, so the motion must be read.
+    reverse_prob: float = 0.5
     jitter_prob: float = 0.5
     #: Jitter ranges (torchvision ColorJitter semantics: factor in [1 − x, 1 + x]; hue shift ± x turns).
     brightness: float = 0.2

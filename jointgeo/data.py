@@ -225,12 +225,15 @@ def augment_triplet(images: torch.Tensor, K: torch.Tensor, config: AugmentConfig
                     generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Augment one triplet ``3×3×H×W`` (frames, RGB) with ``K`` ``3×3``.
 
-    Returns ``(images, images_for_networks, K)``: the flip (probability ``flip_prob``) applies to
-    both image sets and to ``K``; the colour jitter (probability ``jitter_prob``, one draw shared by
+    Returns ``(images, images_for_networks, K)``: the time reversal (probability ``reverse_prob``:
+    the frames in the order ``t+1, t, t−1``) and the flip (probability ``flip_prob``) apply to
+    both image sets, the flip also to ``K``; the colour jitter (probability ``jitter_prob``, one draw shared by
     the three frames, so photometric consistency between them is kept) only to the network inputs.
     """
     W = images.shape[-1]
-    u = torch.rand(6, generator=generator).tolist()
+    u = torch.rand(7, generator=generator).tolist()
+    if u[6] < config.reverse_prob:
+        images = images.flip(0)
     if u[0] < config.flip_prob:
         images = images.flip(-1)
         K = flip_intrinsics(K, W)

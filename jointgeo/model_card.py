@@ -45,7 +45,7 @@ UNSEEN_SETS: dict[str, dict] = {
 
 _METRICS = (("depth_abs_rel", "depth AbsRel"), ("depth_a1", "depth δ<1.25"),
             ("flow_epe_all", "flow EPE all (px)"), ("flow_epe_noc", "flow EPE noc (px)"),
-            ("ate3_mean", "snippet ATE-3 (m)"))
+            ("ate3_mean", "snippet ATE-3 (m)"), ("pose_t_cos", "translation direction cos"))
 
 
 def _resolve(spec: dict, data_root: Path | None) -> dict:
@@ -143,7 +143,9 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
               "Protocol (jointgeo.validation): depth — finest DepthNet map of each triplet's centre "
               "frame, GT depth < 80 m, per-image median scaling, mean AbsRel; flow — EPE of the finest "
               "forward flow t→t+1 over all / non-occluded pixels; pose — snippet ATE of 3-frame windows "
-              "from PoseNet's triplet output, each window scaled by least squares (SfMLearner). "
+              "from PoseNet's triplet output, each window scaled by least squares (SfMLearner); translation "
+              "direction cos — mean cosine of predicted and GT translation to both neighbours (1 right, "
+              "−1 reversed). "
               "\"untrained\" is the same architecture at its initialisation.", "",
               "| data | networks | triplets | " + " | ".join(label for _, label in _METRICS) + " |",
               "|---|---|---|" + "---|" * len(_METRICS)]

@@ -10,7 +10,10 @@ Protocols (the metric code is :mod:`eval`'s, so training and ``vo-eval`` score a
   GT flow: EPE over all pixels and over the non-occluded ones (``noc``: not in ``occlusion_fwd``);
 * **pose** — snippet ATE of 3-frame windows (SfMLearner's protocol,
   :func:`eval.snippet_ate.snippet_ate_from_windows`): PoseNet's ``(T_t_{t−1}, T_t_{t+1})`` chained
-  into a window ``[I, T_{t−1}_t, T_{t−1}_{t+1}]`` against the GT window, each scaled by least squares.
+  into a window ``[I, T_{t−1}_t, T_{t−1}_{t+1}]`` against the GT window, each scaled by least squares;
+  and ``pose_t_cos``, the mean cosine between predicted and GT translation of both neighbours
+  (1: right directions; −1: reversed; ≈ 0: none) — the snippet ATE's least-squares scale may be
+  negative, so it cannot tell a reversed or constant motion from a right one.
 
 Ground truth is used where the source has it: the synthetic world gives all three, KITTI poses only.
 """
@@ -75,14 +78,14 @@ class ValidationSet:
 def validate(depth_net, pose_net, flow_net, val_set: ValidationSet, device: torch.device | str) -> dict:
     """Scores of the networks on ``val_set`` (networks are put in ``eval()`` and restored after).
 
-    Returns ``{"depth_abs_rel", "depth_a1", "flow_epe_all", "flow_epe_noc", "ate3_mean", "ate3_std",
+    Returns ``{"depth_abs_rel", "depth_a1", "flow_epe_all", "flow_epe_noc", "ate3_mean", "ate3_std", "pose_t_cos",
     "num_depth", "num_flow", "num_pose"}``; a metric without ground truth is None.
     """
     nets = (depth_net, pose_net, flow_net)
     modes = [n.training for n in nets]
     for n in nets:
         n.eval()
-    depth_errs, flow_all, flow_noc, gt_windows, est_windows = [], [], [], [], []
+    depth_errs, flow_all, flow_noc, gt_windows, est_windows, t_cos = [], [], [], [], [], []
     try:
         for t in val_set.triplets:
             x = t.images.to(device)[:, None]  # 3 frames × 1 × 3×H×W
@@ -106,6 +109,10 @@ def validate(depth_net, pose_net, flow_net, val_set: ValidationSet, device: torc
                 est = np.stack([np.eye(4), T_prev_cur, T_prev_cur @ T_fwd.double()[0].cpu().numpy()])
                 est_windows.append(est)
                 gt_windows.append(t.gt_window)
+                gt_inv = np.linalg.inv(t.gt_window[1])
+                for T_pred, gt_other in ((T_bwd, t.gt_window[0]), (T_fwd, t.gt_window[2])):
+                    a, b = T_pred.double()[0, :3, 3].cpu().numpy(), (gt_inv @ gt_other)[:3, 3]
+                    t_cos.append(float(a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-12)))
     finally:
         for n, m in zip(nets, modes):
             n.train(m)
@@ -117,4 +124,5 @@ def validate(depth_net, pose_net, flow_net, val_set: ValidationSet, device: torc
     return {"depth_abs_rel": mean([e.abs_rel for e in depth_errs]), "depth_a1": mean([e.a1 for e in depth_errs]),
             "flow_epe_all": mean(flow_all), "flow_epe_noc": mean(flow_noc),
             "ate3_mean": None if ate is None else ate.mean, "ate3_std": None if ate is None else ate.std,
+            "pose_t_cos": mean(t_cos),
             "num_depth": len(depth_errs), "num_flow": len(flow_all), "num_pose": len(gt_windows)}

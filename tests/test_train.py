@@ -130,16 +130,21 @@ def test_augmentation_flips_everything_and_jitters_only_the_network_inputs():
     g = torch.Generator().manual_seed(0)
     images = torch.rand(3, 3, 16, 32, generator=g)
     K = torch.tensor([[20.0, 0, 10.0], [0, 20.0, 8.0], [0, 0, 1]])
-    always = AugmentConfig(flip_prob=1.0, jitter_prob=1.0)
+    always = AugmentConfig(flip_prob=1.0, jitter_prob=1.0, reverse_prob=0.0)
     out, net, K2 = augment_triplet(images, K, always, g)
     assert torch.equal(out, images.flip(-1)) and K2[0, 2] == 31 - 10.0
     assert not torch.allclose(net, out)
-    never = AugmentConfig(flip_prob=0.0, jitter_prob=0.0)
+    # Time reversal: the frames in the order t+1, t, t-1, for both image sets; K untouched.
+    reverse = AugmentConfig(flip_prob=0.0, jitter_prob=1.0, reverse_prob=1.0)
+    out, net, K4 = augment_triplet(images, K, reverse, g)
+    assert torch.equal(out, images[[2, 1, 0]]) and torch.equal(K4, K)
+    assert not torch.allclose(net, out) and torch.allclose(net.mean((1, 2, 3)).argsort(), out.mean((1, 2, 3)).argsort())
+    never = AugmentConfig(flip_prob=0.0, jitter_prob=0.0, reverse_prob=0.0)
     out, net, K3 = augment_triplet(images, K, never, g)
     assert torch.equal(out, images) and torch.equal(net, images) and torch.equal(K3, K)
     # One jitter for the three frames: a constant image stays equal across the frames.
     flat = torch.full((3, 3, 4, 4), 0.4)
-    _, net, _ = augment_triplet(flat, K, AugmentConfig(flip_prob=0.0, jitter_prob=1.0), g)
+    _, net, _ = augment_triplet(flat, K, AugmentConfig(flip_prob=0.0, jitter_prob=1.0, reverse_prob=0.0), g)
     assert torch.allclose(net[0], net[1]) and torch.allclose(net[1], net[2])
 
 
@@ -224,11 +229,32 @@ def test_validation_scores_perfect_predictions_as_zero_and_untrained_ones_as_poo
     assert len(val) == 3
     perfect = validate(_Oracle(val, "depth"), _Oracle(val, "pose"), _Oracle(val, "flow"), val, "cpu")
     assert perfect["depth_abs_rel"] < 1e-6 and perfect["flow_epe_all"] < 1e-5 and perfect["ate3_mean"] < 1e-6
+    assert perfect["pose_t_cos"] == pytest.approx(1.0, abs=1e-9)
     assert perfect["num_depth"] == perfect["num_flow"] == perfect["num_pose"] == 3
     torch.manual_seed(0)
     nets = build_networks("lite")
     poor = validate(nets["depth"], nets["pose"], nets["flow"], val, "cpu")
     assert poor["depth_abs_rel"] > 0.1 and poor["flow_epe_all"] > 0.5 and poor["ate3_mean"] > 0.05
+    assert poor["pose_t_cos"] < 0.9
+
+
+def test_translation_direction_score_sees_a_constant_motion_that_the_snippet_ate_forgives():
+    """A PoseNet that answers one constant motion for both neighbours (what training without time
+    reversal learnt): the snippet ATE, whose per-window scale may be negative, scores it 0.67 m,
+    better than the untrained networks; the direction score puts it at chance."""
+    from jointgeo.config import ValidationConfig
+    val = ValidationSet(ValidationConfig(sources=({"synthetic": {"seed": 1000, "num_frames": 6}},),
+                                         max_triplets=3), (128, 64))
+    oracle = _Oracle(val, "pose")
+
+    class Constant(torch.nn.Module):
+        def forward(self, prev, cur, nxt):
+            T_bwd, _ = oracle(prev, cur, nxt)
+            return T_bwd, T_bwd  # T_t_{t+1} := T_t_{t-1}
+
+    scores = validate(_Oracle(val, "depth"), Constant(), _Oracle(val, "flow"), val, "cpu")
+    print("constant motion:", scores["ate3_mean"], scores["pose_t_cos"])
+    assert scores["pose_t_cos"] == pytest.approx(0.0, abs=0.05)  # one neighbour right, one reversed
 
 
 # --- checkpoints --------------------------------------------------------------------------------
