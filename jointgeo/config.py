@@ -105,6 +105,14 @@ class LossConfig:
     #: (208×64, flow alone, 100 iterations): validation EPE 6.13 → 6.46 px with it (worse than a zero
     #: flow's 5.83), 6.13 → 5.54 px without. The CPU presets switch it off; base keeps the paper.
     occlusion_mask_flow: bool = True
+    #: Whose reconstruction errors give M_o for the depth-pose terms: "flow" (default) or "depth"
+    #: (the depth-pose framework's own). The paper does not say. M_o keeps per pixel the direction
+    #: with the smaller error; from depth-pose errors that choice is PoseNet's to make. Measured here
+    #: (CPU hour, "depth"): PoseNet learnt one constant motion for both neighbours, always right for
+    #: one of them, and M_o hid the other on every pixel (time reversal cannot break that: the constant
+    #: stays right for one neighbour). The
+    #: flow's errors depend on FlowNet alone, so both of PoseNet's motions must be right.
+    depth_occlusion_from: str = "flow"
     # --- ablation switches (the paper's contributions; attention is model.pose.attention) ---
     dynamic_mask: bool = True
     flow_direction_consistency: bool = True
@@ -120,6 +128,8 @@ class LossConfig:
     def __post_init__(self):
         _require(self.flow_consistency_form in ("unit", "paper"),
                  f"loss.flow_consistency_form {self.flow_consistency_form!r} is unknown", "use 'unit' or 'paper'")
+        _require(self.depth_occlusion_from in ("flow", "depth"),
+                 f"loss.depth_occlusion_from {self.depth_occlusion_from!r} is unknown", "use 'flow' or 'depth'")
         _require(1 <= self.num_scales <= 4, f"loss.num_scales {self.num_scales} is outside 1..4",
                  "DepthNet predicts 4 scales; use 4 (the paper) or fewer")
         _require(0.0 < self.occlusion_delta < 1.0 and self.occlusion_temperature > 0,

@@ -233,9 +233,10 @@ def total_loss(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], K: torch
 
     * ``M_v``: depth-pose correspondences inside the source image and in front of its camera (for
       the depth terms); flow correspondences inside it (for the flow terms);
-    * ``M_o``: :func:`jointgeo.masks.occlusion_masks` of each framework's own reconstruction errors —
-      depth-pose errors for the depth terms, flow errors for the flow terms and for ``L_c^df`` and
-      ``L_g``, whose correspondences are the flow's (flow errors separate occlusion from motion; a
+    * ``M_o``: :func:`jointgeo.masks.occlusion_masks` of the flow's reconstruction errors for every
+      term (``config.depth_occlusion_from = "depth"``: the depth-pose framework's own errors for the
+      depth terms; see its comment for why not by default); ``L_c^df`` and ``L_g``, whose
+      correspondences are the flow's, always use the flow's (flow errors separate occlusion from motion; a
       moving car raises the depth-pose error without being occluded, and is ``M_d``'s business);
       ``config.occlusion_mask_flow = False`` leaves it out of ``L_ph^f`` (see its comment);
     * ``M_d``: :func:`jointgeo.masks.dynamic_mask` of rigid vs. network flow; ``L_c^f`` takes the
@@ -282,10 +283,13 @@ def total_loss(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], K: torch
             warped_f, _ = warp_with_flow(srcs[d], flows[d])
             valid_f[d] = validity_mask(grid + flows[d], h, w)
             err_f[d] = photometric_error(warped_f, tgt, config.beta1, config.beta2)
-        occ_dp = dict(zip(("bwd", "fwd"), occlusion_masks(err_dp["bwd"].detach(), err_dp["fwd"].detach(),
-                                                          config.occlusion_delta, config.occlusion_temperature)))
         occ_f = dict(zip(("bwd", "fwd"), occlusion_masks(err_f["bwd"].detach(), err_f["fwd"].detach(),
                                                          config.occlusion_delta, config.occlusion_temperature)))
+        if config.depth_occlusion_from == "flow":
+            occ_dp = occ_f
+        else:
+            occ_dp = dict(zip(("bwd", "fwd"), occlusion_masks(err_dp["bwd"].detach(), err_dp["fwd"].detach(),
+                                                              config.occlusion_delta, config.occlusion_temperature)))
         static = {d: (dynamic_mask(rigid[d].detach(), flows[d].detach(), config.dynamic_alpha1,
                                    config.dynamic_alpha2) if use_md else torch.ones_like(valid_dp[d]))
                   for d in ("bwd", "fwd")}

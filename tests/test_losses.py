@@ -278,3 +278,32 @@ def test_each_term_sends_gradient_to_the_right_networks(small_setup, term):
                if any(p.grad is not None and float(p.grad.abs().sum()) > 0
                       for p in getattr(model, name).parameters())}
     assert reached == GRADIENT_REACH[term]
+
+
+def test_depth_terms_take_their_occlusion_mask_from_the_flow_errors(truth):
+    """A PoseNet answering one motion for both neighbours (right for t−1, reversed for t+1): with
+    M_o from its own errors the wrong direction is hidden and costs little; with M_o from the
+    flow's errors (the default) both directions are scored and the wrong one costs."""
+    stage1 = LossWeights()
+    pred = truth_predictions(truth)
+    assert LossConfig().depth_occlusion_from == "flow"
+    out = total_loss(truth.images, truth.K, pred, LossConfig(), stage1, use_dynamic_mask=False)
+    for d in ("bwd", "fwd"):
+        assert torch.equal(out.masks[f"occlusion_dp_{d}"], out.masks[f"occlusion_flow_{d}"])
+    own = total_loss(truth.images, truth.K, pred, LossConfig(depth_occlusion_from="depth"), stage1,
+                     use_dynamic_mask=False)
+    assert not torch.equal(own.masks["occlusion_dp_fwd"], own.masks["occlusion_flow_fwd"])
+
+    constant = truth_predictions(truth, pose_fwd=truth.pose_bwd.clone())
+    photometric = {}
+    for source in ("depth", "flow"):
+        cfg = LossConfig(depth_occlusion_from=source)
+        right = total_loss(truth.images, truth.K, pred, cfg, stage1, use_dynamic_mask=False)
+        wrong = total_loss(truth.images, truth.K, constant, cfg, stage1, use_dynamic_mask=False)
+        photometric[source] = (float(right.terms["photometric_depth"]), float(wrong.terms["photometric_depth"]))
+    print("photometric_depth (GT poses, constant motion):", photometric)
+    own_right, own_wrong = photometric["depth"]
+    flow_right, flow_wrong = photometric["flow"]
+    assert flow_wrong - flow_right > 3 * (own_wrong - own_right)
+    with pytest.raises(Exception, match="depth_occlusion_from"):
+        LossConfig(depth_occlusion_from="pose")

@@ -40,6 +40,7 @@ loss:
   smooth_alpha: 150.0      # edge-aware weight exp(-alpha |d2 I|); 10 lets flat depth win (jointgeo/config.py)
   occlusion_delta: 0.48    # M_o threshold (OAUnFlow)
   occlusion_temperature: 0.00392156862745098   # 1/255: errors in grey levels (see jointgeo/masks.py)
+  depth_occlusion_from: flow    # M_o of the depth terms from the flow's errors (not PoseNet's; config.py)
   occlusion_mask_flow: true     # M_o on L_ph^f as the paper; short runs learn flow better without (config.py)
   dynamic_alpha1: 0.01     # M_d: |F_rig - F_net|^2 < a1 (|F_rig|^2 + |F_net|^2) + a2
   dynamic_alpha2: 0.5
