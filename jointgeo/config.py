@@ -143,12 +143,14 @@ class AugmentConfig:
     time reversal."""
 
     flip_prob: float = 0.5
-    #: Play the triplet backwards, ``(t+1, t, t−1)``. Not in the paper. Measured here without it:
-    #: a driving camera always moves forward, so PoseNet learnt one *constant* motion for both
-    #: neighbours (T_t_{t−1} = T_t_{t+1}, whatever the images) — right for the previous frame, and the
-    #: occlusion mask, which keeps the better-reconstructed direction per pixel, hid the other.
-    #: Reversed clips make a constant answer wrong half the time, so the motion must be read.
-    reverse_prob: float = 0.5
+    #: Play the triplet backwards, ``(t+1, t, t−1)``, with this probability. Not in the paper; off by
+    #: default. A driving camera nearly always moves forward, and a PoseNet that starts from that
+    #: prior (one forward motion, its inverse for the previous frame) is what lets the depth learn
+    #: early: measured here, PoseNet needs ~500 iterations even *supervised* before it reads the
+    #: direction of motion from the images, and with reversed clips the self-supervised CPU hour
+    #: learnt no depth at all (AbsRel 0.634 = the constant initial depth after 250 iterations).
+    #: For data that also moves backwards (handheld video), turn it on.
+    reverse_prob: float = 0.0
     jitter_prob: float = 0.5
     #: Jitter ranges (torchvision ColorJitter semantics: factor in [1 − x, 1 + x]; hue shift ± x turns).
     brightness: float = 0.2

@@ -19,7 +19,7 @@ data:
   cache_frames: true       # keep decoded frames in memory (false for large data sets)
   augment:
     flip_prob: 0.5         # horizontal flip of the triplet, K adjusted
-    reverse_prob: 0.5      # the triplet backwards (t+1, t, t-1): PoseNet must read the motion (config.py)
+    reverse_prob: 0.0      # the triplet backwards (t+1, t, t-1); on for data that also moves backwards (config.py)
     jitter_prob: 0.5       # one colour jitter for the three frames, network inputs only
     brightness: 0.2
     contrast: 0.2
