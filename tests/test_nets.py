@@ -11,7 +11,7 @@ import yaml
 
 import jointgeo
 from jointgeo import factory
-from jointgeo.geometry import pose_mat_to_vec, resize_flow
+from jointgeo.geometry import pose_mat_to_vec, pose_vec_to_mat, resize_flow
 from jointgeo.nets import DepthNetConfig, FlowNetConfig, PoseNetConfig, disp_to_depth
 from jointgeo.nets.correlation import cost_volume
 from jointgeo.nets.resnet_encoder import BasicBlock
@@ -137,16 +137,22 @@ def test_residual_blocks_start_as_identity():
                if isinstance(m, BasicBlock))
 
 
-def test_pairwise_pose_is_the_triplet_with_both_neighbours_equal(nets):
-    a, b = _images(2, 416, 128, b=2)
+def test_pairwise_pose_is_the_triplet_with_both_pairs_equal(nets):
+    a, b, c = _images(3, 416, 128, b=2)
     net = nets["pose"]
     with torch.no_grad():
         _perturb_attention(net)
         T_ab = net.pairwise(a, b)
-        T_back, T_fwd = net(b, a, b)
+        vec = net.motion_vectors([(a, b), (a, b)])  # attention over two equal tokens = one token
+        T_back, T_fwd = net(a, b, c)
+        vec_triplet = net.motion_vectors([(a, b), (b, c)])
     _assert_rigid(T_ab)
-    np.testing.assert_allclose(T_ab.numpy(), T_fwd.numpy(), atol=1e-6)
-    np.testing.assert_allclose(T_ab.numpy(), T_back.numpy(), atol=1e-6)
+    np.testing.assert_allclose(T_ab.numpy(), pose_vec_to_mat(vec[:, 0]).numpy(), atol=1e-6)
+    np.testing.assert_allclose(T_ab.numpy(), pose_vec_to_mat(vec[:, 1]).numpy(), atol=1e-6)
+    # The triplet runs the pairs in temporal order and inverts the backward one: T_b_a = inv(T_a_b).
+    np.testing.assert_allclose((T_back @ pose_vec_to_mat(vec_triplet[:, 0])).numpy(),
+                               np.eye(4)[None].repeat(2, 0), atol=1e-5)
+    np.testing.assert_allclose(T_fwd.numpy(), pose_vec_to_mat(vec_triplet[:, 1]).numpy(), atol=1e-6)
 
 
 def _perturb_attention(net):

@@ -8,17 +8,24 @@ the neighbouring camera in camera ``t`` (it maps points of camera ``t±1`` into 
 
 Design:
 
-* The encoder sees one *pair* ``[I_t, I_s]`` (6 channels), as in the paper ("the input of FlowNet and
-  PoseNet are … two images"): 7 stride-2 convolutions (16, 32, 64, 128, 256, 256, 256 channels;
-  kernels 7, 5, 3, …, SfMLearner) give the motion feature map of ``t → s``; a 1×1 convolution to 6
-  numbers, a spatial mean and a 0.01 output scale (SfMLearner) give the base pose vector
-  ``[t, w]`` (translation, axis-angle), mapped to SE(3) by the exact exponential.
-* The triplet runs the encoder on ``(I_t, I_{t−1})`` and ``(I_t, I_{t+1})`` in one batch; the attention
-  module lets the two motion maps attend to each other and adds its (equally scaled) correction.
+* The encoder sees one *pair* ``[I_a, I_b]`` (6 channels), as in the paper ("the input of FlowNet and
+  PoseNet are … two images"), always in temporal order (``a`` before ``b``, as monodepth2 feeds
+  them): 7 stride-2 convolutions (16, 32, 64, 128, 256, 256, 256 channels; kernels 7, 5, 3, …,
+  SfMLearner) give the motion feature map of ``a → b``; a 1×1 convolution to 6 numbers, a spatial
+  mean and a 0.01 output scale (SfMLearner) give the pose vector ``[t, w]`` of ``T_a_b``
+  (translation, axis-angle), mapped to SE(3) by the exact exponential.
+* The triplet runs the encoder on ``(I_{t−1}, I_t)`` and ``(I_t, I_{t+1})`` in one batch and inverts
+  the first: ``T_t_{t−1} = inv(T_{t−1}_t)``. Why temporal order (measured here, training from
+  scratch): fed ``(I_t, I_{t−1})`` and ``(I_t, I_{t+1})``, PoseNet has to tell the two neighbours apart
+  from the images before it can say anything, which took ~500 iterations even with supervision;
+  in temporal order both pairs show the same forward motion, so the constant-velocity prior of a
+  driving camera is one bias and the depth can learn against it from the first iterations.
+  The attention module lets the two motion maps attend to each other and adds its (equally
+  scaled) correction.
 * :meth:`PoseNet.pairwise` runs the same encoder on one pair; attention then has a single token, for
-  which ``softmax`` is 1 and the fused value is that motion's own ``V`` — exactly what the triplet
-  gives when both neighbours are the same frame, so the pairwise path uses the trained weights
-  without a separate head (a test checks the equivalence).
+  which ``softmax`` is 1 and the fused value is that motion's own ``V`` — exactly what two equal
+  tokens give, so the pairwise path uses the trained weights without a separate head (a test
+  checks the equivalence).
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ from torch import nn
 
 from vo_app.errors import InputError
 
-from ..geometry.so3 import pose_vec_to_mat
+from ..geometry.so3 import invert_pose, pose_vec_to_mat
 from .attention import MotionAttention
 from .normalize import normalize_image
 
@@ -90,12 +97,11 @@ class PoseNet(nn.Module):
         self.attention = (MotionAttention(PoseEncoder.channels[-1], self.config.attention_pool,
                                           self.config.attention_dim) if self.config.attention else None)
 
-    def motion_vectors(self, target: torch.Tensor, sources: list[torch.Tensor]) -> torch.Tensor:
-        """``B×N×6`` pose vectors ``[t, w]`` of ``T_target_source`` for N source images (``B×3×H×W``)."""
-        B, N = target.shape[0], len(sources)
-        t = normalize_image(target)
-        pairs = torch.cat([torch.cat([t, normalize_image(s)], dim=1) for s in sources], dim=0)
-        motion_maps = self.encoder(pairs)                                    # (N·B)×C×h×w
+    def motion_vectors(self, pairs: list[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
+        """``B×N×6`` pose vectors ``[t, w]`` of ``T_a_b`` for N image pairs ``(a, b)`` (``B×3×H×W`` each)."""
+        B, N = pairs[0][0].shape[0], len(pairs)
+        stacked = torch.cat([torch.cat([normalize_image(a), normalize_image(b)], dim=1) for a, b in pairs], dim=0)
+        motion_maps = self.encoder(stacked)                                  # (N·B)×C×h×w
         vec = self.pose_head(motion_maps).mean(dim=(2, 3)).reshape(N, B, 6).transpose(0, 1)
         if self.attention is not None:
             maps = motion_maps.reshape(N, B, *motion_maps.shape[1:]).transpose(0, 1)  # B×N×C×h×w
@@ -105,9 +111,10 @@ class PoseNet(nn.Module):
     def forward(self, prev: torch.Tensor, cur: torch.Tensor, next: torch.Tensor
                 ) -> tuple[torch.Tensor, torch.Tensor]:
         """``(T_t_{t−1}, T_t_{t+1})``, each ``B×4×4``, for images ``B×3×H×W`` in [0, 1]."""
-        vec = self.motion_vectors(cur, [prev, next])
-        return pose_vec_to_mat(vec[:, 0]), pose_vec_to_mat(vec[:, 1])
+        vec = self.motion_vectors([(prev, cur), (cur, next)])
+        return invert_pose(pose_vec_to_mat(vec[:, 0])), pose_vec_to_mat(vec[:, 1])
 
     def pairwise(self, img_a: torch.Tensor, img_b: torch.Tensor) -> torch.Tensor:
-        """``T_a_b`` (``B×4×4``): the pose of camera b in camera a, from two ``B×3×H×W`` images."""
-        return pose_vec_to_mat(self.motion_vectors(img_a, [img_b])[:, 0])
+        """``T_a_b`` (``B×4×4``): the pose of camera b in camera a, from two ``B×3×H×W`` images, ``a``
+        the earlier frame (the order PoseNet is trained in)."""
+        return pose_vec_to_mat(self.motion_vectors([(img_a, img_b)])[:, 0])

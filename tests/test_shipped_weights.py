@@ -1,0 +1,91 @@
+"""The shipped weights (vo_app/weights/default.pt): they load by default, fit their metadata, and
+drive the learned and hybrid front ends on the real KITTI 00 frames and on the synthetic drive.
+
+The ATE bounds are set against what a broken pipeline gives on the same frames, computed here:
+a camera that never moves, and the straight-line constant-velocity guess (the motion model every
+tracker falls back to). Protocol: ATE RMSE after Sim(3) Umeyama alignment (tests/vo_accuracy.py).
+"""
+
+import numpy as np
+import pytest
+import torch
+
+from jointgeo.checkpoint import load_checkpoint
+from vo_app import registry
+from vo_app.frontends.network_runner import DEFAULT_WEIGHTS
+from vo_app.sources.factory import open_source
+from vo_app.sources.synthetic import SyntheticSource
+from vo_app.synthetic import SyntheticConfig
+from vo_accuracy import ate_sim3_m, path_length_m
+
+pytestmark = pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights in this checkout")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_torch_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def _broken_levels(gt: np.ndarray) -> dict[str, float]:
+    still = np.repeat(np.eye(4)[None], len(gt), axis=0)
+    straight = still.copy()
+    step = np.linalg.norm(gt[-1, :3, 3] - gt[0, :3, 3]) / (len(gt) - 1)
+    straight[:, 2, 3] = step * np.arange(len(gt))  # straight ahead along the first camera's z
+    # A still camera has no extent to align: Umeyama's scale collapses it onto the centroid.
+    centroid_err = float(np.sqrt(np.mean(np.sum((gt[:, :3, 3] - gt[:, :3, 3].mean(0)) ** 2, axis=1))))
+    return {"still": centroid_err, "straight": ate_sim3_m(straight, gt)}
+
+
+@pytest.fixture(scope="module")
+def kitti00(shared_data):
+    src = open_source(images=shared_data / "kitti00_f000-150_gray",
+                      calib=shared_data / "kitti00_f000-150_gray" / "calib_P0P1.txt",
+                      gt=shared_data / "kitti00_f000-150_gray" / "poses.txt", max_frames=80)
+    frames = list(src)
+    return frames, np.stack([f.T_world_cam for f in frames])
+
+
+@pytest.fixture(scope="module")
+def drive():
+    source = SyntheticSource(SyntheticConfig(seed=2024, num_frames=60))  # a drive never trained on
+    frames = list(source)
+    return frames, source.ground_truth()
+
+
+def test_shipped_weights_fit_their_metadata_and_have_a_model_card():
+    ckpt = load_checkpoint(DEFAULT_WEIGHTS)
+    assert DEFAULT_WEIGHTS.stat().st_size <= 40e6
+    assert ckpt["architecture"]["dtype"] == "float16" and "optimizer" not in ckpt
+    assert "kitti01" not in str(ckpt["data"]).lower()  # KITTI 01 is the held-out real clip
+    card = (DEFAULT_WEIGHTS.parent / "MODEL_CARD.md").read_text()
+    W, H = ckpt["architecture"]["input_size"]
+    assert f"{W}×{H}" in card and "never saw" in card
+    front = registry.build_frontend("learned", device="cpu")  # no --weights: the shipped ones
+    assert front.provider.input_size == (W, H)
+
+
+@pytest.mark.parametrize("name", ["learned", "hybrid"])
+def test_shipped_weights_track_real_kitti00(kitti00, name):
+    frames, gt = kitti00
+    result = registry.build_frontend(name, device="cpu").run(frames)
+    assert result.posed_indices == list(range(len(frames)))
+    ate, broken = ate_sim3_m(result.poses, gt), _broken_levels(gt)
+    print(f"{name} KITTI 00 frames 0-{len(frames) - 1}: ATE {ate:.3f} m over {path_length_m(gt):.1f} m; "
+          f"broken: {broken}; notes {result.notes.get('counts')}")
+    assert ate < 0.5 * broken["still"]
+    assert ate < ATE_BOUND_KITTI00[name]
+
+
+@pytest.mark.parametrize("name", ["learned", "hybrid"])
+def test_shipped_weights_track_the_synthetic_drive(drive, name):
+    frames, gt = drive
+    result = registry.build_frontend(name, device="cpu").run(frames)
+    assert result.posed_indices == list(range(len(frames)))
+    ate, broken = ate_sim3_m(result.poses, gt), _broken_levels(gt)
+    print(f"{name} synthetic seed 2024: ATE {ate:.3f} m over {path_length_m(gt):.1f} m; broken: {broken}; "
+          f"notes {result.notes.get('counts')}")
+    assert ate < 0.5 * broken["still"]
+    assert ate < ATE_BOUND_SYNTHETIC[name]
