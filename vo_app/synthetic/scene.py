@@ -187,39 +187,31 @@ class Scene:
                 s += length + rng.uniform(0.1, 0.45) * spacing
 
     def _place_poles(self, rng, lateral: float) -> None:
-        per_100m = self.config.poles_per_100m
-        if per_100m <= 0:
-            return
-        spacing = 100.0 / per_100m
-        s_lo, s_hi = self._s_range()
-        for side in (1.0, -1.0):
-            s = s_lo + rng.uniform(0.0, spacing)
-            while s < s_hi:
-                height = rng.uniform(4.5, 7.0)
-                point, psi = self.road.frame_at(s, side * lateral)
-                albedo = np.array([0.45, 0.47, 0.5]) * rng.uniform(0.7, 1.2)
-                self._add_box(point + [0.0, -0.5 * height, 0.0], psi, [0.11, 0.5 * height, 0.11], POLE, albedo,
-                              rng, self._new_object())
-                s += spacing * rng.uniform(0.75, 1.25)
+        for side, s, spacing in self._along_road(rng, self.config.poles_per_100m, (0.75, 1.25)):
+            height = rng.uniform(4.5, 7.0)
+            point, psi = self.road.frame_at(s, side * lateral)
+            albedo = np.array([0.45, 0.47, 0.5]) * rng.uniform(0.7, 1.2)
+            self._add_box(point + [0.0, -0.5 * height, 0.0], psi, [0.11, 0.5 * height, 0.11], POLE, albedo,
+                          rng, self._new_object())
 
     def _place_hedges(self, rng, lateral: float) -> None:
-        per_100m = self.config.hedges_per_100m
-        if per_100m <= 0:
-            return
-        spacing = 100.0 / per_100m
-        s_lo, s_hi = self._s_range()
-        for side in (1.0, -1.0):
-            s = s_lo + rng.uniform(0.0, spacing)
-            while s < s_hi:
-                length, height = rng.uniform(2.5, 0.8 * spacing), rng.uniform(0.7, 1.4)
-                point, psi = self.road.frame_at(s + 0.5 * length, side * lateral)
-                albedo = np.array([0.30, 0.52, 0.20]) * rng.uniform(0.75, 1.15)
-                self._add_box(point + [0.0, -0.5 * height, 0.0], psi, [0.2, 0.5 * height, 0.5 * length], HEDGE,
-                              albedo, rng, self._new_object())
-                s += spacing * rng.uniform(0.8, 1.4)
+        for side, s, spacing in self._along_road(rng, self.config.hedges_per_100m, (0.8, 1.4)):
+            length, height = rng.uniform(2.5, 0.8 * spacing), rng.uniform(0.7, 1.4)
+            point, psi = self.road.frame_at(s + 0.5 * length, side * lateral)
+            albedo = np.array([0.30, 0.52, 0.20]) * rng.uniform(0.75, 1.15)
+            self._add_box(point + [0.0, -0.5 * height, 0.0], psi, [0.2, 0.5 * height, 0.5 * length], HEDGE,
+                          albedo, rng, self._new_object())
 
     def _place_parked(self, rng, lateral: float) -> None:
-        per_100m = self.config.parked_cars_per_100m
+        for side, s, _ in self._along_road(rng, self.config.parked_cars_per_100m, (0.4, 1.6)):
+            paint = _CAR_PAINTS[rng.integers(len(_CAR_PAINTS))] * rng.uniform(0.8, 1.1)
+            self._add_car(s, side * lateral, bool(rng.integers(2)), moving=False, paint=paint, rng=rng)
+
+    def _along_road(self, rng, per_100m: float, gap_range: tuple[float, float]):
+        """``(side, s, spacing)`` of objects placed along both road sides at ``per_100m`` per 100 m:
+        a random start within the first spacing, then gaps of ``spacing × U(gap_range)``. A generator,
+        so each object's own draws from ``rng`` happen between the gap draws (the scene of a seed
+        stays the same as when each placement had its own loop)."""
         if per_100m <= 0:
             return
         spacing = 100.0 / per_100m
@@ -227,9 +219,8 @@ class Scene:
         for side in (1.0, -1.0):
             s = s_lo + rng.uniform(0.0, spacing)
             while s < s_hi:
-                paint = _CAR_PAINTS[rng.integers(len(_CAR_PAINTS))] * rng.uniform(0.8, 1.1)
-                self._add_car(s, side * lateral, bool(rng.integers(2)), moving=False, paint=paint, rng=rng)
-                s += spacing * rng.uniform(0.4, 1.6)
+                yield side, s, spacing
+                s += spacing * rng.uniform(*gap_range)
 
     def _add_car(self, s, lateral, backwards, moving, paint, rng=None):
         rng = rng or np.random.default_rng([self.config.seed, _STREAM_MOVING, len(self._boxes)])
