@@ -2,6 +2,7 @@
 
     vo-train --config configs/train/smoke.yaml --out runs/smoke
     vo-train --config configs/train/cpu_hour.yaml --out runs/cpu_hour --resume
+    vo-train --config my_data.yaml --out runs/mine --init vo_app/weights/default.pt   # fine-tune
     torchrun --nproc_per_node 4 -m jointgeo.cli --config configs/train/paper.yaml --out runs/paper --device cuda
 
 Bad input (missing config, unknown key, no data) prints ``error: <problem — fix>`` and exits 2.
@@ -29,6 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", choices=("cpu", "cuda"), default=None,
                    help="default: cuda when available, else cpu")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    p.add_argument("--init", default=None, metavar="CKPT",
+                   help="start from these weights (e.g. vo_app/weights/default.pt to fine-tune on your data)")
+    p.add_argument("--first-stage", default=None, metavar="NAME",
+                   help="begin the schedule at this stage (e.g. joint, with --init of a stage-1 checkpoint)")
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="CPU threads (overrides the config's threads; 0 = torch's default)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -50,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise InputError(f"--threads {args.threads} is negative", "give 0 (default) or a thread count")
             config = dataclasses.replace(config, threads=args.threads)
         summary = Trainer(config, args.out, device=device, resume=args.resume,
-                          progress=not args.no_progress).run()
+                          progress=not args.no_progress, init=args.init, first_stage=args.first_stage).run()
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return InputError.exit_code

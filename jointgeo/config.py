@@ -219,10 +219,17 @@ class OptimConfig:
     #: PoseNet first learns the forward motion against the constant depth, then the depth gains
     #: structure (jointgeo/nets/depth_decoder.py says why the initial depth is constant).
     depth_frozen_iterations: int = 200
+    #: Over the first N iterations of each stage after the first, every λ moves linearly from the
+    #: previous stage's value to this stage's. Not in the paper. Measured here (CPU hour, switched
+    #: on at once): λ_c^df = 1 meets an Adam state tuned to stage 1's small gradients; within 30
+    #: iterations the flow fell to zero and the depth to a constant (validation EPE 3.27 → 6.29 px,
+    #: AbsRel 0.29 → 0.63) — zero motion satisfies the depth-flow consistency exactly.
+    weight_ramp_iterations: int = 2000
 
     def __post_init__(self):
         _require(self.lr > 0 and self.batch_size >= 1, "optim.lr must be > 0 and optim.batch_size >= 1")
         _require(self.depth_frozen_iterations >= 0, "optim.depth_frozen_iterations must be >= 0")
+        _require(self.weight_ramp_iterations >= 0, "optim.weight_ramp_iterations must be >= 0")
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ size and DistributedDataParallel averages the gradients; rank 0 alone logs, vali
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -135,10 +136,15 @@ class Trainer:
         resume: continue from ``out_dir/checkpoint.pt`` (an error if there is none, or if its config
             differs from ``config``).
         progress: show the tqdm bar (stderr).
+        init: start the networks from this checkpoint's weights (fine-tuning, e.g. the shipped
+            weights on your own data; fresh optimiser); it is recorded in every checkpoint.
+        first_stage: begin the schedule at this stage (the global iteration count starts after the
+            stages skipped, so the lr schedule and the λ ramp see where they are).
     """
 
     def __init__(self, config: TrainConfig, out_dir: str | Path, device: str | torch.device = "cpu",
-                 resume: bool = False, progress: bool = True):
+                 resume: bool = False, progress: bool = True, init: str | Path | None = None,
+                 first_stage: str | None = None):
         device = torch.device(device)
         if device.type == "cuda" and not torch.cuda.is_available():
             raise InputError("--device cuda was asked for but no CUDA device is available", "use --device cpu")
@@ -176,7 +182,18 @@ class Trainer:
         self.stage_index = 0
         self.stage_iteration = 0
         self.validation_records: list[dict] = []
+        self.init_info = None
+        if ckpt is None and init is not None:
+            self.init_info = self._load_init(init)
+        if ckpt is None and first_stage is not None:
+            names = [st.name for st in config.stages]
+            if first_stage not in names:
+                raise InputError(f"--first-stage {first_stage!r} is not a stage of the config",
+                                 f"choose one of {', '.join(names)}")
+            self.stage_index = names.index(first_stage)
+            self.iteration = sum(st.iterations for st in config.stages[:self.stage_index])
         if ckpt is not None:
+            self.init_info = ckpt.get("init")
             for name in ("depth", "pose", "flow"):
                 getattr(self.model, name).load_state_dict(ckpt["models"][name])
             self.optimizer.load_state_dict(ckpt["optimizer"])
@@ -189,6 +206,19 @@ class Trainer:
         self._writer = None
         self._t0 = time.time()
         self._elapsed_before = float(ckpt.get("elapsed_s", 0.0)) if ckpt is not None else 0.0
+
+    def _load_init(self, path) -> dict:
+        init = load_checkpoint(path)
+        arch = (init.get("architecture") or {}).get("model")
+        if arch is not None and json.dumps(arch, sort_keys=True) != json.dumps(self.model_config, sort_keys=True):
+            raise InputError(f"--init {path}: its architecture differs from the config's model",
+                             "use the model preset the checkpoint was trained with")
+        for name in ("depth", "pose", "flow"):
+            state = {k: (v.float() if v.is_floating_point() else v) for k, v in init["models"][name].items()}
+            getattr(self.model, name).load_state_dict(state)
+        return {"path": str(path), "iteration": init.get("iteration"), "stage": init.get("stage"),
+                "elapsed_s": init.get("elapsed_s"), "machine": init.get("machine"),
+                "validation": init.get("validation"), "data": init.get("data")}
 
     # --- outputs --------------------------------------------------------------------------------
     def _prepare_outputs(self, resumed: bool) -> None:
@@ -239,6 +269,7 @@ class Trainer:
             "validation": self.validation_records,
             "elapsed_s": self._elapsed(),
             "machine": _machine(self.device),
+            "init": self.init_info,
         }
         if with_optimizer:
             payload["optimizer"] = self.optimizer.state_dict()
@@ -277,10 +308,10 @@ class Trainer:
     def run(self) -> dict:
         """Train to the end of the schedule; returns ``{"iterations", "validation", "iter_per_s", ...}``."""
         cfg = self.config
-        resumed = self.iteration > 0 or self.stage_index > 0 or bool(self.validation_records)
+        resumed = bool(self.validation_records) or (self.out_dir / CHECKPOINT_NAME).exists()
         self._prepare_outputs(resumed)
         if not self.validation_records:
-            self._validate("untrained")
+            self._validate("untrained" if self.init_info is None else "initial")
         total = cfg.total_iterations
         bar = tqdm(total=total, initial=self.iteration, desc="vo-train", unit="it", file=sys.stderr,
                    disable=not self.progress, dynamic_ncols=True)
@@ -334,6 +365,17 @@ class Trainer:
                 "iter_per_s": done / max(time.time() - run_start_time, 1e-9),
                 "checkpoint": str(self.out_dir / CHECKPOINT_NAME)}
 
+    def _stage_weights(self, stage):
+        """λ of this iteration: the stage's, ramped from the previous stage's over
+        ``optim.weight_ramp_iterations`` (see :class:`jointgeo.config.OptimConfig`)."""
+        ramp = stage.optim.weight_ramp_iterations
+        if stage.index == 0 or ramp <= 0 or self.stage_iteration >= ramp:
+            return stage.loss.weights
+        before = self.config.stage(stage.index - 1).loss.weights
+        a = (self.stage_iteration + 1) / ramp
+        return dataclasses.replace(stage.loss.weights, **{
+            name: (1 - a) * getattr(before, name) + a * getattr(stage.loss.weights, name) for name in TERM_NAMES})
+
     def _step(self, stage) -> dict[str, float]:
         cfg = self.config
         lr = learning_rate(stage.optim.lr, self.iteration, stage.optim.lr_milestones, stage.optim.lr_gamma)
@@ -344,7 +386,7 @@ class Trainer:
         images = batch["images"].unbind(1)
         pred = self.train_model(batch["net_images"])
         g = torch.Generator().manual_seed(_seed_for(cfg.seed, self.iteration, self.dist.rank, 3))
-        out = total_loss(images, batch["K"], pred, stage.loss, stage.loss.weights,
+        out = total_loss(images, batch["K"], pred, stage.loss, self._stage_weights(stage),
                          use_dynamic_mask=stage.loss.dynamic_mask, generator=g)
         if not torch.isfinite(out.total):
             raise FloatingPointError(f"non-finite total loss at iteration {self.iteration} "

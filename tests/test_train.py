@@ -303,7 +303,8 @@ TINY = {
     "data": {"width": 96, "height": 48, "sources": [{"synthetic": {"seed": 0, "num_frames": 8}}],
              "static_flow_px": 0.0},
     "validation": {"sources": [{"synthetic": {"seed": 1000, "num_frames": 3}}], "max_triplets": 1},
-    "optim": {"lr": 2.0e-4, "batch_size": 2, "depth_frozen_iterations": 2},
+    "optim": {"lr": 2.0e-4, "batch_size": 2, "depth_frozen_iterations": 2,
+              "weight_ramp_iterations": 2},
     "log": {"every": 1, "checkpoint_every": 3, "keep_stage_checkpoints": False, "tensorboard": False},
     "stages": [
         {"name": "independent", "iterations": 6, "loss": {"dynamic_mask": False, "weights": PAPER_LAMBDAS[0]}},
@@ -522,3 +523,38 @@ def test_model_card_refuses_a_missing_checkpoint(tmp_path, capsys):
 
     assert model_card(["--checkpoint", str(tmp_path / "none.pt"), "--out", str(tmp_path)]) == 2
     assert "checkpoint not found" in capsys.readouterr().err
+
+
+def test_stage_weights_ramp_in_from_the_previous_stage(tmp_path):
+    trainer = Trainer(tiny_config(), tmp_path / "ramp", progress=False)
+    joint = trainer.config.stage(1)
+    assert joint.optim.weight_ramp_iterations == 2
+    ramped = []
+    for k in range(3):
+        trainer.stage_iteration = k
+        ramped.append(trainer._stage_weights(joint).depth_flow_consistency)
+    assert ramped == [0.5, 1.0, 1.0]  # λ_c^df: 0 in stage 1 → 1 over two iterations
+    trainer.stage_iteration = 0
+    assert trainer._stage_weights(trainer.config.stage(0)) == trainer.config.stage(0).loss.weights
+
+
+def test_init_and_first_stage_continue_from_a_stage_checkpoint(tiny_run, tmp_path):
+    reference, _ = tiny_run
+    ckpt = load_checkpoint(reference / "checkpoint.pt")
+    out = tmp_path / "continued"
+    assert vo_train(["--config", str(_tiny_yaml(tmp_path)), "--out", str(out), "--init",
+                     str(reference / "checkpoint.pt"), "--first-stage", "joint", "--no-progress"]) == 0
+    lines = read_metrics(out)
+    assert lines[0]["label"] == "initial" and lines[0]["iteration"] == 6
+    assert [r["stage"] for r in lines if r["kind"] == "train"] == ["joint"] * 2 + ["epipolar"] * 2
+    final = load_checkpoint(out / "checkpoint.pt")
+    assert final["iteration"] == 10 and final["init"]["path"] == str(reference / "checkpoint.pt")
+    assert final["init"]["iteration"] == ckpt["iteration"]
+    with pytest.raises(InputError, match="first-stage"):
+        Trainer(tiny_config(), tmp_path / "bad", progress=False, first_stage="fourth")
+
+
+def _tiny_yaml(tmp_path) -> Path:
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(tiny_config().to_dict(), sort_keys=False))
+    return path

@@ -66,6 +66,7 @@ optim:
   grad_clip: 0.0           # 0: off
   depth_frozen_iterations: 200   # DepthNet fixed at its constant initial depth while PoseNet
                                  # learns the motion first (from scratch; see jointgeo/config.py)
+  weight_ramp_iterations: 2000   # each stage's new λ ramped in from the previous stage's (config.py)
 
 log:
   every: 10                # metrics.jsonl line every N iterations (averaged over them)

@@ -35,6 +35,7 @@ optim:
   lr: 2.0e-4               # twice the paper's: a short run
   batch_size: 4
   depth_frozen_iterations: 80  # measured: PoseNet's forward motion is learnt by ~50 (jointgeo/config.py)
+  weight_ramp_iterations: 100  # half of stage 2: at once, λ_c^df = 1 collapsed flow and depth in 30 its
 
 log:
   every: 10

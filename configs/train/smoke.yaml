@@ -25,6 +25,7 @@ optim:
   lr: 2.0e-4
   batch_size: 2
   depth_frozen_iterations: 4   # a fifth of the run, as the CPU hour's 80 of its first stage
+  weight_ramp_iterations: 2
 
 log:
   every: 1
