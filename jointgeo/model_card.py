@@ -96,7 +96,7 @@ def _comparison_rows(path: Path) -> list[dict]:
 
 
 def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, unseen: dict[str, dict],
-                      comparison: list[dict] | None = None, source: str = "") -> str:
+                      comparison: list[dict] | None = None, source: str = "", note: str = "") -> str:
     """The model card (Markdown) of a checkpoint dict (``load_checkpoint``'s) and its unseen scores."""
     cfg = ckpt.get("config") or {}
     arch = ckpt.get("architecture") or {}
@@ -158,13 +158,27 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
             lines.append(f"| {name} | {which} | {res['triplets']} | "
                          + " | ".join(_fmt(scores.get(k)) for k, _ in _METRICS) + " |")
     if comparison:
-        keys = [k for k in ("sequence", "method", "ate_m", "t_err_pct", "r_err_deg_per_100m", "ate5_mean",
-                            "fps") if k in comparison[0]]
+        cols = [("sequence", "sequence"), ("method", "method"), ("ate_rmse_m", "ATE [m]"),
+                ("rpe_rot_deg", "RPE rot [deg]"), ("snippet_ate_5_mean", "snippet ATE 5 [m]"),
+                ("t_err_pct", "t_err [%]"), ("r_err_deg_per_100m", "r_err [deg/100 m]"), ("fps", "fps")]
+
+        def cell(value):
+            try:
+                return f"{float(value):.3f}"
+            except (TypeError, ValueError):
+                return value or "n/a"
+
         lines += ["", "## Odometry with these weights (vo-eval suite)", "",
-                  "Trajectory ATE after the suite's alignment (see the suite's results.md for the protocol).", "",
-                  "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+                  "ATE: RMSE of positions after Sim(3) Umeyama alignment; RPE rot: mean rotation-vector "
+                  "angle over consecutive frames; snippet ATE 5: SfMLearner 5-frame windows; t_err/r_err: "
+                  "KITTI devkit 100-800 m segments (n/a: path too short). The suite's results.md has the "
+                  "full protocol and the classical methods on the same frames.", "",
+                  "| " + " | ".join(label for _, label in cols) + " |", "|" + "---|" * len(cols)]
         for r in comparison:
-            lines.append("| " + " | ".join(str(r.get(k, "")) for k in keys) + " |")
+            lines.append("| " + " | ".join(str(r.get(k, "")) if k in ("sequence", "method") else cell(r.get(k))
+                                           for k, _ in cols) + " |")
+    if note:
+        lines += ["", "## Why this checkpoint", "", note.strip()]
     lines += ["", "## Limits", "",
               f"Trained for {ckpt.get('iteration', '?')} iterations "
               f"({float(ckpt.get('elapsed_s', 0.0)) / 60:.0f} min) at {W}×{H}: far from the paper's "
@@ -181,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--name", default="default.pt", help="file name of the exported weights")
     p.add_argument("--data-root", default="../shared/data", help="folder holding kitti01_f000-050_gray")
     p.add_argument("--comparison", default=None, help="results.csv of a vo-eval suite run with these weights")
+    p.add_argument("--note", default=None, help="a Markdown file: why this checkpoint was chosen (added to the card)")
     p.add_argument("--max-mb", type=float, default=40.0, help="refuse to ship a larger file")
     args = p.parse_args(argv)
     try:
@@ -197,7 +212,9 @@ def main(argv: list[str] | None = None) -> int:
                              "ship a smaller model preset (lite)")
         unseen = unseen_metrics(weights, args.data_root)
         comparison = _comparison_rows(Path(args.comparison)) if args.comparison else None
-        card = render_model_card(load_checkpoint(weights), args.name, size, unseen, comparison, source=str(src))
+        note = Path(args.note).read_text() if args.note else ""
+        card = render_model_card(load_checkpoint(weights), args.name, size, unseen, comparison, source=str(src),
+                                 note=note)
         (out / "MODEL_CARD.md").write_text(card)
         (out / "unseen_metrics.json").write_text(json.dumps(unseen, indent=1, default=float))
     except InputError as err:

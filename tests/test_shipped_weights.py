@@ -1,9 +1,11 @@
 """The shipped weights (vo_app/weights/default.pt): they load by default, fit their metadata, and
 drive the learned and hybrid front ends on the real KITTI 00 frames and on the synthetic drive.
 
-The ATE bounds are set against what a broken pipeline gives on the same frames, computed here:
-a camera that never moves, and the straight-line constant-velocity guess (the motion model every
-tracker falls back to). Protocol: ATE RMSE after Sim(3) Umeyama alignment (tests/vo_accuracy.py).
+The ATE bounds: a twentieth of what a camera that never moves scores on the same frames (computed
+here), and an absolute bound about twice what the shipped weights measured (2 % of the path). Note
+that Sim(3) alignment forgives much on a near-straight drive: the true path played backwards
+aligns to 0.52 m on these KITTI frames, so these bounds catch a broken pipeline (lost tracking,
+no scale chain, wrong motions), not a mediocre one — the comparison table says how good it is. Protocol: ATE RMSE after Sim(3) Umeyama alignment (tests/vo_accuracy.py).
 """
 
 import numpy as np
@@ -20,6 +22,11 @@ from vo_accuracy import ate_sim3_m, path_length_m
 
 pytestmark = pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights in this checkout")
 
+# Measured with the shipped weights (MODEL_CARD.md): KITTI 00 frames 0-79 learned 0.58 m, hybrid 0.69 m;
+# synthetic seed 2024 learned 0.57 m, hybrid 0.62 m. A still camera scores 22.0 m / 17.4 m.
+ATE_BOUND_KITTI00 = {"learned": 1.5, "hybrid": 1.5}
+ATE_BOUND_SYNTHETIC = {"learned": 1.2, "hybrid": 1.2}
+
 
 @pytest.fixture(scope="module", autouse=True)
 def one_torch_thread():
@@ -29,14 +36,9 @@ def one_torch_thread():
     torch.set_num_threads(before)
 
 
-def _broken_levels(gt: np.ndarray) -> dict[str, float]:
-    still = np.repeat(np.eye(4)[None], len(gt), axis=0)
-    straight = still.copy()
-    step = np.linalg.norm(gt[-1, :3, 3] - gt[0, :3, 3]) / (len(gt) - 1)
-    straight[:, 2, 3] = step * np.arange(len(gt))  # straight ahead along the first camera's z
-    # A still camera has no extent to align: Umeyama's scale collapses it onto the centroid.
-    centroid_err = float(np.sqrt(np.mean(np.sum((gt[:, :3, 3] - gt[:, :3, 3].mean(0)) ** 2, axis=1))))
-    return {"still": centroid_err, "straight": ate_sim3_m(straight, gt)}
+def _still_camera_ate(gt: np.ndarray) -> float:
+    """ATE of a camera that never moves: Umeyama's scale collapses it onto the centroid."""
+    return float(np.sqrt(np.mean(np.sum((gt[:, :3, 3] - gt[:, :3, 3].mean(0)) ** 2, axis=1))))
 
 
 @pytest.fixture(scope="module")
@@ -72,10 +74,10 @@ def test_shipped_weights_track_real_kitti00(kitti00, name):
     frames, gt = kitti00
     result = registry.build_frontend(name, device="cpu").run(frames)
     assert result.posed_indices == list(range(len(frames)))
-    ate, broken = ate_sim3_m(result.poses, gt), _broken_levels(gt)
+    ate, still = ate_sim3_m(result.poses, gt), _still_camera_ate(gt)
     print(f"{name} KITTI 00 frames 0-{len(frames) - 1}: ATE {ate:.3f} m over {path_length_m(gt):.1f} m; "
-          f"broken: {broken}; notes {result.notes.get('counts')}")
-    assert ate < 0.5 * broken["still"]
+          f"still camera {still:.2f} m; notes {result.notes.get('counts')}")
+    assert ate < 0.05 * still
     assert ate < ATE_BOUND_KITTI00[name]
 
 
@@ -84,8 +86,8 @@ def test_shipped_weights_track_the_synthetic_drive(drive, name):
     frames, gt = drive
     result = registry.build_frontend(name, device="cpu").run(frames)
     assert result.posed_indices == list(range(len(frames)))
-    ate, broken = ate_sim3_m(result.poses, gt), _broken_levels(gt)
-    print(f"{name} synthetic seed 2024: ATE {ate:.3f} m over {path_length_m(gt):.1f} m; broken: {broken}; "
+    ate, still = ate_sim3_m(result.poses, gt), _still_camera_ate(gt)
+    print(f"{name} synthetic seed 2024: ATE {ate:.3f} m over {path_length_m(gt):.1f} m; still camera {still:.2f} m; "
           f"notes {result.notes.get('counts')}")
-    assert ate < 0.5 * broken["still"]
+    assert ate < 0.05 * still
     assert ate < ATE_BOUND_SYNTHETIC[name]

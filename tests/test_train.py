@@ -57,6 +57,8 @@ def test_presets_resolve_the_papers_three_stages(name):
     assert [s.name for s in cfg.stages] == ["independent", "joint", "epipolar"]
     for i, lam in enumerate(PAPER_LAMBDAS):
         stage = cfg.stage(i)
+        if name == "cpu_hour" and i > 0:  # λ_c^df = 0.1 (measured: 1 collapses a short run; cpu_hour.yaml)
+            lam = lam[:4] + [0.1] + lam[5:]
         assert stage.loss.weights.as_vector() == lam
         assert stage.loss.dynamic_mask == (i > 0)  # stage 1 trains the frameworks independently
         assert stage.optim.betas == (0.9, 0.999)

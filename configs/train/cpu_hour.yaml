@@ -45,9 +45,13 @@ stages:
   - name: independent
     iterations: 1200
     loss: {dynamic_mask: false, weights: [1.0, 1.0, 0.1, 0.01, 0.0, 10.0, 0.5, 0.0]}
+  # λ_c^df = 0.1, not the paper's 1: measured here, 1 (even ramped in over 100 iterations) dragged
+  # flow and depth to zero parallax by the end of stage 2 (validation EPE 3.27 -> 6.17 px, AbsRel
+  # 0.29 -> 0.63; pose kept): zero motion satisfies the depth-flow consistency exactly, and after an
+  # hour's stage 1 the two frameworks still disagree on 70 % of the pixels.
   - name: joint
     iterations: 200
-    loss: {weights: [1.0, 1.0, 0.1, 0.01, 1.0, 10.0, 0.5, 0.0]}
+    loss: {weights: [1.0, 1.0, 0.1, 0.01, 0.1, 10.0, 0.5, 0.0]}
   - name: epipolar
     iterations: 200
-    loss: {weights: [1.0, 1.0, 0.1, 0.01, 1.0, 10.0, 0.5, 0.1]}
+    loss: {weights: [1.0, 1.0, 0.1, 0.01, 0.1, 10.0, 0.5, 0.1]}
