@@ -31,13 +31,7 @@ from vo_accuracy import ate_sim3_m, path_length_m
 N_FRAMES = 50
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_torch_thread():
-    # Two cores shared by several processes: waiting OpenMP threads make inference ~10× slower.
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,6 @@ no scale chain, wrong motions), not a mediocre one — the comparison table says
 
 import numpy as np
 import pytest
-import torch
 
 from jointgeo.checkpoint import load_checkpoint
 from vo_app import registry
@@ -20,20 +19,12 @@ from vo_app.sources.synthetic import SyntheticSource
 from vo_app.synthetic import SyntheticConfig
 from vo_accuracy import ate_sim3_m, path_length_m
 
-pytestmark = pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights in this checkout")
+pytestmark = [pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights in this checkout"),
+              pytest.mark.usefixtures("one_torch_thread")]
 
 # Measured with the shipped weights (MODEL_CARD.md): KITTI 00 frames 0-79 learned 0.58 m, hybrid 0.69 m;
 # synthetic seed 2024 learned 0.57 m, hybrid 0.62 m. A still camera scores 22.0 m / 17.4 m.
-ATE_BOUND_KITTI00 = {"learned": 1.5, "hybrid": 1.5}
-ATE_BOUND_SYNTHETIC = {"learned": 1.2, "hybrid": 1.2}
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_torch_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+ATE_BOUND = {"kitti00": {"learned": 1.5, "hybrid": 1.5}, "drive": {"learned": 1.2, "hybrid": 1.2}}
 
 
 def _still_camera_ate(gt: np.ndarray) -> float:
@@ -70,24 +61,13 @@ def test_shipped_weights_fit_their_metadata_and_have_a_model_card():
 
 
 @pytest.mark.parametrize("name", ["learned", "hybrid"])
-def test_shipped_weights_track_real_kitti00(kitti00, name):
-    frames, gt = kitti00
+@pytest.mark.parametrize("data", ["kitti00", "drive"])
+def test_shipped_weights_track_real_kitti00_and_a_synthetic_drive(request, data, name):
+    frames, gt = request.getfixturevalue(data)
     result = registry.build_frontend(name, device="cpu").run(frames)
     assert result.posed_indices == list(range(len(frames)))
     ate, still = ate_sim3_m(result.poses, gt), _still_camera_ate(gt)
-    print(f"{name} KITTI 00 frames 0-{len(frames) - 1}: ATE {ate:.3f} m over {path_length_m(gt):.1f} m; "
+    print(f"{name} on {data} ({len(frames)} frames): ATE {ate:.3f} m over {path_length_m(gt):.1f} m; "
           f"still camera {still:.2f} m; notes {result.notes.get('counts')}")
     assert ate < 0.05 * still
-    assert ate < ATE_BOUND_KITTI00[name]
-
-
-@pytest.mark.parametrize("name", ["learned", "hybrid"])
-def test_shipped_weights_track_the_synthetic_drive(drive, name):
-    frames, gt = drive
-    result = registry.build_frontend(name, device="cpu").run(frames)
-    assert result.posed_indices == list(range(len(frames)))
-    ate, still = ate_sim3_m(result.poses, gt), _still_camera_ate(gt)
-    print(f"{name} synthetic seed 2024: ATE {ate:.3f} m over {path_length_m(gt):.1f} m; still camera {still:.2f} m; "
-          f"notes {result.notes.get('counts')}")
-    assert ate < 0.05 * still
-    assert ate < ATE_BOUND_SYNTHETIC[name]
+    assert ate < ATE_BOUND[data][name]
