@@ -135,11 +135,7 @@ class FrameStore:
         """``H×W×3`` uint8 RGB of position ``k``."""
         if self._images is not None:
             return self._images[k]
-        src = self.source
-        img = src._undistort(src._load(self.indices[k]))
-        if (img.shape[1], img.shape[0]) != self.size:
-            img = cv2.resize(img, self.size, interpolation=cv2.INTER_AREA)
-        return _rgb(img)
+        return _rgb(self.source.image(self.indices[k]))
 
     def extras(self, k: int) -> dict:
         """Ground-truth maps of position ``k`` (cached stores only; empty otherwise)."""

@@ -635,3 +635,15 @@ def test_factory_default_is_the_synthetic_drive():
     with pytest.raises(InputError) as err:
         open_source(fov=60)
     assert "--fov is not used with the synthetic drive" in one_line(err)
+
+
+def test_random_access_image_is_the_iterated_image(shared_data):
+    from vo_app.sources.factory import open_source
+
+    folder = shared_data / "kitti00_f000-150_gray"
+    src = open_source(images=folder, calib=folder / "calib_P0P1.txt", stride=3, max_frames=4, resize=(208, 64))
+    frames = list(src)
+    assert [f.index for f in frames] == [0, 3, 6, 9]
+    for f in frames:
+        assert np.array_equal(src.image(f.index), f.image)
+    assert src.image(9).shape[:2] == (64, 208)

@@ -10,6 +10,7 @@ Contract of every :class:`FrameSource`:
 * ``ground_truth()`` returns the N×4×4 ``T_world_cam`` of the yielded frames when the source has it
   (re-based so the first yielded frame is the identity), else None;
 * ``len(source)`` is the number of frames that will be yielded (best effort for video);
+* ``image(index)`` gives one frame's image as iteration would, by full-sequence index;
 * problems with the input raise :class:`~vo_app.errors.InputError` *before* the first frame.
 """
 
@@ -121,16 +122,26 @@ class FrameSource(ABC):
     def describe(self) -> dict:
         return {"source": self.name, "frames": len(self)}
 
+    def image(self, index: int) -> np.ndarray:
+        """The image of full-sequence frame ``index`` exactly as iteration yields it (undistorted,
+        resized), for random access (training samples): cheap for image folders and data sets, a
+        seek for video."""
+        return self._image(index, self.camera)
+
+    def _image(self, index: int, cam: Camera) -> np.ndarray:
+        img = self._undistort(self._load(index))
+        if self.options.resize is not None and (img.shape[1], img.shape[0]) != tuple(self.options.resize):
+            img = cv2.resize(img, self.options.resize, interpolation=cv2.INTER_AREA)
+        if (img.shape[1], img.shape[0]) != (cam.width, cam.height):
+            raise InputError(
+                f"{self.name}: frame {index} is {img.shape[1]}x{img.shape[0]} but the sequence is {cam.width}x{cam.height}",
+                "all frames of a sequence must have one size (or pass --resize WxH)")
+        return img
+
     def __iter__(self) -> Iterator[Frame]:
         cam = self.camera
         gt = self.ground_truth()
         for k, i in enumerate(self.indices):
-            img = self._undistort(self._load(i))
-            if self.options.resize is not None and (img.shape[1], img.shape[0]) != tuple(self.options.resize):
-                img = cv2.resize(img, self.options.resize, interpolation=cv2.INTER_AREA)
-            if (img.shape[1], img.shape[0]) != (cam.width, cam.height):
-                raise InputError(
-                    f"{self.name}: frame {i} is {img.shape[1]}x{img.shape[0]} but the sequence is {cam.width}x{cam.height}",
-                    "all frames of a sequence must have one size (or pass --resize WxH)")
+            img = self._image(i, cam)
             yield Frame(index=i, timestamp=self._timestamp(i), image=img, camera=cam,
                         T_world_cam=None if gt is None else gt[k], extras=self._extras(i))
