@@ -91,15 +91,6 @@ def iou(a: torch.Tensor, b: torch.Tensor) -> float:
 
 
 # Fixtures shared by test_masks.py and test_losses.py (imported there by name).
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One torch thread: on the shared 2-core test machine two threads spin on each other."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 @pytest.fixture(scope="module")
 def truth():
     """Exact synthetic ground truth of frame 15 at 416×128."""

@@ -14,8 +14,10 @@ from jointgeo.losses import (TERM_NAMES, depth_consistency_error, depth_flow_con
                              photometric_error, smoothness_loss, total_loss)
 from jointgeo.masks import validity_mask
 from jointgeo.train import JointNetworks
-from jointgeo_truth import one_thread, render_truth, truth, truth_predictions  # noqa: F401 (fixtures)
+from jointgeo_truth import render_truth, truth, truth_predictions  # noqa: F401 (fixtures)
 from vo_app.pose import pose_from_vector
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # tests/conftest.py
 
 
 

@@ -8,7 +8,9 @@ import torch
 from jointgeo.geometry import reproject, rigid_flow, warp_with_flow
 from jointgeo.losses import photometric_error
 from jointgeo.masks import dynamic_mask, flow_validity_mask, occlusion_masks, validity_mask
-from jointgeo_truth import iou, one_thread, render_truth, truth  # noqa: F401 (fixtures)
+from jointgeo_truth import iou, render_truth, truth  # noqa: F401 (fixtures)
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # tests/conftest.py
 
 
 

@@ -32,13 +32,7 @@ PAPER_LAMBDAS = ([1.0, 1.0, 0.1, 0.01, 0.0, 10.0, 0.5, 0.0],
                  [1.0, 1.0, 0.1, 0.01, 1.0, 10.0, 0.5, 0.1])
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One torch thread: on the shared 2-core test machine two threads spin on each other."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # tests/conftest.py
 
 
 # --- config -------------------------------------------------------------------------------------
