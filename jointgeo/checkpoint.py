@@ -86,7 +86,8 @@ def load_networks(path: str | Path, device: str | torch.device = "cpu"):
     """``(depth_net, pose_net, flow_net, metadata)`` in ``eval()`` mode, float32, on ``device``.
 
     ``metadata``: ``architecture`` (model sections, ``input_size`` [W, H] the networks were trained
-    at), ``iteration``, ``stage``, ``data``, ``validation`` and ``config`` of the run. The networks
+    at), ``iteration``, ``stage``, ``data``, ``validation``, ``config``, ``elapsed_s`` and ``machine``
+    of the run. The networks
     are rebuilt from the stored model sections and the weights must fit them exactly.
     """
     from .factory import build_networks
@@ -104,7 +105,8 @@ def load_networks(path: str | Path, device: str | torch.device = "cpu"):
             raise InputError(f"{path}: the {name} weights do not fit the stored architecture "
                              f"({str(err).splitlines()[0]})", "the file is damaged or from another version") from None
         nets[name].to(device).eval()
-    meta = {k: ckpt.get(k) for k in ("architecture", "iteration", "stage", "data", "validation", "config")}
+    meta = {k: ckpt.get(k) for k in ("architecture", "iteration", "stage", "data", "validation", "config",
+                                     "elapsed_s", "machine")}
     return nets["depth"], nets["pose"], nets["flow"], meta
 
 

@@ -39,7 +39,7 @@ from tqdm import tqdm
 
 from vo_app.errors import InputError
 
-from .checkpoint import load_checkpoint, save_checkpoint
+from .checkpoint import load_checkpoint, load_networks, save_checkpoint
 from .config import TrainConfig
 from .data import TripletDataset
 from .factory import build_networks
@@ -208,17 +208,16 @@ class Trainer:
         self._elapsed_before = float(ckpt.get("elapsed_s", 0.0)) if ckpt is not None else 0.0
 
     def _load_init(self, path) -> dict:
-        init = load_checkpoint(path)
-        arch = (init.get("architecture") or {}).get("model")
-        if arch is not None and json.dumps(arch, sort_keys=True) != json.dumps(self.model_config, sort_keys=True):
+        # load_networks rebuilds the checkpoint's own architecture (one-line errors for a damaged or
+        # foreign file, float16 exports cast back); it must be the one this config trains.
+        *nets, meta = load_networks(path)
+        if json.dumps(meta["architecture"]["model"], sort_keys=True) != json.dumps(self.model_config, sort_keys=True):
             raise InputError(f"--init {path}: its architecture differs from the config's model",
                              "use the model preset the checkpoint was trained with")
-        for name in ("depth", "pose", "flow"):
-            state = {k: (v.float() if v.is_floating_point() else v) for k, v in init["models"][name].items()}
-            getattr(self.model, name).load_state_dict(state)
-        return {"path": str(path), "iteration": init.get("iteration"), "stage": init.get("stage"),
-                "elapsed_s": init.get("elapsed_s"), "machine": init.get("machine"),
-                "validation": init.get("validation"), "data": init.get("data")}
+        for name, net in zip(("depth", "pose", "flow"), nets):
+            getattr(self.model, name).load_state_dict(net.state_dict())
+        return {"path": str(path), **{k: meta.get(k) for k in ("iteration", "stage", "elapsed_s", "machine",
+                                                               "validation", "data")}}
 
     # --- outputs --------------------------------------------------------------------------------
     def _prepare_outputs(self, resumed: bool) -> None:
