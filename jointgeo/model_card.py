@@ -85,8 +85,12 @@ def unseen_metrics(checkpoint: str | Path, data_root: str | Path | None = None,
     return results
 
 
-def _fmt(value) -> str:
-    return "–" if value is None else f"{value:.3f}"
+def _fmt(value, missing: str = "–") -> str:
+    """A metric to 3 decimals (a number, or a number read from a CSV cell); ``missing`` otherwise."""
+    try:
+        return f"{float(value):.3f}"
+    except (TypeError, ValueError):
+        return value or missing
 
 
 def _comparison_rows(path: Path) -> list[dict]:
@@ -161,13 +165,6 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
         cols = [("sequence", "sequence"), ("method", "method"), ("ate_rmse_m", "ATE [m]"),
                 ("rpe_rot_deg", "RPE rot [deg]"), ("snippet_ate_5_mean", "snippet ATE 5 [m]"),
                 ("t_err_pct", "t_err [%]"), ("r_err_deg_per_100m", "r_err [deg/100 m]"), ("fps", "fps")]
-
-        def cell(value):
-            try:
-                return f"{float(value):.3f}"
-            except (TypeError, ValueError):
-                return value or "n/a"
-
         lines += ["", "## Odometry with these weights (vo-eval suite)", "",
                   "ATE: RMSE of positions after Sim(3) Umeyama alignment; RPE rot: mean rotation-vector "
                   "angle over consecutive frames; snippet ATE 5: SfMLearner 5-frame windows; t_err/r_err: "
@@ -175,7 +172,7 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
                   "full protocol and the classical methods on the same frames.", "",
                   "| " + " | ".join(label for _, label in cols) + " |", "|" + "---|" * len(cols)]
         for r in comparison:
-            lines.append("| " + " | ".join(str(r.get(k, "")) if k in ("sequence", "method") else cell(r.get(k))
+            lines.append("| " + " | ".join(str(r.get(k, "")) if k in ("sequence", "method") else _fmt(r.get(k), "n/a")
                                            for k, _ in cols) + " |")
     if note:
         lines += ["", "## Why this checkpoint", "", note.strip()]
