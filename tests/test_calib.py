@@ -139,7 +139,14 @@ def test_projection_with_rotation_is_decomposed():
     ("this is not a calibration\n", "cannot parse"),
     ("1 2 3\n4 5\n", "cannot parse"),
     ("0 0 0\n0 0 0\n0 0 1\n", "singular"),
-    ("-500 0 320\n0 500 240\n0 0 1\n", "singular"),
+    ("-500 0 320\n0 500 240\n0 0 1\n", "focal lengths must be positive"),
+    ("500 0 320\n0 -500 240\n0 0 1\n", "focal lengths must be positive"),
+    # K[2,2] != 1 is refused (not silently used, not normalised): the file says which entry.
+    ("500 0 320\n0 500 240\n0 0 2\n", "bottom row [0 0 2]"),
+    ("500 0 320\n0 500 240\n0.1 0 1\n", "bottom row [0.1 0 1]"),
+    # A principal point far outside the 640x480 image: another camera's or a typo.
+    ("500 0 3200\n0 500 240\n0 0 1\n", "principal point (3200, 240) lies far outside"),
+    ("500 0 320\n0 500 -400\n0 0 1\n", "principal point (320, -400) lies far outside"),
     ("P0: " + " ".join(["0"] * 12) + "\n", "singular"),
     ("P0: 1 2 3\n", "expected 12"),
 ])
@@ -150,6 +157,10 @@ def test_bad_calibration_files(tmp_path, content, needle):
         load_camera(path, 0, (640, 480))
     msg = one_line(err)
     assert needle in msg and str(path) in msg
+    if "principal point" in needle:  # needs the image size: checked when the source knows it
+        with pytest.raises(InputError, match="far outside"):
+            camera_spec(calib=path)(640, 480)
+        return
     with pytest.raises(InputError):  # camera_spec validates before any frame is read
         camera_spec(calib=path)
 
@@ -231,3 +242,128 @@ def test_undistorter_moves_pixels_to_the_pinhole_position(shared_data):
         assert np.hypot(centre[0] - target[0], centre[1] - target[1]) < 0.5, (target, centre, (ud, vd))
     assert np.hypot(*np.subtract(_distort(cam.K, cam.dist, (120.0, 90.0)), (120.0, 90.0))) > 20
     assert not Undistorter(cam.undistorted()).active
+
+
+# --- issue 12: distortion models, non-numeric entries, unreadable files ----------------------------
+
+FISHEYE_YAML = """%YAML:1.0
+image_width: 640
+image_height: 480
+camera_matrix: !!opencv-matrix
+  rows: 3
+  cols: 3
+  dt: d
+  data: [280.0, 0.0, 320.0, 0.0, 280.0, 240.0, 0.0, 0.0, 1.0]
+distortion_model: equidistant
+distortion_coefficients: [-0.01, 0.02, -0.005, 0.001]
+"""
+
+
+def _distort_equidistant(K, dist, uv):
+    """Raw pixel of an undistorted pixel, equidistant (Kannala-Brandt / OpenCV fisheye) written out."""
+    k1, k2, k3, k4 = dist
+    x = (uv[0] - K[0, 2]) / K[0, 0]
+    y = (uv[1] - K[1, 2]) / K[1, 1]
+    r = np.hypot(x, y)
+    th = np.arctan(r)
+    th_d = th * (1 + k1 * th ** 2 + k2 * th ** 4 + k3 * th ** 6 + k4 * th ** 8)
+    s = th_d / r
+    return K[0, 0] * x * s + K[0, 2], K[1, 1] * y * s + K[1, 2]
+
+
+def _dot_centre(undistort, shape, raw_uv):
+    raw = np.zeros(shape, np.uint8)
+    cv2.circle(raw, (int(round(raw_uv[0] * 16)), int(round(raw_uv[1] * 16))), 3 * 16, 255, -1, cv2.LINE_AA, shift=4)
+    out = undistort(raw).astype(np.float64)
+    v, u = np.mgrid[: out.shape[0], : out.shape[1]]
+    return np.sum(u * out) / out.sum(), np.sum(v * out) / out.sum()
+
+
+@pytest.mark.parametrize("key", ["equidistant", "fisheye"])
+def test_fisheye_yaml_is_undistorted_with_the_fisheye_model(tmp_path, key):
+    path = tmp_path / "fisheye.yaml"
+    path.write_text(FISHEYE_YAML.replace("equidistant", key))
+    cam = load_camera(path)
+    assert cam.dist_model == "equidistant" and cam.dist.tolist() == [-0.01, 0.02, -0.005, 0.001]
+    undistort = Undistorter(cam)
+    assert undistort.describe() == {"model": "equidistant", "coefficients": [-0.01, 0.02, -0.005, 0.001],
+                                    "undistorted": True}
+    for target in [(60.0, 50.0), (500.0, 400.0), (330.0, 250.0)]:
+        raw_uv = _distort_equidistant(cam.K, cam.dist, target)
+        centre = _dot_centre(undistort, (480, 640), raw_uv)
+        assert np.hypot(centre[0] - target[0], centre[1] - target[1]) < 0.5, (target, centre)
+    # Applied as radial-tangential (the old behaviour) the same corner dot lands tens of pixels off.
+    raw_uv = _distort_equidistant(cam.K, cam.dist, (60.0, 50.0))
+    assert np.hypot(raw_uv[0] - 60.0, raw_uv[1] - 50.0) > 20
+
+
+@pytest.mark.parametrize("model", ["omni", "fov", "double_sphere"])
+def test_unsupported_distortion_model_is_refused(tmp_path, model):
+    path = tmp_path / "cam.yaml"
+    path.write_text(FISHEYE_YAML.replace("equidistant", model))
+    with pytest.raises(InputError) as err:
+        load_camera(path)
+    msg = one_line(err)
+    assert f"distortion model {model!r} is not supported" in msg and str(path) in msg
+    with pytest.raises(InputError):  # before any frame
+        camera_spec(calib=path)
+
+
+def test_euroc_style_equidistant_yaml(tmp_path):
+    path = tmp_path / "sensor.yaml"
+    path.write_text("camera_model: pinhole\nintrinsics: [190.0, 190.0, 254.0, 256.0]\n"
+                    "distortion_model: equidistant\ndistortion_coefficients: [0.003, 0.002, -0.001, 0.0004]\n"
+                    "resolution: [512, 512]\n")
+    cam = load_camera(path)
+    assert cam.dist_model == "equidistant" and cam.size == (512, 512)
+    path.write_text(path.read_text().replace("[0.003, 0.002, -0.001, 0.0004]", "[0.003, 0.002, -0.001]"))
+    with pytest.raises(InputError, match="takes 4 coefficients"):
+        load_camera(path)
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ("data: [280.0, 0.0, 320.0", "data: [280.0, 0.0, abc", "camera_matrix"),
+    ("[-0.01, 0.02, -0.005, 0.001]", "[-0.01, x2, -0.005, 0.001]", "distortion_coefficients"),
+    ("image_width: 640", "image_width: wide", "image_width"),
+    ("rows: 3", "rows: three", None),  # the tag's own fields are not used; data decides
+])
+def test_non_numeric_yaml_entry_names_file_and_key(tmp_path, old, new, key):
+    path = tmp_path / "cam.yaml"
+    path.write_text(FISHEYE_YAML.replace(old, new))
+    if key is None:
+        assert load_camera(path).fx == 280.0
+        return
+    for call in (lambda: load_camera(path), lambda: camera_spec(calib=path)):
+        with pytest.raises(InputError) as err:
+            call()
+        msg = one_line(err)
+        assert str(path) in msg and key in msg and "non-numeric" in msg
+
+
+def test_non_numeric_euroc_intrinsics(tmp_path):
+    path = tmp_path / "sensor.yaml"
+    path.write_text("intrinsics: [458.6, 457.3, cu, 248.4]\nresolution: [752, 480]\n")
+    with pytest.raises(InputError) as err:
+        load_camera(path)
+    msg = one_line(err)
+    assert "intrinsics" in msg and "'cu'" in msg and str(path) in msg
+
+
+@pytest.mark.parametrize("name, text", [("K.txt", "500 0 320\n0 500 240\n0 0 1\n"), ("cam.yaml", FISHEYE_YAML)])
+def test_unreadable_calibration_is_one_line(tmp_path, monkeypatch, name, text):
+    from pathlib import Path
+
+    path = tmp_path / name
+    path.write_text(text)
+    real = Path.read_text
+
+    def denied(self, *a, **k):
+        if self == path:
+            raise PermissionError(13, "Permission denied", str(self))
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(Path, "read_text", denied)
+    with pytest.raises(InputError) as err:
+        camera_spec(calib=path)
+    msg = one_line(err)
+    assert "permission denied" in msg and str(path) in msg and "chmod" in msg

@@ -30,12 +30,12 @@ from typing import Callable, Union
 
 import numpy as np
 
-from .camera import Camera
+from .camera import Camera, check_intrinsics
 from .errors import InputError
 
 __all__ = [
     "load_camera", "read_calibration", "resolve_camera", "fit_to_image", "camera_spec", "CameraSpec", "fov_warning",
-    "k_from_projection", "read_keyed_matrices", "parse_yaml", "Undistorter",
+    "k_from_projection", "read_keyed_matrices", "parse_yaml", "numbers", "Undistorter",
 ]
 
 #: A fixed camera, or a function building one once the image size is known (``--fov``, bare K).
@@ -75,7 +75,7 @@ def read_keyed_matrices(path: Path) -> dict[str, np.ndarray]:
     """``key: n1 n2 …`` lines → {key: float array}; lines whose values are not numbers
     (``calib_time: 09-Jan-2012 13:57:47``) are skipped."""
     out: dict[str, np.ndarray] = {}
-    for line in Path(path).read_text(errors="replace").splitlines():
+    for line in _read_text(path, "calibration").splitlines():
         key, sep, rest = line.partition(":")
         if not sep:
             continue
@@ -88,7 +88,7 @@ def read_keyed_matrices(path: Path) -> dict[str, np.ndarray]:
 
 def _numeric_rows(path: Path) -> list[list[float]] | None:
     rows = []
-    for line in Path(path).read_text(errors="replace").splitlines():
+    for line in _read_text(path, "calibration").splitlines():
         line = line.strip()
         if not line or line.startswith("#"):
             continue
@@ -100,18 +100,19 @@ def _numeric_rows(path: Path) -> list[list[float]] | None:
 
 
 def parse_yaml(path: Path) -> dict:
-    """Parse OpenCV-flavoured YAML (``%YAML:1.0`` header, ``!!opencv-matrix`` tags) with PyYAML."""
+    """Parse OpenCV-flavoured YAML (``%YAML:1.0`` header, ``!!opencv-matrix`` tags) with PyYAML.
+
+    ``!!opencv-matrix`` nodes stay mappings (``rows``, ``cols``, ``data``): their numbers are
+    converted where the key is known, so a non-numeric entry is reported by file and key.
+    """
     import yaml
 
     class _Loader(yaml.SafeLoader):
         pass
 
-    def _opencv_matrix(loader, node):
-        m = loader.construct_mapping(node, deep=True)
-        return np.array(m["data"], dtype=np.float64).reshape(int(m["rows"]), int(m["cols"]))
-
-    _Loader.add_constructor("tag:yaml.org,2002:opencv-matrix", _opencv_matrix)
-    text = Path(path).read_text(errors="replace")
+    _Loader.add_constructor("tag:yaml.org,2002:opencv-matrix",
+                            lambda loader, node: loader.construct_mapping(node, deep=True))
+    text = _read_text(path, "calibration")
     # OpenCV writes "%YAML:1.0", which is not a valid YAML directive for PyYAML.
     text = re.sub(r"^%YAML[: ]?1\.\d+\s*\n", "", text)
     try:
@@ -126,57 +127,117 @@ def parse_yaml(path: Path) -> dict:
     return data
 
 
-def _as_matrix(value, shape, what: str, path: Path) -> np.ndarray:
-    if isinstance(value, dict) and "data" in value:  # ROS camera_info / un-tagged OpenCV
+def _read_text(path: Path, what: str) -> str:
+    """The file's text; an unreadable file is an InputError naming it (not a PermissionError)."""
+    try:
+        return Path(path).read_text(errors="replace")
+    except PermissionError:
+        raise InputError(f"permission denied reading {what} file {path}",
+                         f"make it readable for this user (chmod u+r {path}) or pass a readable copy") from None
+
+
+def numbers(value, what: str, path: Path) -> np.ndarray:
+    """``value`` (a number, a list, or an OpenCV/ROS ``{data: [...]}`` mapping) as a float array;
+    anything non-numeric is an InputError naming the file and the key."""
+    if isinstance(value, dict) and "data" in value:  # ROS camera_info / OpenCV matrix node
         value = value["data"]
-    arr = np.asarray(value, dtype=np.float64)
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        flat = value if isinstance(value, (list, tuple)) else [value]
+        bad = next((v for v in np.ravel(np.asarray(flat, dtype=object)) if not _is_number(v)), value)
+        raise InputError(f"{path}: {what} holds a non-numeric value {bad!r}",
+                         f"write only numbers in {what} of the calibration file") from None
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{path}: {what} holds a non-finite value (nan/inf)", f"fix {what} in the calibration file")
+    return arr
+
+
+def _is_number(v) -> bool:
+    try:
+        float(v)
+        return not isinstance(v, bool)
+    except (TypeError, ValueError):
+        return False
+
+
+def _as_matrix(value, shape, what: str, path: Path) -> np.ndarray:
+    arr = numbers(value, what, path)
     if arr.size != int(np.prod(shape)):
         raise InputError(f"{path}: {what} has {arr.size} values, expected {int(np.prod(shape))}",
                          "fix the calibration file")
     return arr.reshape(shape)
 
 
-def _dist5(values, path: Path) -> np.ndarray:
-    d = np.asarray(values if not isinstance(values, dict) else values.get("data", []), dtype=np.float64).ravel()
+def _size(w, h, what: str, path: Path) -> tuple[int, int]:
+    wh = numbers([w, h], what, path)
+    if np.any(wh <= 0) or np.any(wh != np.round(wh)):
+        raise InputError(f"{path}: {what} {wh[0]:g}x{wh[1]:g} is not a positive whole image size",
+                         "fix the image size in the calibration file")
+    return int(wh[0]), int(wh[1])
+
+
+#: Names of the distortion models, as calibration tools write them → monovo's model (camera.DIST_MODELS).
+_DIST_MODEL_NAMES = {
+    "radial-tangential": "radtan", "radtan": "radtan", "plumb_bob": "radtan", "rational_polynomial": "radtan",
+    "none": "radtan", "equidistant": "equidistant", "fisheye": "equidistant", "kannala-brandt": "equidistant",
+    "kannala_brandt": "equidistant", "kb4": "equidistant",
+}
+
+
+def _distortion(data: dict, path: Path) -> tuple[np.ndarray, str]:
+    """(coefficients, model) of a calibration YAML; unsupported models are refused, never mis-applied."""
+    name = str(data.get("distortion_model", "radial-tangential")).strip().lower()
+    model = _DIST_MODEL_NAMES.get(name)
+    if model is None:
+        raise InputError(f"{path}: distortion model {name!r} is not supported",
+                         "monovo undistorts radial-tangential (plumb_bob) and equidistant (fisheye) lenses; "
+                         "undistort the images first and pass a calibration without distortion")
+    key = "distortion_coefficients" if "distortion_coefficients" in data else "dist_coeffs"
+    d = numbers(data.get(key, []), key, path).ravel()
+    if model == "equidistant":
+        if d.size != 4:
+            raise InputError(f"{path}: the equidistant (fisheye) model takes 4 coefficients k1..k4, got {d.size}",
+                             "write distortion_coefficients: [k1, k2, k3, k4]")
+        return d, model
     if d.size > 5 and np.any(d[5:] != 0):
         raise InputError(f"{path}: {d.size} distortion coefficients (rational model) are not supported",
                          "use the radial-tangential model (k1 k2 p1 p2 [k3])")
     out = np.zeros(5)
     out[: min(5, d.size)] = d[:5]
-    return out
+    return out, model
 
 
-def _camera_from_yaml(path: Path, data: dict, cam: int) -> tuple[np.ndarray, np.ndarray, tuple[int, int] | None]:
+def _camera_from_yaml(path: Path, data: dict, cam: int):
     if cam != 0:
         raise InputError(f"{path} holds one camera, but --cam {cam} was asked for",
                          "drop --cam or pass the calibration of that camera")
     if "camera_matrix" in data:
         K = _as_matrix(data["camera_matrix"], (3, 3), "camera_matrix", path)
-        dist = _dist5(data.get("distortion_coefficients", data.get("dist_coeffs", [])), path)
+        dist, model = _distortion(data, path)
         size = None
         if "image_width" in data and "image_height" in data:
-            size = (int(data["image_width"]), int(data["image_height"]))
-        return K, dist, size
+            size = _size(data["image_width"], data["image_height"], "image_width/image_height", path)
+        return K, dist, model, size
     if "intrinsics" in data:  # EuRoC / Kalibr-style sensor.yaml
         model = str(data.get("camera_model", "pinhole"))
-        dmodel = str(data.get("distortion_model", "radial-tangential"))
-        if model != "pinhole" or dmodel not in ("radial-tangential", "radtan", "plumb_bob"):
-            raise InputError(f"{path}: camera model {model}/{dmodel} is not supported",
-                             "monovo reads pinhole cameras with radial-tangential distortion")
+        if model != "pinhole":
+            raise InputError(f"{path}: camera model {model} is not supported",
+                             "monovo reads pinhole cameras (radial-tangential or equidistant distortion)")
         fu, fv, cu, cv = _as_matrix(data["intrinsics"], (4,), "intrinsics", path)
         K = np.array([[fu, 0.0, cu], [0.0, fv, cv], [0.0, 0.0, 1.0]])
-        dist = _dist5(data.get("distortion_coefficients", []), path)
+        dist, dmodel = _distortion(data, path)
         size = None
         if "resolution" in data:
             w, h = _as_matrix(data["resolution"], (2,), "resolution", path)
-            size = (int(w), int(h))
-        return K, dist, size
+            size = _size(w, h, "resolution", path)
+        return K, dist, dmodel, size
     raise InputError(f"{path} has neither camera_matrix nor intrinsics",
                      "pass an OpenCV/ROS camera YAML (camera_matrix, distortion_coefficients) "
                      "or a EuRoC sensor.yaml (intrinsics, distortion_coefficients)")
 
 
-def _camera_from_text(path: Path, cam: int) -> tuple[np.ndarray, np.ndarray, tuple[int, int] | None]:
+def _camera_from_text(path: Path, cam: int):
     keyed = read_keyed_matrices(path)
     kitti_keys = sorted(k for k in keyed if re.fullmatch(r"P\d", k))
     rect_keys = sorted(k for k in keyed if re.fullmatch(r"P_rect_\d\d", k))
@@ -189,12 +250,12 @@ def _camera_from_text(path: Path, cam: int) -> tuple[np.ndarray, np.ndarray, tup
         size = None
         if size_key in keyed and keyed[size_key].size == 2:
             size = (int(round(keyed[size_key][0])), int(round(keyed[size_key][1])))
-        return k_from_projection(P), np.zeros(5), size
+        return k_from_projection(P), np.zeros(5), "radtan", size
     if kitti_keys:  # KITTI odometry / object calib.txt
         key = f"P{cam}"
         if key not in keyed:
             raise InputError(f"{path} has no {key}", f"pick one of {', '.join(kitti_keys)} with --cam N")
-        return k_from_projection(_as_matrix(keyed[key], (3, 4), key, path)), np.zeros(5), None
+        return k_from_projection(_as_matrix(keyed[key], (3, 4), key, path)), np.zeros(5), "radtan", None
     rows = _numeric_rows(path)
     if not rows:
         raise InputError(f"cannot parse calibration {path}",
@@ -205,14 +266,14 @@ def _camera_from_text(path: Path, cam: int) -> tuple[np.ndarray, np.ndarray, tup
         if cam >= len(rows):
             raise InputError(f"{path} has {len(rows)} projection lines, so there is no camera {cam}",
                              f"use --cam 0..{len(rows) - 1}")
-        return k_from_projection(np.array(rows[cam])), np.zeros(5), None
+        return k_from_projection(np.array(rows[cam])), np.zeros(5), "radtan", None
     if cam != 0:
         raise InputError(f"{path} holds one camera matrix, but --cam {cam} was asked for",
                          "drop --cam or pass the calibration of that camera")
     if widths == {3} and len(rows) == 3:
-        return np.array(rows, dtype=np.float64), np.zeros(5), None
+        return np.array(rows, dtype=np.float64), np.zeros(5), "radtan", None
     if len(rows) == 1 and len(rows[0]) == 9:
-        return np.array(rows[0], dtype=np.float64).reshape(3, 3), np.zeros(5), None
+        return np.array(rows[0], dtype=np.float64).reshape(3, 3), np.zeros(5), "radtan", None
     raise InputError(f"cannot parse calibration {path}: {len(rows)} lines of {sorted(widths)} numbers",
                      "pass a KITTI calib.txt (P0: …), KITTI projection lines (12 numbers a line), "
                      "a 3×3 K as text, or an OpenCV/EuRoC YAML")
@@ -231,26 +292,32 @@ def fit_to_image(camera: Camera, width: int, height: int, what: str = "calibrati
 
 
 def read_calibration(path, cam: int = 0) -> tuple[np.ndarray, np.ndarray, tuple[int, int] | None]:
-    """``(K 3×3, dist (5,), (width, height) or None)`` as stored in a calibration file.
+    """``(K 3×3, dist, (width, height) or None)`` as stored in a calibration file.
 
-    K is checked (finite, non-singular, positive focal lengths) here, so every caller fails early.
+    K is checked (finite, bottom row 0 0 1, positive focal lengths) here, so every caller fails early.
     """
+    K, dist, _, size = _read(path, cam)
+    return K, dist, size
+
+
+def _read(path, cam: int):
+    """``(K, dist, distortion model, size or None)`` of a calibration file, K checked."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"calibration file not found: {path}", "check the --calib path")
     cam = 0 if cam is None else int(cam)
     if cam < 0:
         raise InputError(f"--cam must be >= 0, got {cam}")
-    head = path.read_bytes()[:4096].decode(errors="replace")
+    head = _read_text(path, "calibration")[:4096]
     if path.suffix.lower() in (".yaml", ".yml") or head.lstrip().startswith("%YAML"):
-        K, dist, size = _camera_from_yaml(path, parse_yaml(path), cam)
+        K, dist, model, size = _camera_from_yaml(path, parse_yaml(path), cam)
     else:
-        K, dist, size = _camera_from_text(path, cam)
+        K, dist, model, size = _camera_from_text(path, cam)
     try:
-        Camera(K=K, width=1, height=1, dist=dist)
+        check_intrinsics(K)
     except InputError as err:
         raise InputError(f"{path}: {err}") from None
-    return K, dist, size
+    return K, dist, model, size
 
 
 def load_camera(path, cam: int = 0, image_size: tuple[int, int] | None = None) -> Camera:
@@ -262,15 +329,24 @@ def load_camera(path, cam: int = 0, image_size: tuple[int, int] | None = None) -
             ``cam`` of bare projection lines); must be 0 for single-camera files.
         image_size: ``(width, height)`` of the images it will be used with. Needed for files that
             carry no size (KITTI); files with a size are fitted to it (:func:`fit_to_image`).
+
+    A principal point far outside the image is refused (:meth:`Camera.principal_point_problem`).
     """
-    K, dist, size = read_calibration(path, cam)
+    K, dist, model, size = _read(path, cam)
     if size is None:
         if image_size is None:
             raise InputError(f"{path} does not say the image size", "pass image_size=(width, height)")
         size = image_size
-    camera = Camera(K=K, width=int(size[0]), height=int(size[1]), dist=dist)
+    try:
+        camera = Camera(K=K, width=int(size[0]), height=int(size[1]), dist=dist, dist_model=model)
+    except InputError as err:
+        raise InputError(f"{path}: {err}") from None
     if image_size is not None:
         camera = fit_to_image(camera, int(image_size[0]), int(image_size[1]), what=str(path))
+    problem = camera.principal_point_problem()
+    if problem is not None:
+        raise InputError(f"{path}: {problem}",
+                         "check cx/cy in the calibration (and that it is for this camera and image size)")
     return camera
 
 
@@ -303,7 +379,8 @@ def resolve_camera(spec: CameraSpec | None, width: int, height: int, source: str
 
 
 class Undistorter:
-    """Remaps raw images of a radial-tangential camera to the pinhole camera with the same K.
+    """Remaps raw images of a distorted camera (radial-tangential or equidistant/fisheye) to the
+    pinhole camera with the same K; the maps are built once, here.
 
     Keeping K (rather than ``getOptimalNewCameraMatrix``) is what the EuRoC/TUM pipelines of ORB-SLAM
     and DSO-style peers feed their front ends; borders that map outside the raw image become black.
@@ -313,10 +390,14 @@ class Undistorter:
         import cv2
 
         self.camera = camera
-        self.active = bool(np.any(camera.dist != 0))
+        self.active = camera.distorted
         if self.active:
-            self._maps = cv2.initUndistortRectifyMap(camera.K, camera.dist, None, camera.K,
-                                                     (camera.width, camera.height), cv2.CV_16SC2)
+            size = (camera.width, camera.height)
+            if camera.dist_model == "equidistant":
+                self._maps = cv2.fisheye.initUndistortRectifyMap(camera.K, camera.dist.reshape(4, 1), np.eye(3),
+                                                                 camera.K, size, cv2.CV_16SC2)
+            else:
+                self._maps = cv2.initUndistortRectifyMap(camera.K, camera.dist, None, camera.K, size, cv2.CV_16SC2)
 
     def __call__(self, image: np.ndarray) -> np.ndarray:
         """H×W[×3] uint8 raw image → undistorted image of the same size."""
@@ -325,3 +406,8 @@ class Undistorter:
         import cv2
         return cv2.remap(image, self._maps[0], self._maps[1], interpolation=cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_CONSTANT)
+
+    def describe(self) -> dict:
+        """What summary.json records: the raw camera's model and coefficients, and that frames were remapped."""
+        return {"model": self.camera.dist_model if self.active else "none",
+                "coefficients": self.camera.dist.tolist(), "undistorted": self.active}
