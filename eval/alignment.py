@@ -65,7 +65,7 @@ class Alignment:
         return out
 
 
-def rebase_on(poses: np.ndarray, k: int) -> np.ndarray:
+def rebase_on(poses: np.ndarray, k: int, with_base: bool = False):
     """``inv(poses[k]) @ poses`` for N×4×4 ``T_world_cam``, with ``poses[k]``'s rotation projected
     onto SO(3) first so that the re-basing is an exactly rigid motion.
 
@@ -74,10 +74,13 @@ def rebase_on(poses: np.ndarray, k: int) -> np.ndarray:
     trajectory by ~1e-7, which moves evo's SE(3)/Sim(3) reference ATE (1.303450 m on KITTI 00 ORB) in
     the 6th decimal. A rigid re-basing leaves 6dof/7dof results exactly invariant, and relative poses
     (the devkit drift, RPE) are unchanged by any re-basing.
+
+    ``with_base`` also returns the rigid pose re-based on (to express results in the file's frame).
     """
     poses = np.asarray(poses, dtype=np.float64)
     first = make_pose(project_to_so3(poses[k][:3, :3]), poses[k][:3, 3])
-    return invert(first)[None] @ poses
+    out = invert(first)[None] @ poses
+    return (out, first) if with_base else out
 
 
 def least_squares_scale(p_gt: np.ndarray, p_est: np.ndarray) -> float:

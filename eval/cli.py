@@ -32,6 +32,7 @@ PROG = "vo-eval"
 
 def build_parser() -> argparse.ArgumentParser:
     from .alignment import ALIGN_MODES
+    from .single_plot import PLOT_MODES
 
     p = argparse.ArgumentParser(prog=PROG, description=(
         "Evaluate VO trajectories: KITTI devkit t_err/r_err, ATE, RPE and SfMLearner snippet ATE, each "
@@ -41,7 +42,15 @@ def build_parser() -> argparse.ArgumentParser:
     one.add_argument("--gt", type=Path, help="ground-truth trajectory (KITTI or TUM)")
     one.add_argument("--est", type=Path, help="estimated trajectory (KITTI 12/13 columns or TUM)")
     one.add_argument("--format", choices=["kitti", "tum"], help="file format of both (default: from the columns)")
-    one.add_argument("--json", type=Path, help="write the metrics as JSON here")
+    one.add_argument("--gt-times", type=Path, metavar="TIMES",
+                     help="timestamps of a KITTI --gt (sequences/NN/times.txt): pairs it with a TUM --est "
+                          "(e.g. ORB-SLAM keyframes) by time")
+    one.add_argument("--json", type=Path, help="write the metrics, the alignment (scale, rotation, translation) "
+                                                "and the thread count as JSON here")
+    one.add_argument("--plot", type=Path, metavar="OUT.png", help="draw the aligned estimate over ground truth")
+    one.add_argument("--plot-mode", choices=PLOT_MODES, default="xz",
+                     help="projection of --plot: xz (top-down for camera-convention poses such as KITTI; "
+                          "default), xy (top-down for TUM/EuRoC), yz or 3d")
     s = p.add_argument_group("suite")
     s.add_argument("--seq", nargs="+", metavar="NN", help="KITTI odometry sequences, e.g. 09 10")
     s.add_argument("--kitti", type=Path, metavar="ROOT", help="KITTI odometry root (sequences/NN, poses/NN.txt)")
@@ -56,6 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--align", choices=ALIGN_MODES, help="alignment before t_err/r_err, ATE, RPE (default from "
                    "configs/eval/metrics.yaml: 7dof)")
     p.add_argument("--metrics-config", type=Path, help="metrics YAML (default configs/eval/metrics.yaml)")
+    p.add_argument("--threads", type=int, metavar="N", help="torch and OpenCV threads (default: "
+                   "vo_app.threads' choice, half the cores, at most 4); recorded in the JSON and results")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -64,6 +75,11 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     args = build_parser().parse_args(argv)
     try:
+        if args.threads is not None and args.threads < 0:
+            raise InputError(f"--threads {args.threads} is negative", "pass --threads N with N >= 1 (0: the default)")
+        from vo_app.threads import configure_threads
+
+        args.threads = configure_threads(args.threads)  # once per command; the count is recorded
         if args.gt is not None or args.est is not None:
             return run_single(args)
         if args.suite is not None or args.seq is not None:
@@ -80,14 +96,21 @@ def main(argv: list[str] | None = None) -> int:
 def run_single(args) -> int:
     from .config import load_metrics_config
     from .evaluate import evaluate_trajectory
+    from .files import check_output_file, write_text_atomic
     from .report import metrics_table
     from .trajectory_files import match_files, read_for_eval
 
     if args.gt is None or args.est is None:
         raise InputError("one-trajectory mode needs both --gt and --est; nothing was computed", "pass both files")
+    for flag in ("json", "plot"):
+        if getattr(args, flag) is not None:
+            check_output_file(getattr(args, flag), f"--{flag}")
     cfg = load_metrics_config(args.metrics_config).with_align(args.align).trajectory
-    gt = read_for_eval(args.gt, args.format, role="ground truth")
+    gt = read_for_eval(args.gt, None if args.gt_times else args.format, role="ground truth", times=args.gt_times)
     est = read_for_eval(args.est, args.format, role="estimate")
+    if args.gt_times is not None and est.fmt != "tum":
+        raise InputError("--gt-times pairs a TUM estimate by time, but the estimate is KITTI (paired by frame)",
+                         "drop --gt-times")
     ev = evaluate_trajectory(match_files(gt, est, cfg.tum_max_time_diff_s), cfg)
     warnings = []
     if est.dropped_nonfinite:
@@ -100,8 +123,18 @@ def run_single(args) -> int:
     record = ev.to_json()
     if est.dropped_nonfinite:
         record["protocol"] = record["protocol"][:-1] + f"; {warnings[0]}."
+    record["alignment"] = ev.alignment_record()
+    record["threads"] = args.threads
+    if args.plot is not None:
+        if ev.est_aligned is None:
+            warnings.append(f"no plot written: {ev.not_computed.get('ate_rmse_m', 'alignment failed')}")
+        else:
+            from .single_plot import plot_aligned
+
+            plot_aligned(args.plot, ev, args.plot_mode, f"{Path(*args.est.parts[-2:])} against {Path(*args.gt.parts[-2:])}")
+            print(f"{PROG}: plot written to {args.plot}")
     if args.json is not None:
-        _write_json(args.json, record)
+        write_text_atomic(args.json, json.dumps(record, indent=2) + "\n", "--json")
         print(f"{PROG}: metrics written to {args.json}")
     for w in warnings:
         print(f"{PROG}: warning: {w}", file=sys.stderr)
@@ -109,14 +142,6 @@ def run_single(args) -> int:
         print(f"{PROG}: error: no metric could be computed", file=sys.stderr)
         return InputError.exit_code
     return 0
-
-
-def _write_json(path: Path, record: dict) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n")
-    tmp.replace(path)
 
 
 def _kitti_sequences(args) -> list:

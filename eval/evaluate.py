@@ -57,6 +57,9 @@ class TrajectoryEvaluation:
     est_aligned: np.ndarray | None = None
     grid_index: np.ndarray | None = None
     gt_path_length_m: float = 0.0
+    #: the rigid poses both were re-based on (ground truth at, and estimate of, the estimate's first frame)
+    gt_base: np.ndarray | None = None
+    est_base: np.ndarray | None = None
     snippet_source: str = "trajectory"
     config: TrajectoryMetricsConfig = field(default_factory=TrajectoryMetricsConfig)
 
@@ -79,6 +82,23 @@ class TrajectoryEvaluation:
         out.update(frames_evaluated=self.frames_evaluated, frames_missing=self.frames_missing,
                    align=self.align, protocol=protocol_sentence(self))
         return out
+
+    def alignment_record(self) -> dict | None:
+        """The fitted alignment for the JSON: as fitted (on the re-based trajectories) and composed into
+        the files' own frames, ``p_gt ≈ scale · rotation @ p_est + translation`` on positions as written."""
+        a = self.alignment
+        if a is None:
+            return None
+        Rg, tg = self.gt_base[:3, :3], self.gt_base[:3, 3]
+        Re, te = self.est_base[:3, :3], self.est_base[:3, 3]
+        R_f = Rg @ a.rotation @ Re.T
+        t_f = Rg @ a.translation - a.scale * R_f @ te + tg
+        return {"mode": a.mode, "scale": a.scale, "rotation": a.rotation.tolist(), "translation": a.translation.tolist(),
+                "frame": "both trajectories re-based on the estimate's first frame; p_aligned = scale * rotation @ p "
+                         "+ translation",
+                "in_file_frames": {"scale": a.scale, "rotation": R_f.tolist(), "translation": t_f.tolist(),
+                                   "definition": "p_gt ~ scale * rotation @ p_est + translation, positions as written "
+                                                 "in the two files"}}
 
     def reasons_line(self) -> str:
         """One line: what was not computed and why ('' when everything was); metrics sharing a reason
@@ -114,12 +134,13 @@ def evaluate_trajectory(matched: MatchedTrajectories, config: TrajectoryMetricsC
                          "pass the estimate and ground truth of the same sequence")
     gt_grid = np.asarray(matched.gt_poses, dtype=np.float64)
     k0 = int(matched.grid_index[0])
-    gt_rb = rebase_on(gt_grid, k0)
-    est_rb = rebase_on(matched.est_poses, 0)
+    gt_rb, gt_base = rebase_on(gt_grid, k0, with_base=True)
+    est_rb, est_base = rebase_on(matched.est_poses, 0, with_base=True)
     gt_at_est = gt_rb[matched.grid_index]
     ev = TrajectoryEvaluation(align=cfg.align, frames_evaluated=matched.num_present,
                               frames_missing=matched.frames_missing, missing_definition=matched.missing_definition,
                               gt_rebased=gt_rb, grid_index=matched.grid_index, config=cfg,
+                              gt_base=gt_base, est_base=est_base,
                               gt_path_length_m=float(trajectory_distances(gt_grid[:, :3, 3])[-1]))
     aligned_keys = ["t_err_pct", "r_err_deg_per_100m", "ate_rmse_m", "rpe_trans_m", "rpe_rot_deg"]
     try:

@@ -25,7 +25,7 @@ def test_single_trajectory_json(shared_data, tmp_path, capsys):
     stdout = capsys.readouterr().out
     assert "t_err [%]" in stdout and "KITTI devkit" in stdout
     rec = json.loads(out.read_text())
-    assert list(rec) == METRIC_KEYS and rec["align"] == "scale" and rec["frames_missing"] == 4
+    assert list(rec)[:len(METRIC_KEYS)] == METRIC_KEYS and rec["align"] == "scale" and rec["frames_missing"] == 4
     assert 3.0 < rec["t_err_pct"] < 5.0  # scale-aligned monocular result (PROVENANCE.md: ~4 %)
 
 
