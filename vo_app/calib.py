@@ -35,7 +35,7 @@ from .errors import InputError
 
 __all__ = [
     "load_camera", "read_calibration", "resolve_camera", "fit_to_image", "camera_spec", "CameraSpec", "fov_warning",
-    "k_from_projection", "read_keyed_matrices", "parse_yaml", "numbers", "Undistorter",
+    "k_from_projection", "read_keyed_matrices", "parse_yaml", "numbers", "unreadable", "Undistorter",
 ]
 
 #: A fixed camera, or a function building one once the image size is known (``--fov``, bare K).
@@ -127,13 +127,19 @@ def parse_yaml(path: Path) -> dict:
     return data
 
 
+def unreadable(path, what: str) -> InputError:
+    """The one-line error for a file or folder this user may not read (raise it ``from None``)."""
+    mode = "u+rx" if Path(path).is_dir() else "u+r"
+    return InputError(f"permission denied reading {what} {path}",
+                      f"make it readable for this user (chmod {mode} {path}) or pass a readable copy")
+
+
 def _read_text(path: Path, what: str) -> str:
     """The file's text; an unreadable file is an InputError naming it (not a PermissionError)."""
     try:
         return Path(path).read_text(errors="replace")
     except PermissionError:
-        raise InputError(f"permission denied reading {what} file {path}",
-                         f"make it readable for this user (chmod u+r {path}) or pass a readable copy") from None
+        raise unreadable(path, f"{what} file") from None
 
 
 def numbers(value, what: str, path: Path) -> np.ndarray:

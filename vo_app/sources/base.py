@@ -56,6 +56,9 @@ class FrameSource(ABC):
     """Base class; subclasses set ``name`` and implement ``_indices``, ``_load`` and ``_camera``."""
 
     name: str = "source"
+    #: Set by sources whose raw images are distorted (a :class:`~vo_app.calib.Undistorter`); frames
+    #: are remapped through it and the yielded camera has zero distortion.
+    _undistorter = None
 
     def __init__(self, options: SourceOptions | None = None):
         self.options = options or SourceOptions()
@@ -84,7 +87,7 @@ class FrameSource(ABC):
         return {}
 
     def _undistort(self, image: np.ndarray) -> np.ndarray:
-        return image
+        return self._undistorter(image) if self._undistorter is not None else image
 
     # --- provided -----------------------------------------------------------------------------
     @property
@@ -108,7 +111,19 @@ class FrameSource(ABC):
         return cam
 
     def _undistorts(self) -> bool:
-        return False
+        return self._undistorter is not None
+
+    def distortion(self) -> dict:
+        """The raw images' distortion model and coefficients, and whether frames are undistorted
+        (recorded in ``summary.json``)."""
+        raw = self._raw_camera()
+        return {"model": raw.dist_model if raw.distorted else "none", "coefficients": raw.dist.tolist(),
+                "undistorted": self._undistorts() and raw.distorted}
+
+    def warnings(self) -> list[str]:
+        """One-line warnings about the input found while iterating (e.g. a video shorter than its
+        container says); read them after the run."""
+        return []
 
     def ground_truth(self) -> np.ndarray | None:
         gt = self._gt_raw()

@@ -10,7 +10,9 @@ Two layouts:
   the same, with the files beside the images used when not given explicitly.
 
 Every image's size is read from its header (PNG/JPEG; others are decoded) before the first frame,
-so a folder of mixed sizes fails up front, naming the first odd file.
+so a folder of mixed sizes (or an unreadable image) fails up front, naming the first odd file.
+Distorted cameras (a ``--calib`` YAML with radial-tangential or equidistant coefficients) are
+undistorted to the pinhole camera with the same K, like EuRoC's frames.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..calib import CameraSpec, load_camera, resolve_camera
+from ..calib import CameraSpec, Undistorter, load_camera, resolve_camera, unreadable
 from ..camera import Camera
 from ..errors import InputError
 from ..trajectory import poses_of, read_kitti, frame_indices
@@ -41,8 +43,18 @@ def natural_key(name: str) -> tuple:
 
 def list_images(folder: Path) -> list[Path]:
     """Image files directly in ``folder``, natural-sorted by file name."""
-    files = [p for p in Path(folder).iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES]
+    try:
+        files = [p for p in Path(folder).iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES]
+    except PermissionError:
+        raise unreadable(folder, "image folder") from None
     return sorted(files, key=lambda p: natural_key(p.name))
+
+
+def _open_image(path: Path):
+    try:
+        return open(path, "rb")
+    except PermissionError:
+        raise unreadable(path, "image") from None
 
 
 def _jpeg_size(f) -> tuple[int, int] | None:
@@ -72,7 +84,7 @@ def _jpeg_size(f) -> tuple[int, int] | None:
 def image_size(path: Path) -> tuple[int, int]:
     """``(width, height)`` of an image, from the PNG/JPEG header when possible (no decoding)."""
     path = Path(path)
-    with open(path, "rb") as f:
+    with _open_image(path) as f:
         head = f.read(24)
         if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR":
             return struct.unpack(">II", head[16:24])
@@ -88,7 +100,9 @@ def image_size(path: Path) -> tuple[int, int]:
 
 def read_image(path: Path) -> np.ndarray:
     """H×W or H×W×3 (BGR) uint8; 16-bit images are scaled down, alpha dropped."""
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    with _open_image(path) as f:  # read here, not by cv2.imread, so a denied read is reported as such
+        data = np.frombuffer(f.read(), dtype=np.uint8)
+    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if img is None:
         raise InputError(f"cannot read image {path}", "remove or replace the broken file")
     if img.dtype == np.uint16:
@@ -210,6 +224,7 @@ class ImageFolderSource(FrameSource):
         if camera is None and clip is not None and _kitti_clip_calib(clip) is not None:
             camera = load_camera(_kitti_clip_calib(clip), cam, (w, h))
         self._cam = resolve_camera(camera, w, h, f"--images {folder}")
+        self._undistorter = Undistorter(self._cam) if self._cam.distorted else None
         names = [p.name for p in files]
         if times is None and clip is not None and (clip / "times.txt").is_file():
             times = clip / "times.txt"

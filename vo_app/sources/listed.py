@@ -2,7 +2,8 @@
 
 Subclasses fill, in their ``__init__``: ``files`` (paths, time order), ``_t`` (seconds per file),
 ``_cam_raw`` (intrinsics of the raw images), ``undistort`` and ``_undistorter`` (None when the
-images are used as they are), and ``_gt`` (N×4×4 ``T_world_cam`` per file, or None).
+images are used as they are; :class:`~vo_app.sources.base.FrameSource` applies it), and ``_gt``
+(N×4×4 ``T_world_cam`` per file, or None).
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ class ListedFramesSource(FrameSource):
     _t: np.ndarray
     _cam_raw: Camera
     undistort: bool = False
-    _undistorter = None
     _gt: np.ndarray | None = None
 
     def _num_total(self) -> int:
@@ -30,12 +30,6 @@ class ListedFramesSource(FrameSource):
 
     def _raw_camera(self) -> Camera:
         return self._cam_raw
-
-    def _undistorts(self) -> bool:
-        return self.undistort
-
-    def _undistort(self, image: np.ndarray) -> np.ndarray:
-        return self._undistorter(image) if self._undistorter is not None else image
 
     def _timestamp(self, index: int) -> float:
         return float(self._t[index])

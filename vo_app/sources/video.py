@@ -4,7 +4,10 @@ Frames are streamed (one decoded frame in memory at a time); ``stride`` skips wi
 (no colour conversion of skipped frames). Timestamps are the container's presentation times
 (``CAP_PROP_POS_MSEC``), falling back to ``index / fps`` where the container gives none.
 ``len()`` comes from the container's frame count and is a best effort: some containers do not
-store it exactly, and iteration stops at the real end of the stream.
+store it exactly, and iteration stops at the real end of the stream. A stream that ends before the
+frames the container promised (a truncated or damaged file) is reported: ``warnings()`` after the
+run, and ``container_frames``/``frames_decoded``/``truncated`` in ``describe()``.
+A distorted ``--calib`` camera is undistorted (:class:`~vo_app.calib.Undistorter`), maps built once.
 
 The file is opened and its first frame decoded in the constructor, so an unreadable or empty video
 fails before the first frame with an :class:`~vo_app.errors.InputError`.
@@ -18,7 +21,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from ..calib import CameraSpec, resolve_camera
+from ..calib import CameraSpec, Undistorter, resolve_camera, unreadable
 from ..camera import Camera
 from ..errors import InputError
 from ..frame import Frame
@@ -45,6 +48,10 @@ class VideoSource(FrameSource):
         path = Path(path)
         if not path.is_file():
             raise InputError(f"video not found: {path}", "check the --video path")
+        try:  # OpenCV reports a denied read as "cannot open"; say what it is
+            open(path, "rb").close()
+        except PermissionError:
+            raise unreadable(path, "video") from None
         self.path = path
         cap = self._open()
         try:
@@ -55,6 +62,8 @@ class VideoSource(FrameSource):
                                  "and use --images DIR")
             self.fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
             count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+            #: frames the container says it holds (None: it stores no count)
+            self.container_frames = count if count > 0 else None
             if count <= 0:
                 # Some streams (raw .h264, some .mkv) store no count: count by grabbing once.
                 count = 1
@@ -64,7 +73,11 @@ class VideoSource(FrameSource):
             cap.release()
         self._size = (first.shape[1], first.shape[0])
         self._frame_count = count
+        #: frames the last iteration got from the stream (read or skipped), None before one
+        self.frames_decoded: int | None = None
+        self.truncated = False
         self._cam = resolve_camera(camera, *self._size, f"--video {path}")
+        self._undistorter = Undistorter(self._cam) if self._cam.distorted else None
 
     def _open(self) -> cv2.VideoCapture:
         cap = cv2.VideoCapture(str(self.path))
@@ -102,18 +115,27 @@ class VideoSource(FrameSource):
             return
         wanted_set, last = set(wanted), wanted[-1]
         cap = self._open()
+        i, stream_ended = 0, False
+        self.truncated = False
         try:
-            i = 0
             prev_t = -np.inf
             while i <= last:
                 if i not in wanted_set:
                     if not cap.grab():
+                        stream_ended = True
                         break
                     i += 1
                     continue
                 ok, img = cap.read()
                 if not ok:
+                    stream_ended = True
                     break
+                if self._undistorter is not None and (img.shape[1], img.shape[0]) != self._size:
+                    # the remap would force any size to the maps' size
+                    raise InputError(f"{self.path}: frame {i} is {img.shape[1]}x{img.shape[0]}, "
+                                     f"the video started at {self._size[0]}x{self._size[1]}",
+                                     "re-encode the video at one frame size (the calibration is for one size)")
+                img = self._undistort(img)
                 t_ms = cap.get(cv2.CAP_PROP_POS_MSEC)
                 # Containers without timing report 0 for every frame; keep time increasing.
                 t = t_ms / 1000.0 if t_ms and t_ms / 1000.0 > prev_t else self._timestamp(i)
@@ -128,7 +150,17 @@ class VideoSource(FrameSource):
                 i += 1
         finally:
             cap.release()
+            self.frames_decoded = i
+            # The stream ended before the last wanted frame: fewer frames than the container promised.
+            self.truncated = stream_ended and i < self._frame_count
+
+    def warnings(self) -> list[str]:
+        if not self.truncated:
+            return []
+        return [f"{self.path}: the container promised {self._frame_count} frames but only {self.frames_decoded} "
+                f"decoded (the file is truncated or damaged); the run covers frames 0-{self.frames_decoded - 1} only"]
 
     def describe(self) -> dict:
         return {**super().describe(), "path": str(self.path), "fps": self.fps,
-                "size": list(self._size), "container_frames": self._frame_count}
+                "size": list(self._size), "container_frames": self.container_frames,
+                "frames_decoded": self.frames_decoded, "truncated": self.truncated}
