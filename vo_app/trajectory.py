@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from evo.core.trajectory import PoseTrajectory3D
 
+from .calib import unreadable
 from .errors import InputError
 from .pose import invert
 
@@ -69,8 +70,12 @@ def _load_matrix(path: Path, what: str) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{what} file not found: {path}", "check the path")
+    try:
+        text = path.read_text()
+    except PermissionError:
+        raise unreadable(path, f"{what} file") from None
     rows = []
-    for n, line in enumerate(path.read_text().splitlines(), 1):
+    for n, line in enumerate(text.splitlines(), 1):
         line = line.strip()
         if not line or line.startswith("#"):
             continue
@@ -79,6 +84,9 @@ def _load_matrix(path: Path, what: str) -> np.ndarray:
         except ValueError:
             raise InputError(f"{path}:{n} is not a line of numbers, so this is not a {what} file",
                              "pass a KITTI (12/13 numbers a line) or TUM (8 numbers a line) trajectory") from None
+        if not all(np.isfinite(rows[-1])):  # float() takes "nan"/"inf": name the file and line here
+            raise InputError(f"{path}:{n} has NaN/inf values (pose {len(rows) - 1})",
+                             "fix or drop the broken poses in that file")
     if not rows:
         raise InputError(f"{what} file is empty: {path}", "pass a file with at least one pose")
     widths = {len(r) for r in rows}
