@@ -34,6 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="DIAGNOSIS ONLY: take translation scale from ground truth (labelled in every output)")
     p.add_argument("--out", type=Path, help="output folder (default runs/<source>_<frontend>)")
     p.add_argument("--clean", action="store_true", help="remove the COLMAP work folder afterwards")
+    p.add_argument("--threads", type=int, metavar="N",
+                   help="torch and OpenCV threads (default 0: half the cores, at most 4; 1 on a 2-core machine)")
     p.add_argument("--verbose", action="store_true", help="show the libraries' own logging")
     return p
 
@@ -54,6 +56,26 @@ def frontend_options(args, name: str, out_dir: Path) -> dict:
     return opts
 
 
+#: Flags (argparse dest names) naming files or folders vo-run reads.
+_READ_FLAGS = ("video", "images", "kitti", "kitti_raw", "euroc", "tum", "calib", "times", "gt", "weights",
+               "config", "backend_config", "source_config")
+
+
+def check_readable(args) -> None:
+    """Every file or folder named on the command line that exists must be readable (folders also
+    listable) by this user: one InputError line before anything is read, not a PermissionError later.
+    Missing paths are left to their readers, which name the fix."""
+    from .calib import unreadable
+
+    for dest in _READ_FLAGS:
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        path = Path(value)
+        if path.exists() and not os.access(path, os.R_OK | (os.X_OK if path.is_dir() else 0)):
+            raise unreadable(path, f"--{dest.replace('_', '-')}")
+
+
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     args = build_parser().parse_args(argv)
@@ -62,8 +84,12 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as err:
         print(f"vo-run: error: {err}", file=sys.stderr)
         return InputError.exit_code
+    except PermissionError as err:  # a read no check above foresaw (a file inside a data set): still one line
+        print(f"vo-run: error: permission denied: {err.filename or err} — make it readable (or writable) for "
+              "this user, or pass another path", file=sys.stderr)
+        return InputError.exit_code
     except KeyboardInterrupt:
-        print("vo-run: interrupted; no outputs written", file=sys.stderr)
+        print("vo-run: interrupted; no new outputs written (--out is as it was)", file=sys.stderr)
         return 130
 
 
@@ -76,11 +102,20 @@ def run(args) -> int:
     from .registry import build_frontend
     from .sources.factory import source_from_args
 
+    from .threads import configure_threads
+
+    check_readable(args)
+    if args.out is not None:
+        ro.check_out_dir(args.out)  # before the (possibly slow) source set-up and every frame
+    if args.threads is not None and args.threads < 0:
+        raise InputError(f"--threads must be >= 0, got {args.threads}", "pass a thread count, or 0 for the default")
     source = source_from_args(args)
     if source.camera.guessed:
         print(f"vo-run: warning: {fov_warning()}", file=sys.stderr)
     name = args.frontend
     out_dir = args.out or Path("runs") / f"{source.name}_{name}"
+    ro.check_out_dir(out_dir)
+    threads = configure_threads(args.threads)  # once, before the front end builds its networks
     frontend = build_frontend(name, **frontend_options(args, name, out_dir))
 
     gt_poses = source.ground_truth()
@@ -128,6 +163,7 @@ def run(args) -> int:
                          "check the input (texture, motion) or try another front end")
 
     raw = tr.from_poses(result.poses, result.timestamps, result.posed_indices, frontend.name)
+    warnings = list(source.warnings())
     summary = {
         "input": source.describe(),
         "frontend": frontend.name,
@@ -136,10 +172,11 @@ def run(args) -> int:
         "frames_posed": len(result.steps),
         "frames_missing": len(result.missing_frames),
         "fps": len(result.frame_indices) / seconds if seconds > 0 else None,
+        "threads": threads,
         "tracking_lost_frames": len(result.tracking_lost_frames),
         "tracking_lost_indices": result.tracking_lost_frames,
         "camera": {"K": source.camera.K, "width": source.camera.width, "height": source.camera.height,
-                   "guessed_from_fov": source.camera.guessed},
+                   "guessed_from_fov": source.camera.guessed, "distortion": source.distortion()},
         "pose_convention": "T_world_cam (camera-to-world), first frame identity; x right, y down, z forward",
         "notes": result.notes,
     }
@@ -152,35 +189,53 @@ def run(args) -> int:
         trajs[final.name] = final
         summary["backend_diagnostics"] = refined.diagnostics
 
-    evaluations = {}
+    evaluations, no_plot_reason = {}, "no ground truth"
     if gt_poses is not None:
-        gt_traj = tr.from_poses(gt_poses, source.timestamps(), source.indices, "ground truth")
-        evaluations = ro.evaluate_against(gt_traj, trajs)
-        summary["metrics"] = {label: ev.to_json() for label, ev in evaluations.items()}
-        final_ev = evaluations[final.name if refined is not None else next(iter(trajs))]
-        summary["ate_rmse_m"] = final_ev.ate_rmse_m
-        summary["align"] = final_ev.align
-        summary["gt_path_length_m"] = final_ev.gt_path_length_m
+        still = ro.still_ground_truth(gt_poses, args.gt or source.describe().get("ground_truth"))
+        if still is not None:
+            warnings.append(still)
+            summary["metrics_not_computed"] = still
+            no_plot_reason = "ground truth not drawn: it does not move"
+        else:
+            gt_traj = tr.from_poses(gt_poses, source.timestamps(), source.indices, "ground truth")
+            evaluations = ro.evaluate_against(gt_traj, trajs)
+            summary["metrics"] = {label: ev.to_json() for label, ev in evaluations.items()}
+            final_ev = evaluations[final.name if refined is not None else next(iter(trajs))]
+            summary["ate_rmse_m"] = final_ev.ate_rmse_m
+            summary["align"] = final_ev.align
+            summary["gt_path_length_m"] = final_ev.gt_path_length_m
+            if final_ev.ate_rmse_m is None:
+                why = final_ev.not_computed.get("ate_rmse_m", "not computed")
+                warnings.append(f"no ATE for {final.name}: {why}")
+                no_plot_reason = "ground truth not drawn: no alignment"
+    summary["warnings"] = warnings
+    for w in warnings:
+        print(f"vo-run: warning: {w}", file=sys.stderr)
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    ro.clear_outputs(out_dir)
-    with_index = len(result.missing_frames) > 0
-    if refined is not None:
-        tr.write_kitti(out_dir / "trajectory_raw.kitti", raw, with_index=with_index)
-    tr.write_kitti(out_dir / "trajectory.kitti", final, with_index=with_index)
-    tr.write_tum(out_dir / "trajectory.tum", final)
     title = f"{source.name} — {frontend.name}" + (" + gtsam" if refined is not None else "")
-    if evaluations:
-        ro.plot_topdown(out_dir / "trajectory.png", title, evaluations)
-    else:
-        ro.plot_estimate(out_dir / "trajectory.png", final, title)
-    ro.write_json(out_dir / "summary.json", summary)
+    staged = ro.StagedOutputs(out_dir)
+    try:
+        with staged as stage:
+            with_index = len(result.missing_frames) > 0
+            if refined is not None:
+                tr.write_kitti(stage / "trajectory_raw.kitti", raw, with_index=with_index)
+            tr.write_kitti(stage / "trajectory.kitti", final, with_index=with_index)
+            tr.write_tum(stage / "trajectory.tum", final)
+            if not (evaluations and ro.plot_topdown(stage / "trajectory.png", title, evaluations)):
+                ro.plot_estimate(stage / "trajectory.png", final, title, note=no_plot_reason)
+            ro.write_json(stage / "summary.json", summary)
+            written = [n for n in ro.OUTPUT_FILES if (stage / n).is_file()]
+    except KeyboardInterrupt:
+        if staged.committed:  # Ctrl-C came during the final rename, which completed first
+            print(f"vo-run: interrupted, but the outputs were complete and are in {out_dir}/", file=sys.stderr)
+            return 130
+        raise
     ate = summary.get("ate_rmse_m")
     print(f"vo-run: {summary['frames_posed']}/{summary['frames']} frames posed, "
-          f"{summary['tracking_lost_frames']} tracking-lost, {summary['fps']:.1f} frames/s"
+          f"{summary['tracking_lost_frames']} tracking-lost, {summary['fps']:.1f} frames/s, {threads} thread(s)"
           + (f", ATE {ate:.3f} m ({summary['align']}: Sim(3) Umeyama) over {summary['gt_path_length_m']:.1f} m" if ate is not None else ""),
           file=sys.stderr)
-    print(f"vo-run: outputs in {out_dir}/ (trajectory.kitti, trajectory.tum, trajectory.png, summary.json)")
+    print(f"vo-run: outputs in {out_dir}/ ({', '.join(written)})")
     return 0
 
 
