@@ -2,19 +2,33 @@
 
 Modes::
 
-    vo-eval --gt GT --est EST [--format kitti|tum] [--align MODE] [--json OUT]
-    vo-eval --seq 09 10 --kitti ROOT --methods orb,klt,colmap,learned,hybrid [--backend none,gtsam] --out DIR
+    vo-eval --gt GT --est EST [--format kitti|tum] [--align MODE] [--json OUT] [--plot OUT.png [--plot-mode xz]]
+    vo-eval --gt KITTI_GT --gt-times times.txt --est KEYFRAMES.tum      # TUM estimate paired with KITTI by time
+    vo-eval --seq 09 10 --kitti ROOT [--methods orb,klt,colmap,learned,hybrid] [--backend none,gtsam] [--out DIR]
     vo-eval --seq 09 10 (--kitti ROOT | --gt-dir DIR) --traj-dir RESULTS [--methods a,b] --out DIR
     vo-eval --suite configs/eval/clips.yaml --out DIR [--data-root DIR]
+    vo-eval --results DIR/results.csv --table md|latex|csv [--table-columns LIST]   # re-tabulate, nothing run
 
+Every suite mode takes ``--extra NAME=PATH`` (repeatable: your own results scored beside the methods,
+a folder of ``<sequence>.txt`` KITTI files or one file for a one-sequence suite) and ``--table
+md|latex|csv`` (the paper table: one block of rows per sequence and a ``mean`` block, one column per
+metric of ``--table-columns`` (default ``t_err,r_err,ate,rpe_rot,snippet_5,fps``), the best value
+per column and sequence in bold, the protocol once as a footnote; written as ``DIR/table.md|tex|csv``
+and printed). A paper table of KITTI 09/10, baselines run and your results beside them::
+
+    vo-eval --seq 09 10 --kitti ROOT --methods orb,klt --extra mine=DIR_WITH_09_10 --out runs/paper --table latex
+
+``--seq NN --kitti ROOT`` alone runs ``orb,klt`` into ``runs/eval_kitti_NN``.
 ``--traj-dir RESULTS`` holds ``RESULTS/<method>/<seq>.txt`` (KITTI 12 columns, or 13 with the frame
 index first); a suite run writes that same layout into ``--out``. Suite outputs: ``results.md``,
-``results.csv``, ``<seq>_trajectories.png``, ``<seq>_errors.png``.
+``results.csv``, ``<seq>_trajectories.png``, ``<seq>_errors.png`` (one colour per method in all).
+``--json``, ``--plot`` and ``--out`` are checked for writability before any work; ``--threads N``
+(default :func:`vo_app.threads.default_threads`) is recorded in the JSON and in ``results.csv``.
 
 Exit codes: 0 when at least one number was computed (metrics that could not be are ``n/a`` with a
 one-line reason on stderr), 2 when nothing could be computed (one ``error:`` line, no traceback).
 Thin: parsing and printing only; the work is in :mod:`eval.evaluate`, :mod:`eval.suite`,
-:mod:`eval.report`.
+:mod:`eval.extra`, :mod:`eval.report`, :mod:`eval.paper_table`.
 """
 
 from __future__ import annotations
@@ -32,6 +46,7 @@ PROG = "vo-eval"
 
 def build_parser() -> argparse.ArgumentParser:
     from .alignment import ALIGN_MODES
+    from .paper_table import DEFAULT_COLUMNS, TABLE_FORMATS
     from .single_plot import PLOT_MODES
 
     p = argparse.ArgumentParser(prog=PROG, description=(
@@ -61,7 +76,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--suite", type=Path, help="suite YAML (configs/eval/*.yaml) over any source with ground truth")
     s.add_argument("--data-root", type=Path, help="override the suite YAML's data_root")
     s.add_argument("--device", default="cpu", help="torch device for learned/hybrid (default cpu)")
-    s.add_argument("--out", type=Path, help="output folder of a suite")
+    s.add_argument("--out", type=Path, help="output folder of a suite (default runs/eval_<suite or sequences>)")
+    s.add_argument("--extra", action="append", metavar="NAME=PATH", default=[],
+                   help="your own results beside the methods (repeatable): a folder of <sequence>.txt KITTI files "
+                        "(09.txt, or a suite's clip names), or one file for a one-sequence suite")
+    t = p.add_argument_group("paper table")
+    t.add_argument("--table", choices=TABLE_FORMATS, help="also write and print the paper table (sequences x "
+                   "methods, mean block, best per column marked, protocol in one footnote) as OUT/table.md|tex|csv")
+    t.add_argument("--table-columns", default=DEFAULT_COLUMNS, metavar="LIST",
+                   help=f"metric columns of --table, in order (default {DEFAULT_COLUMNS}; also rpe_trans, "
+                        "snippet_N for each evaluated snippet size)")
+    t.add_argument("--results", type=Path, metavar="results.csv",
+                   help="re-tabulate an earlier suite's results.csv with --table (nothing is run)")
     p.add_argument("--align", choices=ALIGN_MODES, help="alignment before t_err/r_err, ATE, RPE (default from "
                    "configs/eval/metrics.yaml: 7dof)")
     p.add_argument("--metrics-config", type=Path, help="metrics YAML (default configs/eval/metrics.yaml)")
@@ -80,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
         from vo_app.threads import configure_threads
 
         args.threads = configure_threads(args.threads)  # once per command; the count is recorded
+        if args.results is not None:
+            return run_retabulate(args)
         if args.gt is not None or args.est is not None:
             return run_single(args)
         if args.suite is not None or args.seq is not None:
@@ -173,58 +201,112 @@ def _open_kitti(root: Path, seq: str):
     return KittiOdometrySource(root, seq, cam=0)
 
 
+#: Methods of ``vo-eval --seq NN --kitti ROOT`` without --methods: the two classical online front ends
+#: (no weights needed, a few minutes for a 1000-frame sequence on one core).
+DEFAULT_METHODS = "orb,klt"
+
+
 def run_suites(args) -> int:
     from .config import load_metrics_config
+    from .extra import check_extras, evaluate_extras, parse_extras
+    from .files import check_output_dir
     from .suite import evaluate_traj_dir, parse_methods, run_suite
 
     if args.out is None:
-        raise InputError("a suite needs --out DIR for results.md, results.csv and the plots", "add --out DIR")
+        stem = args.suite.stem if args.suite is not None else (
+            args.traj_dir.name if args.traj_dir is not None else "kitti_" + "_".join(args.seq))
+        args.out = Path("runs") / f"eval_{stem}"
+        print(f"{PROG}: no --out given: writing to {args.out}/", file=sys.stderr)
+    check_output_dir(args.out, "--out")  # before any method runs
     if args.suite is not None:
         from .suite_config import load_suite_config
 
         sc = load_suite_config(args.suite, args.data_root)
         metrics = sc.metrics if args.metrics_config is None else load_metrics_config(args.metrics_config)
         cfg = metrics.with_align(args.align).trajectory
+        columns = _table_columns(args, cfg) if args.table else None
         methods = sc.methods if args.methods is None else parse_methods(args.methods, args.backend)
-        rows = run_suite(sc.sequences, methods, cfg, args.out, progress_bar=not args.no_progress)
+        extras = parse_extras(args.extra, {m.label for m in methods})
+        sequences = sc.sequences
+        check_extras(extras, sequences)
+        rows = run_suite(sequences, methods, cfg, args.out, progress_bar=not args.no_progress)
         title = f"vo-eval suite {sc.name}"
     else:
         cfg = load_metrics_config(args.metrics_config).with_align(args.align).trajectory
+        columns = _table_columns(args, cfg) if args.table else None
+        sequences = _kitti_sequences(args)
         if args.traj_dir is not None:
             if args.kitti is None and args.gt_dir is None:
                 raise InputError("--traj-dir needs the ground truth: --kitti ROOT or --gt-dir DIR", "add one")
             methods = None if args.methods is None else [m.strip() for m in args.methods.split(",") if m.strip()]
-            rows = evaluate_traj_dir(args.traj_dir, _kitti_sequences(args), methods, cfg)
+            extras = parse_extras(args.extra, set(methods or ()))
+            check_extras(extras, sequences)
+            rows = evaluate_traj_dir(args.traj_dir, sequences, methods, cfg)
             title = f"vo-eval results of {args.traj_dir}"
         else:
-            if args.kitti is None:
+            if args.kitti is None and args.gt_dir is None:
                 raise InputError("--seq needs --kitti ROOT (to run methods) or --traj-dir DIR (existing results)",
                                  "add --kitti ROOT")
-            if args.methods is None:
-                raise InputError("--kitti suite needs --methods", "pass e.g. --methods orb,klt")
+            if args.kitti is None and args.methods is not None:
+                raise InputError("--methods runs front ends on images, which --gt-dir does not have",
+                                 "pass --kitti ROOT, or score files with --traj-dir / --extra")
+            if args.methods is None and not args.extra and args.kitti is not None:
+                args.methods = DEFAULT_METHODS
+                print(f"{PROG}: no --methods given: running {DEFAULT_METHODS}", file=sys.stderr)
             options = {n: {"device": args.device} for n in ("learned", "hybrid")}
-            methods = parse_methods(args.methods, args.backend, options)
-            rows = run_suite(_kitti_sequences(args), methods, cfg, args.out, progress_bar=not args.no_progress)
+            if args.methods is None and not args.extra:
+                raise InputError("nothing to evaluate against --gt-dir", "pass --extra NAME=DIR or --traj-dir DIR")
+            methods = parse_methods(args.methods, args.backend, options) if args.methods else []
+            extras = parse_extras(args.extra, {m.label for m in methods})
+            check_extras(extras, sequences)
+            rows = run_suite(sequences, methods, cfg, args.out, progress_bar=not args.no_progress) if methods else []
             title = f"vo-eval KITTI suite ({', '.join(args.seq)})"
-    return write_suite_outputs(args.out, rows, cfg, title)
+    if extras:
+        rows = _in_fixed_order(rows + evaluate_extras(extras, sequences, cfg), [s.name for s in sequences])
+    return write_suite_outputs(args.out, rows, cfg, title, args.threads, args.table, columns)
 
 
-def write_suite_outputs(out: Path, rows, cfg, title: str) -> int:
-    from .report import plot_errors, plot_trajectories, results_markdown, write_results_csv
+def _table_columns(args, cfg=None):
+    from .paper_table import parse_columns
+
+    return parse_columns(args.table_columns, cfg.snippet_sizes if cfg is not None else (5, 3))
+
+
+def _in_fixed_order(rows, sequence_order):
+    """Sequence-major, methods in the order they were given (baselines, then each --extra)."""
+    methods = list(dict.fromkeys(r.method for r in rows))
+    return sorted(rows, key=lambda r: (sequence_order.index(r.sequence), methods.index(r.method)))
+
+
+def write_suite_outputs(out: Path, rows, cfg, title: str, threads: int | None = None, table: str | None = None,
+                        columns=None) -> int:
+    from .files import write_text_atomic
+    from .report import method_colors, plot_errors, plot_trajectories, results_markdown, write_results_csv
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    md = results_markdown(rows, cfg.align, cfg.snippet_sizes, cfg.segment_lengths_m, cfg.segment_step_frames, title)
-    (out / "results.md").write_text(md)
-    write_results_csv(out / "results.csv", rows, cfg.snippet_sizes)
+    md = results_markdown(rows, cfg.align, cfg.snippet_sizes, cfg.segment_lengths_m, cfg.segment_step_frames, title,
+                          threads)
+    write_text_atomic(out / "results.md", md, "--out")
+    write_results_csv(out / "results.csv", rows, cfg.snippet_sizes, threads)
     written = ["results.md", "results.csv"]
+    colors = method_colors(r.method for r in rows)  # one colour per method in every figure
     for seq in dict.fromkeys(r.sequence for r in rows):
         seq_rows = [r for r in rows if r.sequence == seq]
-        if plot_trajectories(out / f"{seq}_trajectories.png", seq, seq_rows, cfg.align):
+        if plot_trajectories(out / f"{seq}_trajectories.png", seq, seq_rows, cfg.align, colors):
             written.append(f"{seq}_trajectories.png")
-        plot_errors(out / f"{seq}_errors.png", seq, seq_rows, cfg.align, cfg.segment_lengths_m)
+        plot_errors(out / f"{seq}_errors.png", seq, seq_rows, cfg.align, cfg.segment_lengths_m, colors)
         written.append(f"{seq}_errors.png")
-    print(md)
+    printed = md
+    if table is not None and rows:
+        from .paper_table import records_from_rows, render_table
+
+        printed = render_table(records_from_rows(rows), table, columns, cfg.align, cfg.segment_lengths_m,
+                               cfg.segment_step_frames, threads)
+        name = f"table.{'tex' if table == 'latex' else table}"
+        write_text_atomic(out / name, printed, "--out")
+        written.append(name)
+    print(printed)
     for r in rows:
         if r.status != "ok":
             print(f"{PROG}: {r.sequence} {r.method}: {r.status}: {r.note}", file=sys.stderr)
@@ -234,6 +316,28 @@ def write_suite_outputs(out: Path, rows, cfg, title: str) -> int:
     if not any(r.evaluation is not None and r.evaluation.anything_computed for r in rows):
         print(f"{PROG}: error: no method produced a number on any sequence", file=sys.stderr)
         return InputError.exit_code
+    return 0
+
+
+def run_retabulate(args) -> int:
+    """``--results results.csv --table FMT``: the paper table of an earlier suite, nothing re-run."""
+    from .config import load_metrics_config
+    from .files import check_output_dir, write_text_atomic
+    from .paper_table import records_from_results_csv, render_table
+
+    if args.table is None:
+        raise InputError("--results only re-tabulates", "add --table md, latex or csv")
+    if args.out is not None:
+        check_output_dir(args.out, "--out")
+    records, align, threads = records_from_results_csv(args.results)
+    cfg = load_metrics_config(args.metrics_config).with_align(align).trajectory
+    text = render_table(records, args.table, _table_columns(args, cfg), align, cfg.segment_lengths_m,
+                        cfg.segment_step_frames, threads)
+    print(text)
+    if args.out is not None:
+        name = f"table.{'tex' if args.table == 'latex' else args.table}"
+        write_text_atomic(Path(args.out) / name, text, "--out")
+        print(f"{PROG}: wrote {name} to {args.out}/", file=sys.stderr)
     return 0
 
 

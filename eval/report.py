@@ -17,7 +17,7 @@ from .alignment import ALIGN_DESCRIPTIONS
 from .evaluate import TrajectoryEvaluation, protocol_sentence
 
 __all__ = ["COLUMNS", "column_protocols", "metrics_table", "results_markdown", "write_results_csv",
-           "plot_trajectories", "plot_errors", "fmt"]
+           "method_colors", "plot_trajectories", "plot_errors", "fmt"]
 
 #: (key, heading, unit) of the metric columns.
 COLUMNS = [
@@ -78,7 +78,7 @@ def _row_values(row) -> dict:
 
 
 def results_markdown(rows, align: str, snippet_sizes=(5, 3), lengths=(100.0, 800.0), step: int = 10,
-                     title: str = "vo-eval results") -> str:
+                     title: str = "vo-eval results", threads: int | None = None) -> str:
     """Markdown: a protocol section, then one table per sequence with the protocol in every header."""
     prot = column_protocols(align, lengths, step, snippet_sizes)
     heads = [f"{h} [{u}] ({prot[k]})" for k, h, u in COLUMNS]
@@ -91,7 +91,7 @@ def results_markdown(rows, align: str, snippet_sizes=(5, 3), lengths=(100.0, 800
     text.append("")
     text.append("Per-row protocols (frames counted as missing, metrics not computed and why) are in "
                 "`results.csv`, column `protocol`; `n/a` marks a metric that could not be computed, with the "
-                "reason in `note`.")
+                "reason in `note`." + (f" fps measured with {threads} torch/OpenCV thread(s)." if threads else ""))
     for seq in dict.fromkeys(r.sequence for r in rows):
         text += ["", f"## Sequence {seq}", "", "| method | " + " | ".join(heads) + " |",
                  "|" + "---|" * (len(heads) + 1)]
@@ -109,11 +109,12 @@ def results_markdown(rows, align: str, snippet_sizes=(5, 3), lengths=(100.0, 800
     return "\n".join(text) + "\n"
 
 
-def write_results_csv(path: Path, rows, snippet_sizes=(5, 3)) -> None:
-    """One row per method × sequence: every metric, frame counts, fps, status, note and protocol."""
+def write_results_csv(path: Path, rows, snippet_sizes=(5, 3), threads: int | None = None) -> None:
+    """One row per method × sequence: every metric, frame counts, fps (and the torch/OpenCV thread count
+    it was measured with), status, note and protocol."""
     keys = [k for k, _, _ in COLUMNS] + [f"snippet_ate_{n}_{s}" for n in snippet_sizes for s in ("mean", "std")]
     header = ["sequence", "method", "frontend", "backend", "status", "align", *keys,
-              "frames_evaluated", "frames_missing", "fps", "note", "protocol"]
+              "frames_evaluated", "frames_missing", "fps", "threads", "note", "protocol"]
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="") as f:
@@ -125,7 +126,7 @@ def write_results_csv(path: Path, rows, snippet_sizes=(5, 3)) -> None:
             w.writerow([r.sequence, r.method, r.frontend, r.backend, r.status, ev.align if ev else "",
                         *[("" if v.get(k) is None else repr(float(v[k]))) for k in keys],
                         ev.frames_evaluated if ev else "", ev.frames_missing if ev else "",
-                        "" if r.fps is None else repr(float(r.fps)), r.note,
+                        "" if r.fps is None else repr(float(r.fps)), "" if threads is None else int(threads), r.note,
                         protocol_sentence(ev) if ev else ""])
     tmp.replace(path)
 
@@ -139,12 +140,22 @@ def _plt():
     return plt
 
 
-def plot_trajectories(path: Path, sequence: str, rows, align: str) -> bool:
+def method_colors(labels) -> dict:
+    """One colour per method, by its place in the suite's fixed method order, so a method keeps its
+    colour in every figure whichever methods failed on a sequence."""
+    import matplotlib
+
+    cycle = matplotlib.colormaps["tab10"].colors + matplotlib.colormaps["Dark2"].colors
+    return {m: matplotlib.colors.to_hex(cycle[k % len(cycle)]) for k, m in enumerate(dict.fromkeys(labels))}
+
+
+def plot_trajectories(path: Path, sequence: str, rows, align: str, colors: dict | None = None) -> bool:
     """Top-down (x right, z forward) view of every evaluated method over ground truth.
 
     Each estimate is drawn as evaluated: re-based on its first frame and aligned with ``align``
     (named in the title and legend). Returns False when no row has a trajectory.
     """
+    colors = colors or method_colors(r.method for r in rows)
     evs = [(r.method, r.evaluation) for r in rows if r.evaluation is not None and r.evaluation.est_aligned is not None]
     if not evs:
         return False
@@ -160,7 +171,7 @@ def plot_trajectories(path: Path, sequence: str, rows, align: str) -> bool:
         est = ev.est_aligned
         if first != ref_first:
             est = gt[first][None] @ est  # gt_rebased[first] maps this row's base into the reference one
-        ax.plot(est[:, 0, 3], est[:, 2, 3], "-", lw=1.3,
+        ax.plot(est[:, 0, 3], est[:, 2, 3], "-", lw=1.3, color=colors[label],
                 label=f"{label} ({align}; {ev.frames_evaluated} frames, {ev.frames_missing} missing)")
         ax.plot(est[:1, 0, 3], est[:1, 2, 3], "o", color=ax.lines[-1].get_color(), ms=4)
     ax.set_xlabel("x [m] (right)")
@@ -177,12 +188,13 @@ def plot_trajectories(path: Path, sequence: str, rows, align: str) -> bool:
 
 
 def plot_errors(path: Path, sequence: str, rows, align: str, lengths=(100.0, 200.0, 300.0, 400.0, 500.0, 600.0,
-                                                                      700.0, 800.0)) -> bool:
+                                                                      700.0, 800.0), colors: dict | None = None) -> bool:
     """Devkit-style t_err (%) and r_err (deg/100 m) against segment length, one line per method.
 
     When no row has a devkit segment (a sequence shorter than the shortest segment), the figure says
     so and why instead of being left out. Returns whether any curve was drawn.
     """
+    colors = colors or method_colors(r.method for r in rows)
     evs = [(r.method, r.evaluation.devkit) for r in rows if r.evaluation is not None and r.evaluation.devkit]
     plt = _plt()
     fig, (a_t, a_r) = plt.subplots(1, 2, figsize=(10.0, 4.2), dpi=110)
@@ -194,9 +206,9 @@ def plot_errors(path: Path, sequence: str, rows, align: str, lengths=(100.0, 200
                    fontsize=8, wrap=True, transform=a.transAxes)
     for label, dk in evs:
         L = sorted(dk.per_length)
-        a_t.plot(L, [dk.per_length[x][0] for x in L], "s-",
+        a_t.plot(L, [dk.per_length[x][0] for x in L], "s-", color=colors[label],
                  label=f"{label}: mean {dk.t_err_pct:.2f} % over {dk.num_segments} segments")
-        a_r.plot(L, [dk.per_length[x][1] for x in L], "s-",
+        a_r.plot(L, [dk.per_length[x][1] for x in L], "s-", color=colors[label],
                  label=f"{label}: mean {dk.r_err_deg_per_100m:.3f} deg/100 m")
     a_t.set_xlabel("path length [m]")
     a_t.set_ylabel("translation error [%]")
