@@ -93,6 +93,30 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def evaluate(gt_traj, trajs: dict, final_name: str, gt_name, summary: dict, warnings: list) -> tuple[dict, str]:
+    """Metrics of ``trajs`` into ``summary``; what cannot be computed goes to ``warnings``, saying
+    whose fault it is. Returns the evaluations (label → result) and, when the plot cannot draw the
+    ground truth, why."""
+    from . import run_outputs as ro
+    from . import trajectory as tr
+
+    still = ro.still_ground_truth(tr.poses_of(gt_traj), gt_name)
+    if still is not None:  # not the estimate's fault: say so instead of a degenerate alignment
+        warnings.append(still)
+        summary["metrics_not_computed"] = still
+        return {}, "ground truth not drawn: it does not move"
+    evaluations = ro.evaluate_against(gt_traj, trajs)
+    summary["metrics"] = {label: ev.to_json() for label, ev in evaluations.items()}
+    final_ev = evaluations[final_name]
+    summary["ate_rmse_m"] = final_ev.ate_rmse_m
+    summary["align"] = final_ev.align
+    summary["gt_path_length_m"] = final_ev.gt_path_length_m
+    if final_ev.ate_rmse_m is None:
+        warnings.append(f"no ATE for {final_name}: {final_ev.not_computed.get('ate_rmse_m', 'not computed')}")
+        return evaluations, "ground truth not drawn: no alignment"
+    return evaluations, "no ground truth"
+
+
 def run(args) -> int:
     from tqdm import tqdm
 
@@ -101,7 +125,6 @@ def run(args) -> int:
     from .calib import fov_warning
     from .registry import build_frontend
     from .sources.factory import source_from_args
-
     from .threads import configure_threads
 
     check_readable(args)
@@ -140,7 +163,8 @@ def run(args) -> int:
     if n < 2:
         raise InputError(f"the source yields {n} frame(s); odometry needs at least 2",
                          "check --max-frames/--stride or the input")
-    print(f"vo-run: {source.name}, {n} frames, {source.camera.width}x{source.camera.height}, "
+    counted = " (the container's count; checked while decoding)" if getattr(source, "container_frames", None) else ""
+    print(f"vo-run: {source.name}, {n} frames{counted}, {source.camera.width}x{source.camera.height}, "
           f"front end {frontend.name}" + (" + gtsam" if backend else ""), file=sys.stderr)
     bar = tqdm(total=n, unit="frame", desc=frontend.name, file=sys.stderr, dynamic_ncols=True)
     lost = 0
@@ -191,23 +215,9 @@ def run(args) -> int:
 
     evaluations, no_plot_reason = {}, "no ground truth"
     if gt_poses is not None:
-        still = ro.still_ground_truth(gt_poses, args.gt or source.describe().get("ground_truth"))
-        if still is not None:
-            warnings.append(still)
-            summary["metrics_not_computed"] = still
-            no_plot_reason = "ground truth not drawn: it does not move"
-        else:
-            gt_traj = tr.from_poses(gt_poses, source.timestamps(), source.indices, "ground truth")
-            evaluations = ro.evaluate_against(gt_traj, trajs)
-            summary["metrics"] = {label: ev.to_json() for label, ev in evaluations.items()}
-            final_ev = evaluations[final.name if refined is not None else next(iter(trajs))]
-            summary["ate_rmse_m"] = final_ev.ate_rmse_m
-            summary["align"] = final_ev.align
-            summary["gt_path_length_m"] = final_ev.gt_path_length_m
-            if final_ev.ate_rmse_m is None:
-                why = final_ev.not_computed.get("ate_rmse_m", "not computed")
-                warnings.append(f"no ATE for {final.name}: {why}")
-                no_plot_reason = "ground truth not drawn: no alignment"
+        gt_traj = tr.from_poses(gt_poses, source.timestamps(), source.indices, "ground truth")
+        evaluations, no_plot_reason = evaluate(gt_traj, trajs, final.name, args.gt or source.describe().get("ground_truth"),
+                                               summary, warnings)
     summary["warnings"] = warnings
     for w in warnings:
         print(f"vo-run: warning: {w}", file=sys.stderr)
