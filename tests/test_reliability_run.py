@@ -8,7 +8,6 @@ import signal
 from pathlib import Path
 
 import cv2
-import numpy as np
 import pytest
 
 import vo_app.run_outputs as ro
