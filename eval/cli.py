@@ -188,10 +188,11 @@ def _kitti_sequences(args) -> list:
             gt_path = args.gt_dir / f"{name}.txt"
         elif args.kitti is not None:
             gt_path = args.kitti / "poses" / f"{name}.txt"
-        opener = None
+        opener, times = None, None
         if args.kitti is not None:
             opener = partial(_open_kitti, args.kitti, name)
-        seqs.append(SuiteSequence(name, opener, gt_path))
+            times = args.kitti / "sequences" / name / "times.txt"
+        seqs.append(SuiteSequence(name, opener, gt_path, times if times is not None and times.is_file() else None))
     return seqs
 
 

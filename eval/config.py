@@ -14,6 +14,7 @@ import yaml
 from vo_app.errors import InputError
 
 from .alignment import ALIGN_MODES
+from .files import read_text
 
 __all__ = ["TrajectoryMetricsConfig", "FlowMetricsConfig", "DepthMetricsConfig", "MetricsConfig",
            "DEFAULT_METRICS_YAML", "load_metrics_config"]
@@ -100,7 +101,7 @@ def load_metrics_config(path: Path | str | None = None) -> MetricsConfig:
     if not path.is_file():
         raise InputError(f"metrics config not found: {path}", "pass an existing YAML (see configs/eval/metrics.yaml)")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(read_text(path, "metrics config"))
     except yaml.YAMLError as err:
         raise InputError(f"{path} is not valid YAML ({str(err).splitlines()[0]})", "fix the file") from None
     return metrics_config_from_dict(data, str(path))

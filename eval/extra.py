@@ -2,7 +2,8 @@
 
 ``PATH`` is a folder holding one KITTI file per sequence, named after the sequence (``09.txt``; in a
 suite YAML the clip's ``name``, e.g. ``kitti00_f000-150.txt``), or a single file when the suite has
-a single sequence. Each is scored exactly as ``vo-eval --gt GT --est FILE`` would score it: against
+a single sequence. With ``--kitti ROOT`` a file may also be TUM (e.g. ORB-SLAM's keyframe
+trajectory): it is paired by time through ``ROOT/sequences/NN/times.txt``. Each is scored exactly as ``vo-eval --gt GT --est FILE`` would score it: against
 the sequence's ground-truth file when it has one (``--kitti ROOT/poses/NN.txt``, ``--gt-dir``), else
 against its source's ground truth at the frames the source yields (frame indices of the file are
 source frame indices, as ``vo-run`` writes them).
@@ -96,10 +97,14 @@ def evaluate_extras(extras, sequences: list[SuiteSequence], config) -> list[Suit
             row = SuiteRow(seq.name, name, name, "none", "failed")
             try:
                 f = extra_file(name, path, seq.name, len(sequences))
-                est = read_for_eval(f, "kitti")
+                est = read_for_eval(f)
                 row.trajectory_file = f
+                if est.fmt == "tum" and seq.gt_times is None:
+                    raise InputError(f"{f} is TUM (timestamps), and sequence {seq.name} has no times.txt to pair it "
+                                     "with", "use --kitti ROOT with sequences/NN/times.txt, or write KITTI lines")
                 if seq.gt_path is not None:
-                    gt = read_for_eval(seq.gt_path, "kitti", role="ground truth")
+                    gt = read_for_eval(seq.gt_path, "kitti", role="ground truth",
+                                       times=seq.gt_times if est.fmt == "tum" else None)
                     row.evaluation = evaluate_trajectory(match_files(gt, est, config.tum_max_time_diff_s), config)
                 else:
                     row.evaluation = _against_source(seq, est, config)

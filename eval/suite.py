@@ -74,6 +74,8 @@ class SuiteSequence:
     name: str
     open_source: Callable[[], object] | None = None
     gt_path: Path | None = None
+    #: timestamps of ``gt_path`` (KITTI ``sequences/NN/times.txt``), to pair a TUM ``--extra`` by time
+    gt_times: Path | None = None
 
 
 @dataclass

@@ -26,6 +26,8 @@ import yaml
 
 from vo_app.errors import InputError
 
+from .files import read_text
+
 from .config import MetricsConfig, load_metrics_config
 from .suite import MethodSpec, SuiteSequence, parse_methods
 
@@ -62,7 +64,7 @@ def load_suite_config(path, data_root: Path | None = None) -> SuiteConfig:
     if not path.is_file():
         raise InputError(f"suite config not found: {path}", "pass a YAML such as configs/eval/clips.yaml")
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = yaml.safe_load(read_text(path, "suite config")) or {}
     except yaml.YAMLError as err:
         raise InputError(f"{path} is not valid YAML ({str(err).splitlines()[0]})", "fix the file") from None
     if not isinstance(data, dict):

@@ -211,3 +211,33 @@ def test_suite_yaml_takes_extras_by_clip_name(shared_data, tmp_path, capsys):
     # source re-bases on its first frame: KITTI's 7-decimal rotations move the 7th digit
     for k in ("ate_rmse_m", "rpe_trans_m", "rpe_rot_deg", "snippet_ate_5_mean"):
         assert float(rows["mine"][k]) == pytest.approx(direct[k], rel=1e-6), k
+
+
+def test_tum_extra_pairs_by_the_sequences_times(shared_data, tmp_path):
+    from vo_app import trajectory as tr
+    from vo_app.pose import project_to_so3
+
+    n = 600
+    d = shared_data / "kitti_odom_gt"
+    root = tmp_path / "kitti"
+    (root / "poses").mkdir(parents=True)
+    (root / "sequences" / "00").mkdir(parents=True)
+    (root / "poses" / "00.txt").write_text("".join((d / "poses" / "00.txt").read_text().splitlines(True)[:n]))
+    times = np.loadtxt(d / "times" / "00.txt")[:n]
+    np.savetxt(root / "sequences" / "00" / "times.txt", times, fmt="%.6e")
+    est = tr.poses_of(tr.read_kitti(shared_data / "evo_testdata" / "KITTI_00_ORB.txt"))[:n]
+    est[:, :3, :3] = [project_to_so3(R) for R in est[:, :3, :3]]  # exact rotations survive the quaternions
+    kf = np.unique(np.r_[np.arange(0, n, 4), np.arange(200, 230)])
+    (tmp_path / "kf").mkdir()
+    tr.write_tum(tmp_path / "kf" / "00.txt", tr.from_poses(est[kf], times[kf]))
+    (tmp_path / "kf13.txt").write_text("".join(f"{k} " + " ".join(repr(float(x)) for x in est[k, :3, :4].ravel())
+                                               + "\n" for k in kf))
+    out = tmp_path / "o"
+    assert main(["--seq", "00", "--kitti", str(root), "--extra", f"orbslam={tmp_path / 'kf'}", "--out", str(out)]) == 0
+    row = next(csv.DictReader(open(out / "results.csv")))
+    js = tmp_path / "i.json"
+    assert main(["--gt", str(root / "poses" / "00.txt"), "--est", str(tmp_path / "kf13.txt"), "--json", str(js)]) == 0
+    direct = json.loads(js.read_text())
+    assert row["status"] == "ok" and int(row["frames_evaluated"]) == len(kf)
+    for k in ("ate_rmse_m", "t_err_pct", "rpe_rot_deg", "snippet_ate_5_mean"):
+        assert float(row[k]) == pytest.approx(direct[k], rel=1e-9), k

@@ -58,3 +58,24 @@ def test_shipped_comparison_suite_loads():
     cfg = load_suite_config(path)
     assert [s.name for s in cfg.sequences] == ["kitti00_f000-150", "kitti01_f000-050", "synthetic_heldout_120"]
     assert {m.label for m in cfg.methods} >= {"orb", "klt", "colmap", "learned", "hybrid", "orb+gtsam", "hybrid+gtsam"}
+
+
+def test_unreadable_suite_or_metrics_yaml_is_one_line(tmp_path, monkeypatch):
+    import pathlib
+
+    from eval.config import load_metrics_config
+
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text("name: x\n")
+    real = pathlib.Path.read_text
+
+    def deny(self, *a, **k):  # tests run as root, where chmod does not stop reads
+        if self == cfg:
+            raise PermissionError(13, "Permission denied")
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(pathlib.Path, "read_text", deny)
+    for load, what in ((load_suite_config, "suite config"), (load_metrics_config, "metrics config")):
+        with pytest.raises(InputError, match=f"cannot read the {what} .*Permission denied") as e:
+            load(cfg)
+        assert "\n" not in str(e.value)
