@@ -10,8 +10,10 @@ Pure metric modules (numpy/evo only, float64; each function names the reference 
 * :mod:`.flow_io`, :mod:`.flow_metrics` — KITTI flow PNG / ``.flo``, EPE and Fl-all;
 * :mod:`.lidar`, :mod:`.depth_metrics` — LiDAR sparse depth, Eigen-split depth metrics.
 
-Composition: :mod:`.config` (``configs/eval/metrics.yaml``), :mod:`.trajectory_files`,
+Composition: :mod:`.config` (``configs/eval/metrics.yaml``), :mod:`.files` (reads that fail as one
+line, outputs checked before work, atomic writes), :mod:`.rotation_check`, :mod:`.trajectory_files`,
 :mod:`.evaluate` (one estimate, all metrics, reasons for n/a), :mod:`.suite` and
-:mod:`.suite_config` (methods × sequences), :mod:`.report` (tables, CSV, plots), :mod:`.cli`
-(``vo-eval``).
+:mod:`.suite_config` (methods × sequences), :mod:`.extra` (``--extra``: the user's own results),
+:mod:`.report` (tables, CSV, plots), :mod:`.paper_table` (``--table md|latex|csv``),
+:mod:`.single_plot` (``--plot``), :mod:`.cli` (``vo-eval``).
 """

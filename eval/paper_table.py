@@ -183,7 +183,7 @@ def footnote(table: Table, align: str, lengths=(100.0, 800.0), step: int = 10, t
     if "rpe_trans" in names or "rpe_rot" in names:
         parts.append("RPE: mean over consecutive frame pairs of the relative-pose error (translation [m], "
                      "rotation angle [deg])")
-    parts.append(f"all after --align {align}: {ALIGN_DESCRIPTIONS[align]}")
+    parts.append(f"all after the {align} alignment, {ALIGN_DESCRIPTIONS[align]}")
     for c in table.columns:
         if c.std_key:
             n = c.name[8:]
