@@ -62,11 +62,26 @@ def test_so3_log_inverts_exp_and_is_robust_near_pi():
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     angles = np.array([0.0, 1e-7, 1e-3 * 0.5, 0.1, 1.5, 3.0, np.pi - 5e-3, np.pi - 1e-7])
     w = torch.from_numpy(axes * angles[:, None])
+    # float64: the vector itself comes back at every angle; 1e-7 from π the antisymmetric part that
+    # gives the axis its sign (2 sin θ ≈ 2e-7) is still nine orders above float64's rounding.
     w_back = G.so3_log(G.so3_exp(w))
     np.testing.assert_allclose(w_back.numpy(), w.numpy(), atol=1e-9)
-    # float32 keeps ~1e-6 relative accuracy over the whole range (atan2, not acos)
-    w32 = G.so3_log(G.so3_exp(w.float()))
-    np.testing.assert_allclose(w32.numpy(), w.numpy(), atol=2e-5)
+    # float32 stores R to ~6e-8, so within ~1e-6 of π the sign of the axis is rounding noise (and
+    # π − 1e-7 itself rounds to π ± 1.2e-7): there ±θn are both right answers. What holds on every
+    # machine: exp(log R) = R, the angle (folded into [0, π]), and the vector itself away from π.
+    w32 = w.float()
+    R32 = G.so3_exp(w32)
+    back32 = G.so3_log(R32).double()
+    np.testing.assert_allclose(G.so3_exp(back32).numpy(), R32.double().numpy(), atol=1e-5)
+    theta32 = w32.double().norm(dim=-1)
+    folded = torch.minimum(theta32, 2 * np.pi - theta32)
+    np.testing.assert_allclose(back32.norm(dim=-1).numpy(), folded.numpy(), atol=2e-5)
+    far = angles < np.pi - 1e-3
+    np.testing.assert_allclose(back32[far].numpy(), w32[far].double().numpy(), atol=2e-5)
+    for i in np.flatnonzero(~far):  # near π: the axis up to sign
+        n = back32[i] / back32[i].norm()
+        axis = torch.from_numpy(axes[i])
+        assert min(float((n - axis).norm()), float((n + axis).norm())) < 1e-3
 
 
 def test_so3_exp_gradient_is_finite_and_exact_at_zero():
