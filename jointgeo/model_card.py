@@ -30,7 +30,7 @@ from .config import ValidationConfig
 from .factory import build_networks
 from .validation import ValidationSet, validate
 
-__all__ = ["UNSEEN_SETS", "unseen_metrics", "render_model_card", "main"]
+__all__ = ["UNSEEN_SETS", "unseen_metrics", "render_model_card", "portable", "main"]
 
 #: Held-out evaluation sets of the shipped model (never in a training config of this project):
 #: a synthetic drive of another seed (GT depth, flow, poses) and the real KITTI 01 frames (GT poses).
@@ -76,7 +76,7 @@ def unseen_metrics(checkpoint: str | Path, data_root: str | Path | None = None,
         spec = dict(spec)
         needs_root = spec.pop("needs_data_root", False)
         if needs_root and (root is None or not root.is_dir()):
-            results[name] = {"skipped": f"data root {root} not found"}
+            results[name] = {"skipped": "no --data-root folder given or found"}
             continue
         sources = tuple(_resolve(s, root) for s in spec.pop("sources"))
         val_set = ValidationSet(ValidationConfig(sources=sources, **spec), (W, H))
@@ -99,9 +99,32 @@ def _comparison_rows(path: Path) -> list[dict]:
     return [r for r in rows if str(r.get("method", "")).split("+")[0] in ("learned", "hybrid")]
 
 
+def portable(value: Any, data_root: str | Path | None = None, base: str | Path | None = None) -> Any:
+    """``value`` (nested) with every absolute path made machine-independent: ``<data root>/REL``
+    under ``data_root``, ``REL`` under ``base`` (default: the working folder), else ``…/NAME``.
+    A card is read on other machines; the folder layout of the one that trained is noise there."""
+    if isinstance(value, dict):
+        return {k: portable(v, data_root, base) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [portable(v, data_root, base) for v in value]
+    if not isinstance(value, str) or not Path(value).is_absolute():
+        return value
+    path = Path(value).resolve()
+    for prefix, folder in (("<data root>/", data_root), ("", base if base is not None else Path.cwd())):
+        if folder is not None:
+            try:
+                return prefix + path.relative_to(Path(folder).resolve()).as_posix()
+            except ValueError:
+                pass
+    return f"…/{path.name}"
+
+
 def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, unseen: dict[str, dict],
-                      comparison: list[dict] | None = None, source: str = "", note: str = "") -> str:
-    """The model card (Markdown) of a checkpoint dict (``load_checkpoint``'s) and its unseen scores."""
+                      comparison: list[dict] | None = None, source: str = "", note: str = "",
+                      data_root: str | Path | None = None) -> str:
+    """The model card (Markdown) of a checkpoint dict (``load_checkpoint``'s) and its unseen scores;
+    paths are written relative to ``data_root`` (see :func:`portable`)."""
+    source = portable(source, data_root)
     cfg = ckpt.get("config") or {}
     arch = ckpt.get("architecture") or {}
     stage = ckpt.get("stage") or {}
@@ -136,7 +159,7 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
     lines += ["", "### Data", "", f"{data.get('triplets', '?')} training triplets "
               f"({data.get('static_dropped', 0)} static triplets dropped) from:", ""]
     for src in data.get("sources") or []:
-        lines.append("- " + json.dumps(src, sort_keys=True, default=str))
+        lines.append("- " + json.dumps(portable(src, data_root), sort_keys=True, default=str, ensure_ascii=False))
     lines += ["", "### Validation during training (held-back synthetic drive)", "",
               "| when | iteration | " + " | ".join(label for _, label in _METRICS) + " |",
               "|---|---|" + "---|" * len(_METRICS)]
@@ -211,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
         comparison = _comparison_rows(Path(args.comparison)) if args.comparison else None
         note = Path(args.note).read_text() if args.note else ""
         card = render_model_card(load_checkpoint(weights), args.name, size, unseen, comparison, source=str(src),
-                                 note=note)
+                                 note=note, data_root=args.data_root)
         (out / "MODEL_CARD.md").write_text(card)
         (out / "unseen_metrics.json").write_text(json.dumps(unseen, indent=1, default=float))
     except InputError as err:

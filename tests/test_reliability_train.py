@@ -115,3 +115,18 @@ def test_a_digest_raises_no_false_alarm_on_sets_objects_and_arrays(tmp_path):
     assert load_checkpoint(tmp_path / "c.pt")["tags"] == {"a", "bb", "ccc"}
 
 
+# --- E: checkpoint hygiene (issue 13) --------------------------------------------------------
+
+def test_e_model_card_writes_paths_relative_to_the_data_root(tmp_path):
+    root = tmp_path / "data"
+    ckpt = {"config": {"model": {"preset": "lite"}, "stages": []}, "architecture": {"input_size": [208, 64]},
+            "data": {"sources": [{"source": "images", "folder": str(root / "kitti00" / "image_0"),
+                                  "ground_truth": str(root / "kitti00" / "poses.txt")},
+                                 {"source": "video", "path": str(tmp_path / "elsewhere" / "clip.mp4")}]}}
+    card = render_model_card(ckpt, "default.pt", 1000, {}, source=str(tmp_path / "runs" / "stage1.pt"),
+                             data_root=root)
+    assert "<data root>/kitti00/image_0" in card and "<data root>/kitti00/poses.txt" in card
+    assert "…/clip.mp4" in card and "…/stage1.pt" in card
+    assert str(tmp_path) not in card
+
+
