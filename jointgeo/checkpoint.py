@@ -41,8 +41,8 @@ import torch
 
 from vo_app.errors import InputError
 
-__all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "remove_stale_temporaries", "load_checkpoint", "load_networks", "save_weights",
-           "export_half", "content_digest"]
+__all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "remove_stale_temporaries", "load_checkpoint",
+           "load_networks", "save_weights", "export_half", "content_digest"]
 
 CHECKPOINT_FORMAT = "monovo-jointgeo-checkpoint"
 CHECKPOINT_VERSION = 1

@@ -238,10 +238,13 @@ class LogConfig:
 
     every: int = 10
     checkpoint_every: int = 500
-    #: Also keep each stage's final weights as ``stage{n}_{name}.pt`` (no optimiser state), so an
-    #: ablation or a later stage that went wrong can be compared with the stage before it.
+    #: Also keep each stage's final weights as ``stage{n}_{name}.pt`` (float16, no optimiser state:
+    #: 42 MB instead of the checkpoint's 254 MB for the lite networks), so an ablation or a later
+    #: stage that went wrong can be compared with the stage before it.
     keep_stage_checkpoints: bool = True
     tensorboard: bool = True
+    #: At each validation, a PNG of the depth and flow of held-back frames (jointgeo/preview.py).
+    previews: bool = True
 
 
 @dataclass(frozen=True)
@@ -369,6 +372,9 @@ def _read_with_bases(path: Path, seen: tuple) -> dict:
         raise InputError(f"training config {path} inherits itself through 'base:'", "break the cycle")
     try:
         data = yaml.safe_load(path.read_text()) or {}
+    except OSError as err:
+        raise InputError(f"cannot read training config {path} ({err.strerror or type(err).__name__})",
+                         "make it readable, or pass another --config") from None
     except yaml.YAMLError as err:
         raise InputError(f"{path} is not valid YAML ({str(err).splitlines()[0]})") from None
     if not isinstance(data, dict):

@@ -16,8 +16,10 @@ Tensors: images ``B×3×3×H×W`` (batch, frame ``t−1, t, t+1``, RGB, rows, co
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import defaultdict
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -60,11 +62,40 @@ def open_training_source(spec: Mapping[str, Any], size: tuple[int, int], with_gt
         return _split_sources(spec, size)
     from vo_app.sources.factory import open_source
 
+    start, stop = spec.pop("start", None), spec.pop("stop", None)
     try:
-        return [(open_source(**spec, resize=tuple(size)), None)]
+        with _readable():
+            source = open_source(**spec, resize=tuple(size))
     except TypeError as err:
         raise InputError(f"source spec {spec} has an unknown key ({err})",
                          "use the keywords of vo_app.sources.factory.open_source") from None
+    return [(_sliced(source, start, stop), None)]
+
+
+def _sliced(source: FrameSource, start, stop) -> FrameSource:
+    """``start``/``stop`` of a spec: a Python slice of the source's frames (negative: from the end),
+    so that a clip's last frames can be held back for validation and trained on nowhere else."""
+    if start is None and stop is None:
+        return source
+    for key, value in (("start", start), ("stop", stop)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
+            raise InputError(f"source {key} = {value!r} is not an integer", "give a frame position, e.g. -20")
+    first, last, _ = slice(start, stop).indices(len(source.indices))
+    if last - first < 3:
+        raise InputError(f"{source.name}: start {start}, stop {stop} leave {max(last - first, 0)} of "
+                         f"{len(source.indices)} frames", "keep at least 3 frames (one triplet)")
+    source.options = dataclasses.replace(source.options, start=source.indices[first], max_frames=last - first)
+    return source
+
+
+@contextmanager
+def _readable():
+    """A file a source cannot read (permission denied) is an InputError naming it, not a traceback."""
+    try:
+        yield
+    except PermissionError as err:
+        raise InputError(f"cannot read {err.filename} (permission denied)",
+                         "make it readable, or leave it out of the data sources") from None
 
 
 def _split_sources(spec: dict, size) -> list:
@@ -121,10 +152,11 @@ class FrameStore:
             from tqdm import tqdm
 
             images, extras = [], []
-            for frame in tqdm(source, total=len(self.indices), desc=f"frames {source.name}",
-                              leave=False, disable=len(self.indices) < 50):
-                images.append(_rgb(frame.image))
-                extras.append(frame.extras)
+            with _readable():
+                for frame in tqdm(source, total=len(self.indices), desc=f"frames {source.name}",
+                                  leave=False, disable=len(self.indices) < 50):
+                    images.append(_rgb(frame.image))
+                    extras.append(frame.extras)
             self._images, self._extras = images, extras
             self.indices = self.indices[:len(images)]
 
@@ -135,7 +167,8 @@ class FrameStore:
         """``H×W×3`` uint8 RGB of position ``k``."""
         if self._images is not None:
             return self._images[k]
-        return _rgb(self.source.image(self.indices[k]))
+        with _readable():
+            return _rgb(self.source.image(self.indices[k]))
 
     def extras(self, k: int) -> dict:
         """Ground-truth maps of position ``k`` (cached stores only; empty otherwise)."""

@@ -8,9 +8,15 @@ the global iteration (``optim.lr_milestones``).
 Outputs in the run folder: ``metrics.jsonl`` (one JSON line per logged step — ``kind: "train"``
 with stage, iteration, the total and every loss term averaged over the logging window, lr, time —
 and ``kind: "validation"`` lines before training and after each stage), ``checkpoint.pt`` (latest,
-atomic; :mod:`jointgeo.checkpoint`), ``stage{n}_{name}.pt`` (each stage's final weights, unless
-``log.keep_stage_checkpoints`` is off), ``config.yaml`` (the resolved config), TensorBoard scalars
-when ``torch.utils.tensorboard`` imports.
+atomic, :mod:`jointgeo.checkpoint`; without the optimiser once the schedule is done),
+``stage{n}_{name}.pt`` (each stage's final weights, float16 without the optimiser, unless
+``log.keep_stage_checkpoints`` is off), ``config.yaml`` (the resolved config),
+``previews/{iteration}_{label}.png`` (depth and flow of held-back frames at each validation,
+:mod:`jointgeo.preview`), TensorBoard scalars when ``torch.utils.tensorboard`` imports.
+
+Ctrl-C (SIGINT) lets the current iteration finish, saves ``checkpoint.pt`` and raises
+:class:`TrainingInterrupted` (a second Ctrl-C quits at once); the temporary files of a save that
+was killed (``.checkpoint.pt.*.tmp``) are removed when a run starts or resumes.
 
 Resuming: the batch of iteration ``i`` is drawn from a generator seeded by ``(seed, i, rank)``
 (likewise the augmentation, the epipolar point subsets and OpenCV's RANSAC), so a resumed run
@@ -27,7 +33,10 @@ import dataclasses
 import json
 import math
 import os
+import signal
 import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -39,13 +48,13 @@ from tqdm import tqdm
 
 from vo_app.errors import InputError
 
-from .checkpoint import load_checkpoint, load_networks, save_checkpoint
+from .checkpoint import load_checkpoint, load_networks, remove_stale_temporaries, save_checkpoint, save_weights
 from .config import TrainConfig
 from .data import TripletDataset
 from .factory import build_networks
 from .losses import TERM_NAMES, Predictions, total_loss
 
-__all__ = ["JointNetworks", "Trainer", "learning_rate", "CHECKPOINT_NAME", "METRICS_NAME"]
+__all__ = ["JointNetworks", "Trainer", "TrainingInterrupted", "learning_rate", "CHECKPOINT_NAME", "METRICS_NAME"]
 
 CHECKPOINT_NAME = "checkpoint.pt"
 METRICS_NAME = "metrics.jsonl"
@@ -73,6 +82,42 @@ class JointNetworks(nn.Module):
 def learning_rate(base_lr: float, iteration: int, milestones, gamma: float) -> float:
     """``base_lr · gamma^(number of milestones ≤ iteration)`` (the paper: 1e-4, then 1e-5 after 200 K)."""
     return base_lr * gamma ** sum(1 for m in milestones if iteration >= m)
+
+
+class TrainingInterrupted(Exception):
+    """Ctrl-C: the run stopped after a whole iteration and saved its checkpoint."""
+
+    def __init__(self, iteration: int, total: int, checkpoint: Path):
+        super().__init__(f"interrupted at iteration {iteration}/{total}; checkpoint saved to {checkpoint}")
+        self.iteration, self.total, self.checkpoint = iteration, total, checkpoint
+
+
+class _StopOnSigint:
+    """While active, the first SIGINT only sets ``requested`` (the loop saves and stops at the next
+    whole iteration); the previous handler is back for a second one. Not installed off the main
+    thread (Python allows handlers only there) nor under torchrun, where ranks seeing the signal at
+    different iterations would deadlock in the checkpoint's barrier."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and threading.current_thread() is threading.main_thread()
+        self.requested = False
+        self._previous = None
+
+    def _handle(self, signum, frame):
+        self.requested = True
+        signal.signal(signal.SIGINT, self._previous)
+        print("\nvo-train: stopping after this iteration to save a checkpoint (Ctrl-C again to quit without)",
+              file=sys.stderr, flush=True)
+
+    def __enter__(self):
+        if self.enabled:
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        if self.enabled and not self.requested:
+            signal.signal(signal.SIGINT, self._previous)
+        return False
 
 
 def _seed_for(*parts: int) -> int:
@@ -165,13 +210,19 @@ class Trainer:
                 raise InputError(f"--resume: no {CHECKPOINT_NAME} in {self.out_dir}",
                                  "run without --resume to start, or pass the folder of the killed run")
             ckpt = load_checkpoint(ckpt_path)
-            if _comparable(ckpt["config"]) != _comparable(config.to_dict()):
+            # Through from_dict, a key added since the run started takes its default on both sides.
+            stored = TrainConfig.from_dict(ckpt["config"]).to_dict()
+            if _comparable(stored) != _comparable(config.to_dict()):
                 raise InputError(f"--resume: the config differs from the one {ckpt_path} was trained with",
                                  "pass the same --config, or start a new run in another --out folder")
         elif ckpt_path.exists():
             raise InputError(f"{self.out_dir} already holds a run ({CHECKPOINT_NAME})",
                              "add --resume to continue it, or choose another --out folder")
 
+        _check_writable_folder(self.out_dir)  # before the data is read: minutes may go into that
+        # A save killed by SIGKILL leaves its temporary file (a full checkpoint's size); no other
+        # writer owns files of that name in a run folder, so they are stale by now.
+        self.removed_temporaries = remove_stale_temporaries(self.out_dir) if self.dist.is_main else []
         self.dataset = TripletDataset.from_config(config.data)
         self.model_config = config.model_config()
         nets = build_networks(self.model_config)
@@ -196,7 +247,8 @@ class Trainer:
             self.init_info = ckpt.get("init")
             for name in ("depth", "pose", "flow"):
                 getattr(self.model, name).load_state_dict(ckpt["models"][name])
-            self.optimizer.load_state_dict(ckpt["optimizer"])
+            if "optimizer" in ckpt:  # absent once the schedule is done (_save)
+                self.optimizer.load_state_dict(ckpt["optimizer"])
             self.iteration = int(ckpt["iteration"])
             self.stage_index = int(ckpt["stage"]["index"])
             self.stage_iteration = int(ckpt["stage"]["iteration"])
@@ -211,9 +263,16 @@ class Trainer:
         # load_networks rebuilds the checkpoint's own architecture (one-line errors for a damaged or
         # foreign file, float16 exports cast back); it must be the one this config trains.
         *nets, meta = load_networks(path)
-        if json.dumps(meta["architecture"]["model"], sort_keys=True) != json.dumps(self.model_config, sort_keys=True):
-            raise InputError(f"--init {path}: its architecture differs from the config's model",
-                             "use the model preset the checkpoint was trained with")
+        theirs = meta["architecture"]["model"]
+        if json.dumps(theirs, sort_keys=True) != json.dumps(self.model_config, sort_keys=True):
+            preset = ((meta.get("config") or {}).get("model") or {}).get("preset", "?")
+            W, H = meta["architecture"].get("input_size", ("?", "?"))
+            differ = _differing(theirs, self.model_config)
+            raise InputError(
+                f"--init {path} is model preset {preset!r} at {W}x{H}; the config asks for preset "
+                f"{self.config.model.get('preset', '?')!r} at {self.config.data.width}x{self.config.data.height} "
+                f"(differing: {', '.join(differ[:4])}{' …' if len(differ) > 4 else ''})",
+                f"train with model: {{preset: {preset}}} (and data {W}x{H}), or --init a checkpoint of this model")
         for name, net in zip(("depth", "pose", "flow"), nets):
             getattr(self.model, name).load_state_dict(net.state_dict())
         return {"path": str(path), **{k: meta.get(k) for k in ("iteration", "stage", "elapsed_s", "machine",
@@ -275,13 +334,16 @@ class Trainer:
         return payload
 
     def _save(self) -> None:
+        # Adam's state (2x the weights: 170 of the lite checkpoint's 254 MB) serves only a resume;
+        # the checkpoint of a finished schedule has nothing left to resume and drops it.
+        finished = self.stage_index >= len(self.config.stages)
         if self.dist.is_main:
-            save_checkpoint(self.out_dir / CHECKPOINT_NAME, self._payload(with_optimizer=True))
+            save_checkpoint(self.out_dir / CHECKPOINT_NAME, self._payload(with_optimizer=not finished))
         self.dist.barrier()
 
     def _save_stage_weights(self, stage) -> None:
         if self.dist.is_main and self.config.log.keep_stage_checkpoints:
-            save_checkpoint(self.out_dir / f"stage{stage.index + 1}_{stage.name}.pt", self._payload(with_optimizer=False))
+            save_weights(self.out_dir / f"stage{stage.index + 1}_{stage.name}.pt", self._payload(with_optimizer=False))
 
     def _validate(self, label: str) -> dict | None:
         if not self.dist.is_main:
@@ -293,6 +355,11 @@ class Trainer:
         scores = validate(self.model.depth, self.model.pose, self.model.flow, self._val_set, self.device)
         record = {"kind": "validation", "label": label, "stage": label, "iteration": self.iteration,
                   "time": round(self._elapsed(), 3), **scores}
+        if self.config.log.previews:
+            from .preview import write_preview
+
+            write_preview(self.model.depth, self.model.flow, self._val_set, self.device,
+                          self.out_dir / "previews", label, self.iteration)
         self.validation_records.append(record)
         self._log(record)
         return record
@@ -309,60 +376,72 @@ class Trainer:
         cfg = self.config
         resumed = bool(self.validation_records) or (self.out_dir / CHECKPOINT_NAME).exists()
         self._prepare_outputs(resumed)
-        if not self.validation_records:
-            self._validate("untrained" if self.init_info is None else "initial")
-        total = cfg.total_iterations
-        bar = tqdm(total=total, initial=self.iteration, desc="vo-train", unit="it", file=sys.stderr,
+        bar = tqdm(total=cfg.total_iterations, initial=self.iteration, desc="vo-train", unit="it", file=sys.stderr,
                    disable=not self.progress, dynamic_ncols=True)
         run_start_iter, run_start_time = self.iteration, time.time()
-        try:
-            while self.stage_index < len(cfg.stages):
-                stage = cfg.stage(self.stage_index)
-                bar.set_description(f"vo-train {stage.name}")
-                window: dict[str, list[float]] = {}
-                window_start = time.time()
-                while self.stage_iteration < stage.iterations:
-                    record = self._step(stage)
-                    for k, v in record.items():
-                        window.setdefault(k, []).append(v)
-                    self.iteration += 1
-                    self.stage_iteration += 1
-                    bar.update(1)
-                    bar.set_postfix(loss=f"{record['total']:.4f}")
-                    last = self.stage_iteration == stage.iterations
-                    if self.stage_iteration % cfg.log.every == 0 or last:
-                        n = len(window["total"])
-                        line = {"kind": "train", "stage": stage.name, "stage_index": stage.index,
-                                "iteration": self.iteration, "stage_iteration": self.stage_iteration,
-                                "window": n}
-                        line.update({k: float(sum(v) / n) for k, v in window.items()})
-                        for name in TERM_NAMES:
-                            line.setdefault(name, None)  # not computed in this stage (λ = 0 or switched off)
-                        line.update({"lr": self.optimizer.param_groups[0]["lr"],
-                                     "iter_per_s": n / max(time.time() - window_start, 1e-9),
-                                     "time": round(self._elapsed(), 3)})
-                        self._log(line)
-                        window, window_start = {}, time.time()
-                    if last:
-                        break
-                    if cfg.log.checkpoint_every and self.iteration % cfg.log.checkpoint_every == 0:
-                        self._save()
-                    if cfg.validation.every and self.iteration % cfg.validation.every == 0:
-                        self._validate(f"{stage.name}@{self.iteration}")
-                self._validate(stage.name)
-                self._save_stage_weights(stage)
-                self.stage_index += 1
-                self.stage_iteration = 0
-                self._save()
-        finally:
-            bar.close()
-            if self._writer is not None:
-                self._writer.close()
-            self.dist.close()
+        with _StopOnSigint(not self.dist.enabled) as stop:
+            try:
+                if not self.validation_records:
+                    self._validate("untrained" if self.init_info is None else "initial")
+                    run_start_time = time.time()
+                self._stop_if(stop)
+                while self.stage_index < len(cfg.stages):
+                    stage = cfg.stage(self.stage_index)
+                    bar.set_description(f"vo-train {stage.name}")
+                    window: dict[str, list[float]] = {}
+                    window_start = time.time()
+                    while self.stage_iteration < stage.iterations:
+                        record = self._step(stage)
+                        for k, v in record.items():
+                            window.setdefault(k, []).append(v)
+                        self.iteration += 1
+                        self.stage_iteration += 1
+                        bar.update(1)
+                        bar.set_postfix(loss=f"{record['total']:.4f}")
+                        last = self.stage_iteration == stage.iterations
+                        if self.stage_iteration % cfg.log.every == 0 or last:
+                            n = len(window["total"])
+                            line = {"kind": "train", "stage": stage.name, "stage_index": stage.index,
+                                    "iteration": self.iteration, "stage_iteration": self.stage_iteration,
+                                    "window": n}
+                            line.update({k: float(sum(v) / n) for k, v in window.items()})
+                            for name in TERM_NAMES:
+                                line.setdefault(name, None)  # not computed in this stage (λ = 0 or switched off)
+                            line.update({"lr": self.optimizer.param_groups[0]["lr"],
+                                         "iter_per_s": n / max(time.time() - window_start, 1e-9),
+                                         "time": round(self._elapsed(), 3)})
+                            self._log(line)
+                            window, window_start = {}, time.time()
+                        if last:
+                            break
+                        if cfg.log.checkpoint_every and self.iteration % cfg.log.checkpoint_every == 0:
+                            self._save()
+                        if cfg.validation.every and self.iteration % cfg.validation.every == 0:
+                            self._validate(f"{stage.name}@{self.iteration}")
+                        self._stop_if(stop)
+                    self._validate(stage.name)
+                    self._save_stage_weights(stage)
+                    self.stage_index += 1
+                    self.stage_iteration = 0
+                    self._save()
+                    if self.stage_index < len(cfg.stages):
+                        self._stop_if(stop, saved=True)
+            finally:
+                bar.close()
+                if self._writer is not None:
+                    self._writer.close()
+                self.dist.close()
         done = self.iteration - run_start_iter
         return {"iterations": self.iteration, "validation": self.validation_records,
                 "iter_per_s": done / max(time.time() - run_start_time, 1e-9),
                 "checkpoint": str(self.out_dir / CHECKPOINT_NAME)}
+
+    def _stop_if(self, stop: _StopOnSigint, saved: bool = False) -> None:
+        """After Ctrl-C: save the state between two iterations and stop."""
+        if stop.requested:
+            if not saved:
+                self._save()
+            raise TrainingInterrupted(self.iteration, self.config.total_iterations, self.out_dir / CHECKPOINT_NAME)
 
     def _stage_weights(self, stage):
         """λ of this iteration: the stage's, ramped from the previous stage's over
@@ -402,6 +481,32 @@ class Trainer:
         record.update({k: float(v.detach()) for k, v in out.terms.items()})
         record.update({f"mask_{k}": v for k, v in out.stats.items() if not math.isnan(v)})
         return record
+
+
+def _differing(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two nested mappings."""
+    out = []
+    for key in sorted(set(a) | set(b)):
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, dict) and isinstance(y, dict):
+            out += _differing(x, y, f"{prefix}{key}.")
+        elif x != y:
+            out.append(f"{prefix}{key}")
+    return out
+
+
+def _check_writable_folder(folder: Path) -> None:
+    """``--out`` must be a folder this process can write: found now, not after the first stage."""
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"--out {folder} is a file, not a folder", "pass a folder for the run (it is created)")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise InputError(f"--out {folder} cannot be written ({err.strerror or err})",
+                         "choose a folder you may write, or fix its permissions") from None
 
 
 def _machine(device: torch.device) -> dict:

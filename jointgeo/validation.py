@@ -45,6 +45,7 @@ class _Triplet:
     gt_flow: np.ndarray | None
     gt_occlusion: np.ndarray | None
     gt_window: np.ndarray | None  # 3×4×4 T_world_cam
+    source: int = 0  # position of its source in the validation sources
 
 
 class ValidationSet:
@@ -53,11 +54,14 @@ class ValidationSet:
     def __init__(self, config: ValidationConfig, size: tuple[int, int]):
         stores = [FrameStore(src, cache=True) for src, _ in open_sources(config.sources, size, with_gt=True)]
         candidates = [(store, k) for store in stores for k in store.triplet_positions()]
+        source_of = {id(store): n for n, store in enumerate(stores)}
         if not candidates:
             raise InputError("the validation sources give no triplet", "use sequences of at least 3 frames")
         n = min(config.max_triplets, len(candidates))
         picks = np.unique(np.linspace(0, len(candidates) - 1, n).round().astype(int))
         self.triplets = [self._triplet(*candidates[i]) for i in picks]
+        for i, t in zip(picks, self.triplets):
+            t.source = source_of[id(candidates[i][0])]
         self.description = {"sources": [s.describe() for s in stores], "triplets": len(self.triplets)}
 
     @staticmethod

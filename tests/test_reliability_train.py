@@ -2,8 +2,6 @@
 fine-tuning): damaged checkpoints, Ctrl-C, killed saves, unwritable or unreadable paths, the
 weights-only stage files, a machine-independent model card, and training on a clip without a YAML."""
 
-import gzip
-import io
 import json
 import os
 import shlex
@@ -74,7 +72,8 @@ def test_a_flipped_bit_in_the_weights_is_refused_with_one_line(tmp_path):
     assert at > 0  # torch stores the tensor bytes uncompressed
     raw[at + 2001] ^= 0x10  # one bit of one weight: torch's zip reader does not notice
     path.write_bytes(bytes(raw))
-    assert not torch.equal(torch.load(path, weights_only=False)["models"]["depth"]["w"], payload["models"]["depth"]["w"])
+    loaded = torch.load(path, weights_only=False)["models"]["depth"]["w"]
+    assert not torch.equal(loaded, payload["models"]["depth"]["w"])
     with pytest.raises(InputError, match="damaged") as err:
         load_checkpoint(path)
     assert str(path) in str(err.value) and "\n" not in str(err.value)
@@ -115,7 +114,158 @@ def test_a_digest_raises_no_false_alarm_on_sets_objects_and_arrays(tmp_path):
     assert load_checkpoint(tmp_path / "c.pt")["tags"] == {"a", "bb", "ccc"}
 
 
+# --- B: Ctrl-C and killed saves (issue 12 item 11) -------------------------------------------
+
+def test_b_ctrl_c_saves_a_checkpoint_and_prints_the_command_that_resumes(tmp_path, monkeypatch, capsys):
+    cfg, out = tiny_yaml(tmp_path), tmp_path / "run"
+    original, handler = Trainer._step, signal.getsignal(signal.SIGINT)
+
+    def step(self, stage):
+        if self.iteration == 4:
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C, mid-stage and between two checkpoints
+        return original(self, stage)
+
+    monkeypatch.setattr(Trainer, "_step", step)
+    try:
+        assert vo_train(["--config", str(cfg), "--out", str(out), "--no-progress"]) == 130
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C escaped vo-train as a KeyboardInterrupt")
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "interrupted at iteration 5/10" in err
+    ckpt = load_checkpoint(out / "checkpoint.pt")
+    assert (ckpt["iteration"], ckpt["stage"]["iteration"]) == (5, 5)  # the iteration it was in finished
+    command = err.split("resume with: ")[1].strip()
+    assert command == shlex.join(["vo-train", "--out", str(out), "--resume"])  # the run's own config.yaml
+    monkeypatch.setattr(Trainer, "_step", original)
+    assert signal.getsignal(signal.SIGINT) is handler  # the previous handler is back
+    stale = out / ".checkpoint.pt.k1ll3d.tmp"  # as a save killed by SIGKILL leaves it
+    stale.write_bytes(b"\0" * 1000)
+    assert vo_train(shlex.split(command)[1:] + ["--no-progress"]) == 0
+    assert not stale.exists() and ".checkpoint.pt.k1ll3d.tmp" in capsys.readouterr().err
+    assert train_iterations(out) == list(range(1, 11))
+    assert load_checkpoint(out / "checkpoint.pt")["iteration"] == 10
+
+
+def test_b_a_run_started_before_a_config_key_existed_still_resumes(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    original = Trainer._step
+
+    def dying(self, stage):
+        if self.iteration == 3:
+            raise KeyboardInterrupt  # killed right after the checkpoint at 3
+        return original(self, stage)
+
+    monkeypatch.setattr(Trainer, "_step", dying)
+    with pytest.raises(KeyboardInterrupt):
+        Trainer(tiny_config(), out, progress=False).run()
+    ckpt = load_checkpoint(out / "checkpoint.pt")
+    del ckpt["config"]["log"]["previews"]  # as a checkpoint written before log.previews existed
+    save_checkpoint(out / "checkpoint.pt", ckpt)
+    assert Trainer(tiny_config(), out, resume=True, progress=False).iteration == 3
+
+
+def test_b_stale_temporaries_of_a_killed_save_are_removed_at_start(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    for name in (".checkpoint.pt.abc123.tmp", ".stage1_independent.pt.x.tmp"):
+        (out / name).write_bytes(b"\0" * 100)
+    (out / "notes.tmp").write_text("not ours")
+    trainer = Trainer(tiny_config(), out, progress=False)
+    assert sorted(n for n, _ in trainer.removed_temporaries) == [".checkpoint.pt.abc123.tmp",
+                                                                 ".stage1_independent.pt.x.tmp"]
+    assert sorted(p.name for p in out.iterdir()) == ["notes.tmp"]
+
+
+# --- C: --out and unreadable inputs (issue 12 items 3 and 9) -----------------------------------
+
+@pytest.fixture
+def no_data_reading(monkeypatch):
+    """Reading the training data fails the test: an --out problem must be found before it."""
+    def refuse(*a, **k):
+        raise AssertionError("the training data was read before --out was checked")
+    monkeypatch.setattr(TripletDataset, "from_config", refuse)
+
+
+def test_c_out_that_is_a_file_is_refused_before_the_data_is_read(tmp_path, no_data_reading, capsys):
+    (tmp_path / "taken").write_text("a file")
+    assert vo_train(["--config", str(tiny_yaml(tmp_path)), "--out", str(tmp_path / "taken"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("vo-train: error: --out") and "is a file" in err and "\n" not in err
+
+
+def test_c_unwritable_out_is_refused_before_the_data_is_read(tmp_path, no_data_reading, monkeypatch, capsys):
+    # Tests run as root, where chmod does not stop a write: the OS's refusal is simulated.
+    def refuse(*a, dir=None, **k):
+        raise PermissionError(13, "Permission denied", str(dir))
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    assert vo_train(["--config", str(tiny_yaml(tmp_path)), "--out", str(tmp_path / "ro"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "cannot be written (Permission denied)" in err and "\n" not in err
+
+
+def _deny(monkeypatch, method: str, target: Path):
+    original = getattr(Path, method)
+
+    def denied(self, *a, **k):
+        if Path(self) == target:
+            raise PermissionError(13, "Permission denied", str(self))
+        return original(self, *a, **k)
+    monkeypatch.setattr(Path, method, denied)
+
+
+def test_c_unreadable_config_and_init_are_one_line_errors(tmp_path, monkeypatch, capsys):
+    cfg = tiny_yaml(tmp_path)
+    _deny(monkeypatch, "read_text", cfg)
+    assert vo_train(["--config", str(cfg), "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"vo-train: error: cannot read training config {cfg}") and "\n" not in err
+    monkeypatch.undo()
+    save_checkpoint(tmp_path / "w.pt", _small_payload())
+    _deny(monkeypatch, "read_bytes", tmp_path / "w.pt")
+    with pytest.raises(InputError, match="cannot read checkpoint .*Permission denied"):
+        load_checkpoint(tmp_path / "w.pt")
+
+
+def test_c_unreadable_training_image_names_the_file(tmp_path, monkeypatch):
+    import vo_app.sources.images as images
+
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    rng = np.random.default_rng(0)
+    for k in range(5):
+        cv2.imwrite(str(folder / f"{k:06d}.png"), rng.integers(0, 255, (48, 96, 3), dtype=np.uint8))
+    (tmp_path / "K.txt").write_text("80 0 48\n0 80 24\n0 0 1\n")
+    locked = folder / "000003.png"
+    original = images.read_image
+
+    def read_image(path):
+        if Path(path) == locked:
+            raise PermissionError(13, "Permission denied", str(path))
+        return original(path)
+
+    monkeypatch.setattr(images, "read_image", read_image)
+    cfg = tiny_config(data={"sources": [{"images": str(folder), "calib": str(tmp_path / "K.txt")}]})
+    with pytest.raises(InputError, match="cannot read .*000003.png") as err:
+        TripletDataset.from_config(cfg.data)
+    assert "\n" not in str(err.value)
+
+
 # --- E: checkpoint hygiene (issue 13) --------------------------------------------------------
+
+def test_e_stage_files_hold_half_weights_only(tmp_path):
+    config = tiny_config(log={"keep_stage_checkpoints": True})
+    trainer = Trainer(config, tmp_path / "run", progress=False)
+    trainer.out_dir.mkdir(exist_ok=True)
+    trainer._save_stage_weights(config.stage(0))
+    path = tmp_path / "run" / "stage1_independent.pt"
+    weights = sum(t.numel() * t.element_size() for t in trainer.model.state_dict().values())
+    print(f"stage file {path.stat().st_size / 1e6:.1f} MB, float32 weights {weights / 1e6:.1f} MB")
+    assert path.stat().st_size < 0.55 * weights
+    ckpt = load_checkpoint(path)
+    assert "optimizer" not in ckpt and ckpt["architecture"]["dtype"] == "float16"
+    depth, _, _, meta = load_networks(path)
+    assert meta["stage"]["name"] == "independent" and next(depth.parameters()).dtype == torch.float32
+
 
 def test_e_model_card_writes_paths_relative_to_the_data_root(tmp_path):
     root = tmp_path / "data"
@@ -130,3 +280,60 @@ def test_e_model_card_writes_paths_relative_to_the_data_root(tmp_path):
     assert str(tmp_path) not in card
 
 
+# --- F: fine-tuning in one line (issue 16) ---------------------------------------------------
+
+def _write_clip(path: Path, frames: int = 14) -> None:
+    from vo_app.sources.synthetic import SyntheticSource
+    from vo_app.sources.base import SourceOptions
+    from vo_app.synthetic import SyntheticConfig
+
+    src = SyntheticSource(SyntheticConfig.from_dict({"seed": 5, "num_frames": frames}), SourceOptions(resize=(128, 64)))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10, (128, 64))
+    for frame in src:
+        img = frame.image if frame.image.ndim == 3 else cv2.cvtColor(frame.image, cv2.COLOR_GRAY2BGR)
+        writer.write(img)
+    writer.release()
+
+
+def test_f_video_fov_init_default_trains_without_a_yaml(tmp_path, monkeypatch, capsys):
+    # The finetune preset, cut to 3 iterations for the test, in a stand-in preset folder.
+    presets = tmp_path / "presets"
+    presets.mkdir()
+    (presets / "finetune.yaml").write_text(yaml.safe_dump({
+        "base": str(TRAIN_CONFIG_DIR / "finetune.yaml"), "data": {"width": 96, "height": 48},
+        "validation": {"sources": [{"synthetic": {"seed": 1000, "num_frames": 3}}], "max_triplets": 6},
+        "optim": {"batch_size": 1}, "stages": [{"name": "independent", "iterations": 3}]}))
+    monkeypatch.setattr(jointgeo.config, "TRAIN_CONFIG_DIR", presets)
+    clip = tmp_path / "clip.mp4"
+    _write_clip(clip)
+    out = tmp_path / "mine"
+    assert vo_train(["--video", str(clip), "--fov", "80", "--init", "default", "--out", str(out),
+                     "--holdout", "5", "--no-progress"]) == 0, capsys.readouterr().err
+    ckpt = load_checkpoint(out / "checkpoint.pt")
+    assert ckpt["init"]["path"] == str(DEFAULT_WEIGHTS) and ckpt["iteration"] == 3
+    (train_src,) = ckpt["data"]["sources"]
+    assert train_src["frames_used"] == 14 - 5  # the held-back end is not trained on
+    assert ckpt["config"]["optim"]["depth_frozen_iterations"] == 0  # finetune: DepthNet starts trained
+    previews = sorted(p.name for p in (out / "previews").glob("*.png"))
+    assert previews == ["000000_initial.png", "000003_independent.png"]
+    img = cv2.imread(str(out / "previews" / previews[1]))
+    assert img.shape[1] == 3 * 96 and img.shape[0] == 3 * 48  # image | depth | flow, the clip's 3 held-back triplets
+    assert img[:, 96:].std() > 1.0  # depth and flow are drawn, not blank
+
+
+def test_f_init_mismatch_names_both_models(tmp_path):
+    config = tiny_config(model={"flow": {"search_range": 3}})
+    with pytest.raises(InputError) as err:
+        Trainer(config, tmp_path / "run", progress=False, init=DEFAULT_WEIGHTS)
+    msg = str(err.value)
+    assert "is model preset 'lite' at 208x64" in msg and "asks for preset 'lite' at 96x48" in msg
+    assert "flow.search_range" in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize("device, needle", [("cuda:7", "--device cuda:7"), ("tpu", "not a torch device")])
+def test_f_device_accepts_cuda_n_like_vo_run(tmp_path, capsys, device, needle):
+    if device.startswith("cuda") and torch.cuda.device_count() > 7:
+        pytest.skip("this machine has a cuda:7")
+    assert vo_train(["--config", str(tiny_yaml(tmp_path)), "--out", str(tmp_path / "o"), "--device", device]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("vo-train: error:") and needle in err and "\n" not in err

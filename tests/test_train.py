@@ -344,11 +344,14 @@ def test_tiny_run_runs_all_stages_and_logs_every_term(tiny_run):
     assert [r["label"] for r in val] == ["untrained", "independent", "joint", "epipolar"]
     assert all(r["depth_abs_rel"] is not None and r["flow_epe_all"] is not None for r in val)
     ckpt = load_checkpoint(out / "checkpoint.pt")
-    assert ckpt["iteration"] == 10 and ckpt["stage"]["index"] == 3 and "optimizer" in ckpt
+    assert ckpt["iteration"] == 10 and ckpt["stage"]["index"] == 3
+    assert "optimizer" not in ckpt  # nothing left to resume: the finished run's checkpoint is weights only
     assert ckpt["data"]["triplets"] == 6 and ckpt["architecture"]["input_size"] == [96, 48]
     assert ckpt["config"]["stages"][2]["name"] == "epipolar"
     assert (out / "config.yaml").is_file()
     assert not list(out.glob("stage*.pt"))  # keep_stage_checkpoints is off here
+    previews = sorted(p.name for p in (out / "previews").glob("*.png"))  # one per validation
+    assert previews == ["000000_untrained.png", "000006_independent.png", "000008_joint.png", "000010_epipolar.png"]
 
 
 def test_tiny_run_total_loss_falls_in_stage_one(tiny_run):
@@ -415,7 +418,7 @@ def test_resume_refuses_another_config(tiny_run, tmp_path):
 def test_cli_errors_exit_2_with_one_line(tmp_path, capsys):
     assert vo_train(["--config", str(tmp_path / "nope.yaml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("error: training config not found") and "\n" not in err
+    assert err.startswith("vo-train: error: training config not found") and "\n" not in err
     assert vo_train(["--config", "smoke", "--out", str(tmp_path / "o"), "--resume"]) == 2
     assert "no checkpoint.pt" in capsys.readouterr().err
 
@@ -442,7 +445,11 @@ def test_smoke_preset_finishes_in_two_minutes_with_falling_loss(tmp_path, repo_r
     assert wall < 120.0
     snapshots = sorted(p.name for p in (tmp_path / "smoke").glob("stage*.pt"))
     assert snapshots == ["stage1_independent.pt", "stage2_joint.pt", "stage3_epipolar.pt"]
-    assert "optimizer" not in load_checkpoint(tmp_path / "smoke" / "stage1_independent.pt")
+    stage1 = load_checkpoint(tmp_path / "smoke" / "stage1_independent.pt")
+    assert "optimizer" not in stage1 and stage1["architecture"]["dtype"] == "float16"  # weights only
+    sizes = {p.name: p.stat().st_size for p in (tmp_path / "smoke").glob("*.pt")}
+    print("smoke run checkpoint sizes (MB):", {k: round(v / 1e6, 1) for k, v in sizes.items()})
+    assert sum(sizes.values()) < 250e6  # 508 MB with float32 stage files and the final Adam state
     depth, _, _, meta = load_networks(tmp_path / "smoke" / "stage1_independent.pt")
     assert meta["stage"]["name"] == "independent" and meta["iteration"] == 12
 

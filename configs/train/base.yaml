@@ -71,8 +71,9 @@ optim:
 log:
   every: 10                # metrics.jsonl line every N iterations (averaged over them)
   checkpoint_every: 500
-  keep_stage_checkpoints: true   # also stage{n}_{name}.pt with each stage's final weights
+  keep_stage_checkpoints: true   # also stage{n}_{name}.pt with each stage's final weights (float16)
   tensorboard: true        # only if torch.utils.tensorboard imports
+  previews: true           # previews/*.png: depth and flow of held-back frames at each validation
 
 stages:                    # stage lengths are not given in the paper
   - name: independent      # depth-pose and flow trained independently; no dynamic mask yet
