@@ -32,7 +32,7 @@ Per frame j with last keyframe k (geometry in :mod:`baselines.two_view`):
 Every frame reports ``RelativePoseMeasurement(k, j)``; a keyframe also reports the skip measurement
 ``(k−1, j)`` against the keyframe before the last when it matches it (the pose-graph back end uses
 both). A frame whose motion cannot be measured (no features, too few matches or inliers, static,
-degenerate E) is extrapolated with constant velocity and flagged ``tracking_lost`` with the reason
+degenerate E) keeps the previous pose (no motion is invented) and is flagged ``tracking_lost`` with the reason
 in ``diagnostics["reason"]``; after ``max_lost_frames`` consecutive losses the current frame becomes
 a new keyframe (re-anchoring).
 
@@ -47,7 +47,7 @@ the translation norm from the frames' ground truth instead; the front end's name
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
@@ -56,11 +56,11 @@ import numpy as np
 from vo_app.errors import InputError
 from vo_app.presets import load_preset_config
 from vo_app.frame import Frame
-from vo_app.frontend import FrontEnd, RelativePoseMeasurement, StepResult, constant_velocity
+from vo_app.frontend import FrontEnd, RelativePoseMeasurement, StepResult
 from vo_app.pose import relative_pose
 
-from .two_view import (RANSAC_METHODS, depth_scale_ratio, estimate_relative_pose, median_flow_px, transfer_px,
-                       triangulate)
+from .two_view import (RANSAC_METHODS, depth_scale_ratio, derotated_parallax, estimate_relative_pose, median_flow_px,
+                       transfer_px, triangulate)
 
 __all__ = [
     "MonoVOConfig", "OrbConfig", "KltConfig", "load_config", "MonoVOFrontEnd", "OrbFrontEnd",
@@ -259,6 +259,14 @@ class _PairEstimate:
     cur_ids: np.ndarray | None = None
     cur_pts_struct: np.ndarray | None = None
     cur_depth: np.ndarray | None = None
+    #: Median parallax (px) of the E inliers once the rotation is removed (NaN before E).
+    parallax_px: float = float("nan")
+    #: What gave ``T_k_j``: ``essential`` (E + triangulation), or a :meth:`MonoVOFrontEnd._recover` way.
+    pose_source: str = "essential"
+    #: Why the essential matrix was not used, when a recovery posed the frame.
+    recovered_from: str = ""
+    #: Scale candidates a front end weighed (diagnostics, e.g. ``scale_chain``).
+    scale_parts: dict = field(default_factory=dict)
 
 
 def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_cols: int,
@@ -397,6 +405,20 @@ class MonoVOFrontEnd(FrontEnd):
         """Called for every frame that was measured (or re-anchors); returns the features to keep."""
         return feats
 
+    def _recover(self, kf: _Keyframe, feats: Features, frame: Frame, est: _PairEstimate) -> _PairEstimate:
+        """A second way to pose ``frame`` when the essential matrix failed (``est.ok`` False); the
+        classical front ends have none (the frame is lost)."""
+        return est
+
+    def _enough_parallax(self, est: _PairEstimate) -> bool:
+        """Whether E's translation is well posed (the classical front ends rely on the structure check)."""
+        return True
+
+    def _is_keyframe(self, est: _PairEstimate) -> bool:
+        """Whether the measured frame becomes the next keyframe."""
+        cfg = self.config
+        return est.flow_px >= cfg.keyframe_flow_px or est.n_matches < cfg.keyframe_min_matches
+
     # --- state -------------------------------------------------------------------------------
     def reset(self) -> None:
         self._kf: _Keyframe | None = None
@@ -438,12 +460,15 @@ class MonoVOFrontEnd(FrontEnd):
         if est.static_flow_px is not None:
             diag["static_flow_px"] = est.static_flow_px
         if not est.ok:
-            return self._lost(frame, feats, None, est.reason, diag, t0)
+            est = self._recover(kf, feats, frame, est)
+            if not est.ok:
+                return self._lost(frame, feats, None, est.reason, diag, t0)
+            diag.update(recovered_from=est.recovered_from)
 
         T = kf.T_world_cam @ est.T_k_j
         measurements = [RelativePoseMeasurement(kf.index, frame.index, est.T_k_j, est.sigmas,
                                                 scale_known=self.gt_scale)]
-        is_kf = est.flow_px >= cfg.keyframe_flow_px or est.n_matches < cfg.keyframe_min_matches
+        is_kf = self._is_keyframe(est)
         # Skip measurements link keyframes to the keyframe before the last (what a keyframe pose
         # graph needs); other frames are leaves hanging off their keyframe.
         if cfg.skip_measurements and is_kf and self._kf_prev is not None:
@@ -460,7 +485,8 @@ class MonoVOFrontEnd(FrontEnd):
             self._last_good = (est.kf_ids, est.cur_pts)
         self._n_lost = 0
         diag.update(keyframe=is_kf, n_features=len(feats), scale_ratio=est.scale, scale_source=est.scale_source,
-                    n_scale_points=est.n_scale_points, reprojection_px=est.reprojection_px)
+                    n_scale_points=est.n_scale_points, reprojection_px=est.reprojection_px,
+                    pose_source=est.pose_source, derotated_parallax_px=est.parallax_px, **est.scale_parts)
         return self._finish(frame, T, measurements, False, diag, t0)
 
     # --- pieces ------------------------------------------------------------------------------
@@ -491,6 +517,10 @@ class MonoVOFrontEnd(FrontEnd):
             est.reason = two.reason
             return est
         inl = two.inliers
+        est.parallax_px = float(np.median(derotated_parallax(kf_pts[inl], cur_pts[inl], K, two.T_i_j)))
+        if not self._enough_parallax(est):
+            est.reason = f"small parallax to keyframe {kf.index} ({est.parallax_px:.2f} px without rotation)"
+            return est
         tri = triangulate(kf_pts[inl], cur_pts[inl], K, two.T_i_j, max_reprojection_px=cfg.max_reprojection_px,
                           min_angle_deg=cfg.min_triangulation_angle_deg)
         tri_kf_ids, tri_cur_ids = kf_ids[inl][tri.valid], cur_ids[inl][tri.valid]
@@ -570,14 +600,15 @@ class MonoVOFrontEnd(FrontEnd):
               t0: float, allow_reanchor: bool = True) -> StepResult:
         cfg = self.config
         if T is None:
-            prev = self._poses[-1] if self._poses else np.eye(4)
-            prev_prev = self._poses[-2] if len(self._poses) > 1 else None
-            T = constant_velocity(prev, prev_prev)
+            # No motion is invented for a frame that was not measured: the pose is held. Constant
+            # velocity turned one noise frame into 5 units of false path, and a frozen image is not a
+            # moving camera; the next good frame is measured against the keyframe again.
+            T = self._poses[-1].copy() if self._poses else np.eye(4)
         self._n_lost += 1
-        diag.update(reason=reason, scale_source=self._scale_label("constant_velocity"))
+        diag.update(reason=reason, scale_source=self._scale_label("held"))
         if allow_reanchor and self._n_lost > cfg.max_lost_frames and len(feats) >= cfg.min_features:
             # The old keyframe is too far away to come back to: start again from here at the
-            # extrapolated pose, keeping the last speed as the scale of the next step.
+            # held pose, keeping the last speed as the scale of the next step.
             speed = self._kf.speed if self._kf is not None else None
             feats = self._commit(frame, feats, keyframe=True)
             self._set_keyframe(frame, feats, T, np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0), speed)

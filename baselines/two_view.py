@@ -26,7 +26,7 @@ RANSAC_METHODS = {"ransac": cv2.RANSAC, "lmeds": cv2.LMEDS, "usac_default": cv2.
 __all__ = [
     "RANSAC_METHODS",
     "TwoViewPose", "Triangulation", "opencv_to_T_i_j", "median_flow_px", "estimate_relative_pose",
-    "triangulate", "depth_scale_ratio", "transfer_px",
+    "triangulate", "depth_scale_ratio", "transfer_px", "derotated_parallax", "GroundPlane", "fit_ground_plane",
 ]
 
 
@@ -264,3 +264,73 @@ def transfer_px(pts_i: np.ndarray, depth_i: np.ndarray, K: np.ndarray, T_i_j: np
         uv = uvw[:, :2] / uvw[:, 2:3]
     uv[X_j[:, 2] <= 0] = np.nan
     return uv
+
+
+def derotated_parallax(pts_a: np.ndarray, pts_b: np.ndarray, K: np.ndarray, T_a_b: np.ndarray) -> np.ndarray:
+    """(N,) displacement (px) left after removing the rotation of ``T_a_b`` from a ↔ b matches.
+
+    A pure rotation maps pixel a to ``K R_ab^T K⁻¹ a`` in image b; what remains is the parallax that
+    the translation caused, the quantity that makes the essential matrix (and triangulation)
+    well-posed. Rotation alone can produce large flow with no parallax at all.
+    """
+    H = K @ T_a_b[:3, :3].T @ np.linalg.inv(K)
+    h = np.hstack([pts_a, np.ones((len(pts_a), 1))]) @ H.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rotated = h[:, :2] / h[:, 2:3]
+    return np.linalg.norm(pts_b - rotated, axis=1)
+
+
+@dataclass
+class GroundPlane:
+    """A plane ``n·X = height`` fitted to points below the camera (:func:`fit_ground_plane`)."""
+
+    #: unit normal (camera frame), pointing from the camera down to the ground
+    normal: np.ndarray
+    #: distance of the camera centre from the plane (units of the points)
+    height: float
+    n_inliers: int
+
+
+def fit_ground_plane(X: np.ndarray, *, down: np.ndarray = np.array([0.0, 1.0, 0.0]), max_tilt_deg: float = 20.0,
+                     threshold_rel: float = 0.05, iterations: int = 100, min_inliers: int = 10,
+                     seed: int = 0) -> GroundPlane | None:
+    """RANSAC plane through N×3 camera points whose normal is within ``max_tilt_deg`` of ``down``.
+
+    A camera on a car sees the road at a fixed height, so the height of the road plane in the units
+    of a reconstruction is that reconstruction's scale (Song & Chandraker, CVPR 2014 use it for
+    monocular KITTI). Inliers lie within ``threshold_rel × height`` of the plane; the plane is refit
+    to them by least squares. None when fewer than ``min_inliers`` support any admissible plane.
+    """
+    X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+    X = X[np.all(np.isfinite(X), axis=1)]
+    if len(X) < max(3, min_inliers):
+        return None
+    rng = np.random.default_rng(seed)
+    cos_max = np.cos(np.radians(max_tilt_deg))
+    best, best_count = None, 0
+    for _ in range(iterations):
+        a, b, c = X[rng.choice(len(X), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        norm = np.linalg.norm(n)
+        if norm < 1e-12:
+            continue
+        n /= norm
+        if n @ down < 0:
+            n = -n
+        h = float(n @ a)
+        if n @ down < cos_max or h <= 0:
+            continue
+        count = int((np.abs(X @ n - h) < threshold_rel * h).sum())
+        if count > best_count:
+            best, best_count = (n, h), count
+    if best is None or best_count < min_inliers:
+        return None
+    n, h = best
+    inl = np.abs(X @ n - h) < threshold_rel * h
+    centre = X[inl].mean(axis=0)
+    _, _, vt = np.linalg.svd(X[inl] - centre)
+    n = vt[-1] if vt[-1] @ down >= 0 else -vt[-1]
+    h = float(n @ centre)
+    if h <= 0 or n @ down < cos_max:
+        return None
+    return GroundPlane(n, h, int(inl.sum()))

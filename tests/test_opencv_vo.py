@@ -125,7 +125,7 @@ def with_black_and_repeated_frame(kitti00):
 
 
 @pytest.mark.parametrize("name", list(FRONT_ENDS))
-def test_black_and_static_frames_fall_back_to_constant_velocity(with_black_and_repeated_frame, name):
+def test_black_and_static_frames_are_lost_and_hold_the_pose(with_black_and_repeated_frame, name):
     frames = with_black_and_repeated_frame
     black, repeated = 11, 22
     frontend = FRONT_ENDS[name]()
@@ -137,10 +137,10 @@ def test_black_and_static_frames_fall_back_to_constant_velocity(with_black_and_r
     assert "static" in steps[repeated].diagnostics["reason"]
     for k in (black, repeated):
         assert steps[k].measurements == []
-        assert steps[k].diagnostics["scale_source"] == "constant_velocity"
-        # Constant velocity: the lost frame repeats the previous relative motion exactly.
+        assert steps[k].diagnostics["scale_source"] == "held"
+        # No motion invented: the lost frame keeps the previous pose exactly.
         P = result.poses
-        np.testing.assert_allclose(P[k], P[k - 1] @ relative_pose(P[k - 2], P[k - 1]), atol=1e-9)
+        np.testing.assert_array_equal(P[k], P[k - 1])
     # Tracking resumes against the keyframe before the gap, and the whole run stays accurate.
     assert not steps[black + 1].tracking_lost and steps[black + 1].measurements[0].i < black
     real = [k for k in range(len(frames)) if k not in (black, repeated)]

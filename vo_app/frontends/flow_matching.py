@@ -14,6 +14,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from baselines.two_view import derotated_parallax  # re-exported: it moved to the geometry floor
+
 __all__ = ["forward_backward_error", "bucketed_best", "flow_correspondences", "derotated_parallax"]
 
 
@@ -101,17 +103,3 @@ def flow_correspondences(flow_ab: np.ndarray, flow_ba: np.ndarray, *, max_fb_err
     pts_a = np.stack([xs, ys], axis=1).astype(np.float64)
     pts_b = pts_a + flow_ab[ys, xs].astype(np.float64)
     return pts_a, pts_b, err[ys, xs].astype(np.float64)
-
-
-def derotated_parallax(pts_a: np.ndarray, pts_b: np.ndarray, K: np.ndarray, T_a_b: np.ndarray) -> np.ndarray:
-    """(N,) displacement (px) left after removing the rotation of ``T_a_b`` from a ↔ b matches.
-
-    A pure rotation maps pixel a to ``K R_ab^T K⁻¹ a`` in image b; what remains is the parallax that
-    the translation caused, the quantity that makes the essential matrix (and triangulation)
-    well-posed. Rotation alone can produce large flow with no parallax at all.
-    """
-    H = K @ T_a_b[:3, :3].T @ np.linalg.inv(K)
-    h = np.hstack([pts_a, np.ones((len(pts_a), 1))]) @ H.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rotated = h[:, :2] / h[:, 2:3]
-    return np.linalg.norm(pts_b - rotated, axis=1)
