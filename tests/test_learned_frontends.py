@@ -18,10 +18,11 @@ from vo_app import registry
 from vo_app.errors import InputError
 from vo_app.frame import Frame
 from vo_app.frontends import network_runner
-from vo_app.frontends.hybrid import FALLBACK_REASONS, HybridConfig, HybridFrontEnd
+from vo_app.frontends.hybrid import FALLBACKS, HybridConfig, HybridFrontEnd
 from vo_app.frontends.learned import LearnedConfig, LearnedFrontEnd
 from vo_app.frontends.network_runner import NetworkRunner, resolve_device
 from vo_app.frontends.oracle import OracleProvider
+from vo_app.frontends.oracle import rigid_flow as oracle_rigid_flow
 from vo_app.pose import invert, relative_pose, rotation_angle_deg
 from vo_app.sources.base import SourceOptions
 from vo_app.sources.synthetic import SyntheticSource
@@ -131,31 +132,35 @@ class WrongPoseOracle(OracleProvider):
         return np.eye(4)
 
 
-def test_hybrid_oracle_reproduces_the_drive_from_flow_and_depth(drive):
+@pytest.mark.parametrize("refine, bound", [(True, 0.006), (False, 0.001)])
+def test_hybrid_oracle_reproduces_the_drive_from_flow_and_depth(drive, refine, bound):
+    """Exact flow and depth: every pose from the essential matrix against a keyframe, near-zero ATE
+    (measured 0.38 % of the path refined, where Lucas-Kanade's own error on the small rendered
+    frames, chained along the tracks, dominates; 0.03 % with the exact flow kept as it is)."""
     frames, gt, length = drive
-    # PoseNet's answer is wrong on purpose: every pose must come from E/recoverPose + the depth scale.
-    result = HybridFrontEnd(provider=WrongPoseOracle()).run(frames)
+    # PoseNet's answer is wrong on purpose: every pose must come from the geometry.
+    result = HybridFrontEnd(provider=WrongPoseOracle(), refine=refine).run(frames)
     assert_rigid_poses(result, N_FRAMES)
-    assert result.notes["fallback_frames"] == 0
+    assert result.notes["fallback_frames"] == 0 and result.tracking_lost_frames == []
     assert all(s.diagnostics["pose_source"] == "essential" for s in result.steps[1:])
-    assert ate_sim3_m(result.poses, gt) < 0.002 * length
-    # Metric too: the scale comes from the (exact) depth of each step's first frame.
-    assert np.linalg.norm(result.poses[:, :3, 3] - gt[:, :3, 3], axis=1).max() < 0.005 * length
+    assert ate_sim3_m(result.poses, gt) < bound * length
     for step in result.steps[1:]:
-        (m,) = step.measurements
-        assert (m.i, m.j) == (step.index - 1, step.index)
+        (m, *_) = step.measurements
+        assert m.j == step.index and m.i == step.diagnostics["reference_keyframe"]
         rel = relative_pose(gt[m.i], gt[m.j])
-        assert rotation_angle_deg(invert(rel)[:3, :3] @ m.T_i_j[:3, :3]) < 0.05
-        assert np.linalg.norm(m.T_i_j[:3, 3] - rel[:3, 3]) < 0.02 * np.linalg.norm(rel[:3, 3])
-        assert step.diagnostics["inliers"] >= HybridConfig().min_inliers
+        assert rotation_angle_deg(invert(rel)[:3, :3] @ m.T_i_j[:3, :3]) < (0.5 if refine else 0.1)
+    if not refine:
+        # Metric too: the first pair's scale is the (exact) depth's, and the chain keeps it.
+        assert np.linalg.norm(result.poses[:, :3, 3] - gt[:, :3, 3], axis=1).max() < 0.01 * length
 
 
 def test_hybrid_tolerates_network_like_noise(drive):
-    """Per-pixel flow noise (0.5 px in each direction) and 10 % depth noise: the FB check, RANSAC
-    and the median depth ratio keep the trajectory within 0.5 % of the path (measured: 0.16 %)."""
+    """Per-pixel flow noise (0.5 px in each direction) and 10 % depth noise: the refinement at the
+    frames' resolution, the FB check, RANSAC and the median ratios keep the trajectory within 0.8 %
+    of the path (measured 0.4 %)."""
     frames, gt, length = drive
 
-    class NoisyOracle(OracleProvider):
+    class NoisyOracle(WrongPoseOracle):
         rng = np.random.default_rng(0)
 
         def flow_pair(self, a, b):
@@ -166,8 +171,26 @@ def test_hybrid_tolerates_network_like_noise(drive):
             return (d * np.exp(self.rng.normal(0.0, 0.1, d.shape))).astype(np.float32)
 
     result = HybridFrontEnd(provider=NoisyOracle()).run(frames)
-    assert result.notes["fallback_frames"] == 0
-    assert ate_sim3_m(result.poses, gt) < 0.005 * length
+    assert result.notes["fallbacks"]["posenet"] == 0
+    assert ate_sim3_m(result.poses, gt) < 0.008 * length
+
+
+def test_hybrid_slow_drive_is_posed_by_geometry_not_posenet():
+    """0.2 m per frame (a slow car, or a 50 fps camera): frames are measured against the keyframe
+    until the parallax is enough, never handed to PoseNet; a PoseNet that says 'no motion' (what
+    per-frame fallback would use) would leave the camera standing (ATE = the still camera's)."""
+    source = SyntheticSource(SyntheticConfig(seed=3, num_frames=60, speed=0.2))
+    frames, gt = list(source), source.ground_truth()
+    length = path_length_m(gt)
+    result = HybridFrontEnd(provider=WrongPoseOracle()).run(frames)
+    assert_rigid_poses(result, 60)
+    sources = [s.diagnostics["pose_source"] for s in result.steps[1:]]
+    assert sources.count("posenet") == 0 and result.tracking_lost_frames == []
+    keyframes = sum(bool(s.diagnostics["keyframe"]) for s in result.steps[1:])
+    assert keyframes < 0.5 * len(sources)  # frames between keyframes are leaves of their keyframe
+    still = float(np.sqrt(np.mean(np.sum((gt[:, :3, 3] - gt[:, :3, 3].mean(0)) ** 2, axis=1))))
+    ate = ate_sim3_m(result.poses, gt)
+    assert ate < 0.01 * length and ate < 0.05 * still
 
 
 def _stopped_drive(frames, stop_after=4, stop_frames=3, total=12):
@@ -184,29 +207,67 @@ def _stopped_drive(frames, stop_after=4, stop_frames=3, total=12):
     return out
 
 
-def test_hybrid_falls_back_to_posenet_when_the_camera_stops(drive):
+def test_hybrid_poses_a_stopped_camera_by_pnp_not_posenet(drive):
     frames, _, _ = drive
     stopped = _stopped_drive(frames)
-    result = HybridFrontEnd(provider=OracleProvider()).run(stopped)
-    reasons = [s.diagnostics.get("fallback") for s in result.steps[1:]]
-    assert reasons == [None] * 4 + ["small_parallax"] * 3 + [None] * 4
-    assert result.notes["fallbacks"] == {**{r: 0 for r in FALLBACK_REASONS}, "small_parallax": 3}
-    assert result.notes["fallback_frames"] == 3
+    result = HybridFrontEnd(provider=WrongPoseOracle()).run(stopped)
+    sources = [s.diagnostics.get("pose_source") for s in result.steps[1:]]
+    assert sources == ["essential"] * 4 + ["pnp"] * 3 + ["essential"] * 4
+    assert result.notes["fallbacks"] == {"pnp": 3, "posenet": 0} and result.notes["fallback_frames"] == 3
+    _assert_stop_held(result, stopped)
+
+
+def _assert_stop_held(result, stopped, stop_after=4, stop_frames=3):
+    """The stopped frames stay where the camera stopped (within 10 cm, where the drive moves 1 m per
+    frame, so constant velocity would fail) and the whole run is accurate."""
+    P = result.poses
+    for k in range(stop_after + 1, stop_after + 1 + stop_frames):
+        assert np.linalg.norm(P[k, :3, 3] - P[stop_after, :3, 3]) < 0.1
+        assert rotation_angle_deg(P[stop_after, :3, :3].T @ P[k, :3, :3]) < 0.3
     gt = np.stack([f.T_world_cam for f in stopped])
-    assert np.linalg.norm(result.poses[:, :3, 3] - gt[:, :3, 3], axis=1).max() < 0.02
+    assert ate_sim3_m(P, gt) < 0.01 * path_length_m(gt)
 
 
-def test_hybrid_counts_few_correspondences_when_flow_is_inconsistent(drive):
+def test_hybrid_uses_posenet_only_when_pnp_fails_too(drive):
+    """When PnP cannot pose the frame either (here: it may never find enough inliers), PoseNet's
+    motion (the oracle's exact one) is the last resort, counted."""
     frames, _, _ = drive
+    stopped = _stopped_drive(frames)
+    result = HybridFrontEnd(provider=OracleProvider(), pnp_min_inliers=10 ** 6).run(stopped)
+    sources = [s.diagnostics.get("pose_source") for s in result.steps[1:]]
+    assert sources == ["essential"] * 4 + ["posenet"] * 3 + ["essential"] * 4
+    assert result.notes["fallbacks"] == {"pnp": 0, "posenet": 3}
+    _assert_stop_held(result, stopped)
 
-    class ScrambledFlowOracle(OracleProvider):
+
+@pytest.mark.parametrize("kind", ["black", "noise"])
+def test_hybrid_blank_or_noise_frame_is_lost_with_no_motion_invented(drive, kind):
+    frames, gt, length = drive
+    rng = np.random.default_rng(0)
+    bad = 8
+    image = (np.zeros_like(frames[bad].image) if kind == "black"
+             else rng.integers(0, 256, frames[bad].image.shape, dtype=np.uint8))
+    seq = list(frames[:20])
+    seq[bad] = Frame(bad, seq[bad].timestamp, image, seq[bad].camera, None, {})
+
+    class NetworkLikeOracle(WrongPoseOracle):
+        """The networks answer on any image: a bad frame gets the smooth flow of the last pair."""
+
         def flow_pair(self, a, b):
-            f_ab, f_ba = super().flow_pair(a, b)
-            return f_ab, f_ba + 5.0  # backward flow disagrees everywhere
+            if a.T_world_cam is None or b.T_world_cam is None:
+                return frames[bad - 1].extras["flow_fwd"], frames[bad].extras["flow_bwd"]
+            return super().flow_pair(a, b)
 
-    result = HybridFrontEnd(provider=ScrambledFlowOracle()).run(frames[:6])
-    assert result.notes["fallbacks"]["few_correspondences"] == 5
-    assert all(s.diagnostics["pose_source"] == "posenet" for s in result.steps[1:])
+        def depth(self, frame):
+            return super().depth(frame) if frame.T_world_cam is not None else np.full((128, 416), 10.0, np.float32)
+
+    result = HybridFrontEnd(provider=NetworkLikeOracle()).run(seq)
+    assert result.tracking_lost_frames == [bad]
+    P = result.poses
+    np.testing.assert_array_equal(P[bad], P[bad - 1])  # held, not extrapolated
+    assert not result.steps[bad + 1].tracking_lost
+    good = [k for k in range(20) if k != bad]
+    assert ate_sim3_m(P[good], gt[good]) < 0.01 * path_length_m(gt[:20])
 
 
 # --- random-init networks ----------------------------------------------------------------------------
@@ -228,9 +289,9 @@ def test_random_networks_run_end_to_end(drive, random_runner, cls):
     notes = result.notes
     assert notes["provider"]["input_size"] == [208, 64] and notes["provider"]["device"] == "cpu"
     if cls is HybridFrontEnd:
-        assert set(notes["fallbacks"]) == set(FALLBACK_REASONS)
-        n_geometry = sum(s.diagnostics["pose_source"] == "essential" for s in result.steps[1:])
-        assert notes["fallback_frames"] + n_geometry == 5
+        assert set(notes["fallbacks"]) == set(FALLBACKS)
+        posed = [s.diagnostics.get("pose_source") for s in result.steps[1:] if not s.tracking_lost]
+        assert notes["fallback_frames"] == sum(p in FALLBACKS for p in posed)
     cam = random_runner.camera(frames[0])
     assert np.allclose(cam.K, frames[0].camera.rescaled(208, 64).K) and (cam.width, cam.height) == (208, 64)
     assert random_runner.depth(frames[0]).shape == (64, 208)
@@ -274,8 +335,8 @@ def test_yaml_presets_mirror_the_dataclass_defaults(repo_root, name, cls):
 
 def test_presets_load_and_belong_to_their_front_end(repo_root):
     presets = repo_root / "configs" / "run"
-    front = HybridFrontEnd(config=presets / "hybrid.yaml", provider=OracleProvider(), num_points=1000)
-    assert front.config == HybridConfig(num_points=1000)
+    front = HybridFrontEnd(config=presets / "hybrid.yaml", provider=OracleProvider(), max_corners=1000)
+    assert front.config == HybridConfig(max_corners=1000)
     with pytest.raises(InputError, match="preset for front end 'hybrid'"):
         LearnedFrontEnd(config=presets / "hybrid.yaml", provider=OracleProvider())
 
@@ -286,7 +347,9 @@ def test_bad_options_are_input_errors():
     with pytest.raises(InputError, match="unknown option"):
         HybridFrontEnd(provider=OracleProvider(), num_pointz=10)
     with pytest.raises(InputError, match="min_inliers"):
-        HybridFrontEnd(provider=OracleProvider(), min_inliers=500, min_correspondences=200)
+        HybridFrontEnd(provider=OracleProvider(), min_inliers=500, min_matches=200)
+    with pytest.raises(InputError, match="ground_anchor"):
+        HybridFrontEnd(provider=OracleProvider(), ground_anchor=0.8, depth_anchor=0.5)
     with pytest.raises(InputError, match="scale_anchor"):
         LearnedFrontEnd(provider=OracleProvider(), scale_anchor=2.0)
     with pytest.raises(InputError, match="only one"):
@@ -351,8 +414,15 @@ def test_frames_smaller_than_the_network_input_are_input_errors(random_runner):
         random_runner.depth(small)
 
 
-def test_oracle_flow_needs_consecutive_frames():
-    source = SyntheticSource(SyntheticConfig(num_frames=5), SourceOptions(stride=2))
-    frames = list(source)
-    with pytest.raises(InputError, match="consecutive"):
-        HybridFrontEnd(provider=OracleProvider()).run(frames)
+def test_oracle_flow_between_frames_that_are_not_consecutive_is_the_rigid_flow():
+    """After a lost frame hybrid asks for the flow last-good → current: the oracle gives the static
+    scene's flow from depth and poses, which equals the rendered flow where nothing moves."""
+    frames = list(SyntheticSource(SyntheticConfig(num_frames=3)))
+    oracle = OracleProvider()
+    rendered, _ = oracle.flow_pair(frames[0], frames[1])
+    rigid = oracle_rigid_flow(frames[0].extras["depth"], frames[0].camera.K,
+                              relative_pose(frames[0].T_world_cam, frames[1].T_world_cam))
+    static = ~frames[0].extras["dynamic"] & ~frames[0].extras["occlusion_fwd"] & ~frames[0].extras["sky"]
+    assert np.median(np.linalg.norm(rigid - rendered, axis=-1)[static]) < 1e-3
+    skip, _ = oracle.flow_pair(frames[0], frames[2])
+    assert np.isfinite(skip).all() and np.median(np.linalg.norm(skip, axis=-1)[static]) > 1.0

@@ -1,37 +1,67 @@
-# vo-run --frontend hybrid: DF-VO-style flow + essential matrix + DepthNet scale, PoseNet fallback.
-# vo_app.frontends.hybrid.HybridConfig mirrors these values (a test checks).
-# Pixels are those of the network input (the checkpoint's resolution); depths are network units.
+# vo-run --frontend hybrid: FlowNet-seeded tracks refined at the input resolution, klt's keyframe geometry,
+# DepthNet as the scale anchor, PnP then PoseNet as fallbacks (vo_app/frontends/hybrid.py explains each).
+# vo_app.frontends.hybrid.HybridConfig mirrors these values (a test checks). Pixels are the input frames'.
 frontend: hybrid
 options:
-  precision: fp32             # fp32, or bf16 autocast (speed option; see benchmarks/bench_learned.py)
-  torch_threads: 0            # 0: torch's default (one per core); 1 is faster on an oversubscribed CPU
-  # Correspondences from forward/backward flow (DF-VO: consistency as score, best N per cell).
-  fb_max_error_px: 1.0
+  # --- networks ---
+  precision: fp32                 # fp32, or bf16 autocast (speed option; see benchmarks/bench_learned.py)
+  torch_threads: 0                # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
+  # --- correspondences: FlowNet's flow as the initial guess, Lucas-Kanade refinement ---
+  refine: true                    # false: the network flow alone (upsampled), checked by flow_fb_threshold_px
+  lk_window_px: 21
+  lk_levels: 1                    # pyramid levels of the refinement around the network's guess
+  lk_iterations: 30
+  fb_threshold_px: 1.0            # refined forward-backward consistency
+  flow_fb_threshold_px: 3.0       # unrefined network flow's forward-backward consistency
+  # --- Shi-Tomasi corners that are tracked ---
+  max_corners: 1500
+  redetect_below: 1000            # re-detect in the empty grid cells below this many tracks (and at keyframes)
+  grid_cols: 8
   grid_rows: 4
-  grid_cols: 10
-  num_points: 2000
-  border_px: 4
-  min_correspondences: 200    # fewer -> fallback few_correspondences
-  # Essential matrix (baselines/two_view.py).
+  corner_quality: 0.01
+  min_corner_distance_px: 10.0
+  # --- essential matrix against the last keyframe ---
   ransac_method: usac_accurate
   ransac_threshold_px: 1.0
   ransac_confidence: 0.999
   ransac_max_iters: 1000
-  min_inliers: 100            # fewer -> fallback few_inliers
-  min_parallax_px: 1.0        # median flow left after removing the rotation; less -> small_parallax
-  # Triangulation and the translation scale from DepthNet.
-  max_reprojection_px: 1.0
+  min_inliers: 40
+  min_parallax_px: 1.0            # median derotated parallax below this: E's translation not trusted -> PnP
+  # --- tracking loss (the pose is held, flagged tracking_lost) ---
+  min_features: 100               # tracks alive; fewer: black, blurred, noise or textureless frame
+  min_matches: 60                 # tracks shared with the keyframe
+  static_flow_px: 0.5             # median flow to the previous good frame below this: static frame -> PnP
+  max_lost_frames: 5
+  # --- keyframes ---
+  keyframe_parallax_px: 8.0       # median derotated parallax to the keyframe that makes a new keyframe
+  keyframe_track_ratio: 0.5       # ... or when fewer than this fraction of the keyframe's tracks remain
+  keyframe_flow_px: 8.0           # (klt's rules, unused by hybrid: raw flow, absolute track count)
+  keyframe_min_matches: 400
+  # --- triangulation, the scale chain and DepthNet's anchor ---
+  max_reprojection_px: 2.0
   min_triangulation_angle_deg: 0.2
-  min_scale_points: 30        # fewer -> fallback scale_failed
-  # Geometric measurement standard deviations (floors for systematic errors).
+  min_scale_points: 15
+  max_structure_error_px: 3.0
+  structure_error_flow_fraction: 0.2
+  depth_anchor: 0.0               # fraction of each step's log scale pulled towards DepthNet's (0: pure chain)
+  depth_top_crop: 0.4             # image rows above this fraction carry no depth scale (sky, far field)
+  depth_margin: 1.5               # depths within this factor of DepthNet's clamps carry no scale
+  min_depth_points: 30
+  ground_anchor: 0.1              # fraction pulled towards the road plane's scale (the road is at a fixed height)
+  ground_reference: chain         # chain: the road height of the first steps; depth: DepthNet's road height
+  ground_calibration: 10          # road measurements that set the chain reference
+  camera_height_m: 0.0            # camera height above the road when known (m): a metric trajectory (0: unknown)
+  road_top: 0.6                   # the road region: rows below this fraction of the height ...
+  road_half_width: 0.3            # ... within this fraction of the width of the principal point
+  ground_min_points: 15
+  # --- PnP fallback on the keyframe's 3-D points (triangulated, else DepthNet) ---
+  pnp_threshold_px: 2.0
+  pnp_min_inliers: 40
+  pnp_iterations: 200
+  # --- measurements for the back end ---
+  skip_measurements: true
   sigma_px_floor: 0.5
   sigma_rot_floor_rad: 0.002
   sigma_trans_floor_rel: 0.05
-  # Depth-scale chain, as in learned.yaml. Untuned until shipped weights exist.
-  scale_anchor: 0.1
-  scale_grid_step_px: 4
-  scale_depth_margin: 1.5
-  scale_min_points: 50
-  # Standard deviations of a PoseNet fallback measurement.
   posenet_sigma_rot_rad: 0.005
   posenet_sigma_trans_rel: 0.1

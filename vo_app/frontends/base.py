@@ -24,7 +24,7 @@ from ..presets import load_preset_config
 from .depth_scale import anchored_scale, implied_depth_ratio
 from .network_runner import PRECISIONS, GeometryProvider, NetworkRunner
 
-__all__ = ["NetworkFrontEndConfig", "NetworkFrontEnd", "FrameState"]
+__all__ = ["NetworkFrontEndConfig", "NetworkFrontEnd", "FrameState", "open_provider"]
 
 
 @dataclass
@@ -36,7 +36,8 @@ class NetworkFrontEndConfig:
 
     #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
     precision: str = "fp32"
-    #: torch intra-op threads (0: torch's default, one per core); process-wide.
+    #: torch intra-op threads, process-wide (0: leave the process's setting, which the CLIs choose
+    #: once with ``--threads``, see :mod:`vo_app.threads`).
     torch_threads: int = 0
     #: Fraction by which each frame's log depth factor is pulled back to the network's own scale.
     scale_anchor: float = 0.1
@@ -66,6 +67,26 @@ class NetworkFrontEndConfig:
         if not self.scale_depth_margin >= 1.0:
             raise InputError(f"scale_depth_margin must be >= 1, got {self.scale_depth_margin!r}",
                              "fix the value in the --config YAML (e.g. 1.5)")
+
+
+def open_provider(frontend: str, needs: tuple[str, ...], weights=None, device: str = "cpu",
+                  provider: GeometryProvider | None = None, precision: str = "fp32",
+                  torch_threads: int = 0) -> GeometryProvider:
+    """The given provider, or the networks of ``weights`` (default: the shipped checkpoint).
+
+    ``torch_threads`` 0 leaves the process's thread count as it is (the CLIs set it once,
+    :mod:`vo_app.threads`). Raises :class:`InputError` when the checkpoint lacks a network in ``needs``.
+    """
+    if provider is not None:
+        if weights is not None:
+            raise InputError("both a provider and --weights were given", "pass only one of them")
+        return provider
+    runner = NetworkRunner.from_checkpoint(weights, device, precision, torch_threads or None)
+    missing = [n for n in needs if getattr(runner, n) is None]
+    if missing:
+        raise InputError(f"front end {frontend} needs {', '.join(missing)} but the checkpoint has none",
+                         "pass --weights with all three networks")
+    return runner
 
 
 @dataclass
@@ -101,19 +122,11 @@ class NetworkFrontEnd(FrontEnd):
                  provider: GeometryProvider | None = None, **overrides):
         self.config = load_preset_config(self.config_class, config, kind_key="frontend", kind=self.name,
                                          **overrides)
-        if provider is not None and weights is not None:
-            raise InputError("both a provider and --weights were given", "pass only one of them")
-        self.provider = (provider if provider is not None
-                         else NetworkRunner.from_checkpoint(weights, device, self.config.precision,
-                                                            self.config.torch_threads or None))
+        self.provider = open_provider(self.name, self.needs, weights, device, provider, self.config.precision,
+                                      self.config.torch_threads)
         lo, hi = self.provider.depth_range()
         #: depths of the provider that carry scale (see ``scale_depth_margin``)
         self._depth_lo, self._depth_hi = lo * self.config.scale_depth_margin, hi / self.config.scale_depth_margin
-        if isinstance(self.provider, NetworkRunner):
-            missing = [n for n in self.needs if getattr(self.provider, n) is None]
-            if missing:
-                raise InputError(f"front end {self.name} needs {', '.join(missing)} but the checkpoint has none",
-                                 "pass --weights with all three networks")
         self.reset()
 
     def reset(self) -> None:

@@ -1,186 +1,485 @@
-"""``hybrid``: DF-VO-style odometry — flow correspondences, epipolar geometry, depth scale.
+"""``hybrid``: the networks' flow and depth inside keyframe geometry (DF-VO's idea, at full resolution).
 
-Zhan et al. (DF-VO, ICRA 2020) showed that on KITTI the two-view geometry of learned correspondences
-beats regressing the pose with PoseNet by a wide margin; the networks then supply what geometry
-cannot. Per new frame t+1:
+Zhan et al. (DF-VO, ICRA 2020) showed that two-view geometry on learned correspondences beats
+regressing the pose with PoseNet; the networks then supply what geometry cannot. Solved at the
+networks' resolution (208×64, 1 px ≈ 0.5°) that geometry was 6× worse than ``klt`` on KITTI, so
+here every geometric step happens on the input frames with their full K:
 
-1. FlowNet's forward and backward flow ``t ↔ t+1``; pixels whose two flows disagree by more than
-   ``fb_max_error_px`` are dropped, the best ``num_points`` are taken bucketed over a
-   ``grid_rows × grid_cols`` grid (:mod:`vo_app.frontends.flow_matching`);
-2. the essential matrix in RANSAC and ``recoverPose`` (:func:`baselines.two_view.estimate_relative_pose`)
-   give the rotation and the translation direction ``T_t_{t+1}`` (unit translation);
-3. the inliers are triangulated with that unit baseline and the translation is scaled by the robust
-   median ratio of frame t's depth (DepthNet × ``k_t``) to the triangulated depth
-   (:func:`baselines.two_view.depth_scale_ratio`);
-4. when the geometry is degenerate — too few correspondences (``few_correspondences``), no essential
-   matrix (``essential_failed``), too few inliers (``few_inliers``), too little parallax once the
-   rotation is removed (``small_parallax``, e.g. a stopped car), or too few triangulated points for
-   the scale (``scale_failed``) — PoseNet's ``T_t_{t+1}`` (× ``k_t``) is used instead. Every fallback
-   is named in ``diagnostics["fallback"]`` and counted in the run summary (``notes["fallbacks"]``).
+* **Correspondences (FlowNet + sub-pixel refinement).** Corners are tracked from the last good
+  frame to the new one. FlowNet's forward flow, upsampled to the frame, is each track's initial
+  guess; one pyramid level of Lucas-Kanade (``lk_levels``) refines it, and the track is kept when
+  the refined backward track (seeded by FlowNet's backward flow) returns within ``fb_threshold_px``
+  of where it started (``refine: false`` keeps the network flow as it is, with its own
+  forward-backward check ``flow_fb_threshold_px`` in full-resolution pixels).
+* **Keyframes by parallax.** Each frame is measured against the last keyframe, as in ``klt``
+  (:class:`baselines.opencv_vo.MonoVOFrontEnd`): 5-point E, triangulation, the structure check. A
+  frame becomes the next keyframe once the median parallax left after removing E's rotation
+  reaches ``keyframe_parallax_px`` (or its tracks thin out), so a stopped car or a 30 fps camera
+  never builds geometry on a baseline of a pixel.
+* **Scale that holds.** The translation is scaled by the depths the keyframe already knows from its
+  own pair (the triangulation chain of ``klt``), pulled in log space a fraction ``depth_anchor``
+  towards the scale DepthNet gives the same points (robust median; the image top, DepthNet's clamped
+  range and the sky excluded): a slow anchor, so a jittery depth cannot make a jittery step, but
+  the chain cannot drift away from the network's scale either. The first pair takes DepthNet's
+  scale: the trajectory is in the network's depth units (metres as far as training taught it).
+* **Fallbacks, counted.** When E is degenerate (small parallax, a stopped car, the structure check)
+  the pose comes from **PnP** (RANSAC) on the keyframe's 3-D points: triangulated where known,
+  DepthNet's depth elsewhere. Only when that fails too does **PoseNet** give the motion from the
+  last good frame. A blank, textureless or noise frame (too few tracks) is a tracking loss: the
+  pose is held, no motion invented.
 
-The depth factor ``k`` is carried to the new frame as in ``learned`` (:mod:`vo_app.frontends.base`).
-Measurements: the step ``(t, t+1)``, ``scale_known=False``, with standard deviations from the
-inlier count, reprojection error and parallax (geometry) or PoseNet's fixed ones (fallback).
+Networks' share: FlowNet's flow (initial guess and outlier check of every track), DepthNet's depth
+(absolute scale, its anchor, the PnP points), PoseNet (last resort). Geometry's share: rotation and
+translation direction (E), triangulation, the scale chain, PnP. Diagnostics per frame:
+``pose_source`` (``essential``/``pnp``/``posenet``), ``scale_chain``, ``scale_depth`` and the
+``scale_ratio`` used; ``notes["fallbacks"]`` counts PnP and PoseNet frames.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
+from typing import Any
 
+import cv2
 import numpy as np
 
-from baselines.two_view import RANSAC_METHODS, depth_scale_ratio, estimate_relative_pose, triangulate
+from baselines.opencv_vo import Features, KltConfig, KltFrontEnd, _Keyframe, _PairEstimate, load_config
+from baselines.two_view import depth_scale_ratio, fit_ground_plane
 from ..errors import InputError
 from ..frame import Frame
-from ..frontend import RelativePoseMeasurement, StepResult
-from .base import FrameState, NetworkFrontEnd, NetworkFrontEndConfig
-from .depth_scale import sample_nearest
-from .flow_matching import derotated_parallax, flow_correspondences
+from ..pose import invert, make_pose
+from .base import open_provider
+from .depth_scale import back_project, sample_nearest
+from .network_runner import PRECISIONS, GeometryProvider
 
-__all__ = ["HybridConfig", "HybridFrontEnd", "FALLBACK_REASONS"]
+__all__ = ["HybridConfig", "HybridFrontEnd", "FALLBACKS"]
 
-#: Why the geometry was not used for a frame (keys of ``notes["fallbacks"]``).
-FALLBACK_REASONS = ("few_correspondences", "essential_failed", "few_inliers", "small_parallax", "scale_failed")
+#: Pose sources other than the essential matrix (keys of ``notes["fallbacks"]``), in the order tried.
+FALLBACKS = ("pnp", "posenet")
 
 
 @dataclass
-class HybridConfig(NetworkFrontEndConfig):
-    """Options of ``hybrid`` (mirrored by ``configs/run/hybrid.yaml``); pixels of the network input."""
+class HybridConfig(KltConfig):
+    """Options of ``hybrid`` (mirrored by ``configs/run/hybrid.yaml``); pixels are the input frames'.
 
-    # Correspondences from flow.
-    fb_max_error_px: float = 1.0
-    grid_rows: int = 4
-    grid_cols: int = 10
-    num_points: int = 2000
-    border_px: int = 4
-    min_correspondences: int = 200
-    # Essential matrix.
-    ransac_method: str = "usac_accurate"
-    ransac_threshold_px: float = 1.0
-    ransac_confidence: float = 0.999
-    ransac_max_iters: int = 1000
-    min_inliers: int = 100
+    Every option of :class:`~baselines.opencv_vo.KltConfig` applies (the keyframe geometry is
+    ``klt``'s); ``lk_levels`` is the pyramid of the refinement around FlowNet's guess.
+    """
+
+    lk_levels: int = 1
+    #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
+    precision: str = "fp32"
+    #: torch threads (0: keep the process's setting, see :mod:`vo_app.threads`).
+    torch_threads: int = 0
+    #: Refine FlowNet's matches with Lucas-Kanade at the input resolution (off: the network flow alone).
+    refine: bool = True
+    #: Forward-backward limit of unrefined network flow, input pixels.
+    flow_fb_threshold_px: float = 3.0
+    #: Median derotated parallax (px) to the keyframe that makes a new keyframe ...
+    keyframe_parallax_px: float = 8.0
+    #: ... or when fewer than this fraction of the keyframe's tracks reach the frame.
+    keyframe_track_ratio: float = 0.5
+    #: ... and below which E's translation is not trusted (the frame is posed by PnP).
     min_parallax_px: float = 1.0
-    # Triangulation and scale.
-    max_reprojection_px: float = 1.0
-    min_triangulation_angle_deg: float = 0.2
-    min_scale_points: int = 30
-    # Standard deviations of a geometric measurement.
-    sigma_px_floor: float = 0.5
-    sigma_rot_floor_rad: float = 0.002
-    sigma_trans_floor_rel: float = 0.05
+    #: Fraction by which each step's log scale is pulled towards DepthNet's (0: pure chain).
+    depth_anchor: float = 0.0
+    #: Rows above this fraction of the image height carry no depth scale (sky, far field).
+    depth_top_crop: float = 0.4
+    #: Depths within this factor of DepthNet's clamped ends carry no scale (its sigmoid saturates).
+    depth_margin: float = 1.5
+    min_depth_points: int = 30
+    #: Fraction by which each step's log scale is pulled towards the road plane's (0: off). The road
+    #: under a car is at a fixed height, so the height of the triangulated road against a reference
+    #: height is a scale that cannot drift.
+    ground_anchor: float = 0.1
+    #: The reference height: ``chain`` (the median road height of the first ``ground_calibration``
+    #: road measurements, in trajectory units) or ``depth`` (DepthNet's road height at the keyframe,
+    #: the same pixels every frame). Ignored when ``camera_height_m`` is given.
+    ground_reference: str = "chain"
+    ground_calibration: int = 10
+    #: Camera height above the road (m) when known: the trajectory is then in metres (0: unknown).
+    camera_height_m: float = 0.0
+    #: The road region: rows below this fraction of the image height, within this half-width
+    #: (fraction of the width) of the principal point.
+    road_top: float = 0.6
+    road_half_width: float = 0.3
+    ground_min_points: int = 15
+    # PnP on the keyframe's 3-D points (cv2.solvePnPRansac, EPnP + Levenberg-Marquardt refinement).
+    pnp_threshold_px: float = 2.0
+    pnp_min_inliers: int = 40
+    pnp_iterations: int = 200
+    #: Standard deviations given to a PoseNet measurement (PoseNet reports no uncertainty).
+    posenet_sigma_rot_rad: float = 0.005
+    posenet_sigma_trans_rel: float = 0.1
 
     def __post_init__(self):
         super().__post_init__()
-        positive = ["fb_max_error_px", "grid_rows", "grid_cols", "num_points", "min_correspondences",
-                    "ransac_threshold_px", "ransac_max_iters", "min_inliers", "max_reprojection_px",
-                    "min_scale_points", "sigma_px_floor", "sigma_rot_floor_rad", "sigma_trans_floor_rel"]
+        if self.precision not in PRECISIONS:
+            raise InputError(f"hybrid: unknown precision {self.precision!r}", f"choose one of: {', '.join(PRECISIONS)}")
+        if self.torch_threads < 0:
+            raise InputError(f"hybrid: torch_threads must be >= 0, got {self.torch_threads!r}",
+                             "use 0 (keep the process setting) or e.g. 1")
+        positive = ["flow_fb_threshold_px", "keyframe_parallax_px", "min_depth_points", "pnp_threshold_px",
+                    "pnp_min_inliers", "pnp_iterations", "posenet_sigma_rot_rad", "posenet_sigma_trans_rel"]
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"hybrid: option {name} must be > 0, got {getattr(self, name)!r}",
                                  "fix the value in the --config YAML")
-        if self.ransac_method not in RANSAC_METHODS:
-            raise InputError(f"hybrid: unknown ransac_method {self.ransac_method!r}",
-                             f"choose one of: {', '.join(RANSAC_METHODS)}")
-        if not 0.0 < self.ransac_confidence < 1.0:
-            raise InputError(f"hybrid: ransac_confidence must be in (0, 1), got {self.ransac_confidence!r}",
-                             "use e.g. 0.999")
-        if not 5 <= self.min_inliers <= self.min_correspondences <= self.num_points:
-            raise InputError(f"hybrid: need 5 <= min_inliers ({self.min_inliers}) <= min_correspondences "
-                             f"({self.min_correspondences}) <= num_points ({self.num_points})",
+        if not 0.0 < self.keyframe_track_ratio < 1.0:
+            raise InputError(f"hybrid: keyframe_track_ratio must be in (0, 1), got {self.keyframe_track_ratio!r}",
+                             "fix the value in the --config YAML")
+        if not 0.0 <= self.depth_anchor <= 1.0 or not 0.0 <= self.depth_top_crop < 1.0:
+            raise InputError(f"hybrid: depth_anchor must be in [0, 1] and depth_top_crop in [0, 1), got "
+                             f"{self.depth_anchor!r} and {self.depth_top_crop!r}", "fix the values in the --config YAML")
+        if not 0.0 <= self.ground_anchor <= 1.0 or self.depth_anchor + self.ground_anchor > 1.0:
+            raise InputError(f"hybrid: ground_anchor must be in [0, 1] and depth_anchor + ground_anchor <= 1, got "
+                             f"{self.ground_anchor!r} and {self.depth_anchor!r}", "fix the values in the --config YAML")
+        if self.camera_height_m < 0 or not 0.0 < self.road_top < 1.0 or not 0.0 < self.road_half_width <= 0.5 \
+                or self.ground_min_points < 3:
+            raise InputError("hybrid: need camera_height_m >= 0, road_top in (0, 1), road_half_width in (0, 0.5] "
+                             "and ground_min_points >= 3", "fix the values in the --config YAML")
+        if self.ground_reference not in ("chain", "depth") or self.ground_calibration < 1:
+            raise InputError(f"hybrid: ground_reference must be chain or depth and ground_calibration >= 1, got "
+                             f"{self.ground_reference!r} and {self.ground_calibration!r}",
                              "fix the values in the --config YAML")
+        if not self.depth_margin >= 1.0 or self.min_parallax_px < 0:
+            raise InputError(f"hybrid: depth_margin must be >= 1 and min_parallax_px >= 0, got "
+                             f"{self.depth_margin!r} and {self.min_parallax_px!r}", "fix the values in the --config YAML")
 
 
-class HybridFrontEnd(NetworkFrontEnd):
-    """FlowNet + essential matrix + DepthNet scale, PoseNet fallback; options as
-    :class:`~vo_app.frontends.base.NetworkFrontEnd`."""
+@dataclass
+class _KeyframeDepth:
+    """DepthNet's view of a keyframe."""
+
+    #: h×w network depth (working resolution of the provider), network units.
+    depth: np.ndarray
+    #: trajectory units per network depth unit at this keyframe (from its triangulated points).
+    factor: float
+
+
+def sample_flow(flow: np.ndarray, pts: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Flow of an h×w×2 map (its own pixels) at N×2 points of a W×H image, in W×H pixels.
+
+    Bilinear: flow is smooth where tracks are kept (the forward-backward check rejects the rest).
+    Pixel centres map as ``u_small = (u + 0.5)·w/W − 0.5``.
+    """
+    h, w = flow.shape[:2]
+    W, H = size
+    sx, sy = W / w, H / h
+    map_x = ((pts[:, 0] + 0.5) / sx - 0.5).astype(np.float32).reshape(-1, 1)
+    map_y = ((pts[:, 1] + 0.5) / sy - 0.5).astype(np.float32).reshape(-1, 1)
+    f = cv2.remap(np.ascontiguousarray(flow, dtype=np.float32), map_x, map_y, cv2.INTER_LINEAR,
+                  borderMode=cv2.BORDER_REPLICATE).reshape(-1, 2)
+    return f.astype(np.float64) * np.array([sx, sy])
+
+
+class HybridFrontEnd(KltFrontEnd):
+    """FlowNet-seeded tracks, keyframe geometry at full resolution, DepthNet scale, PnP and PoseNet
+    fallbacks (see the module docstring).
+
+    Args:
+        config: YAML path (``configs/run/hybrid.yaml`` layout), mapping or :class:`HybridConfig`.
+        weights: checkpoint (default: the shipped weights).
+        device: torch device of the networks.
+        provider: a ready :class:`~vo_app.frontends.network_runner.GeometryProvider` (the oracle in
+            tests) instead of a checkpoint.
+        **overrides: single options.
+    """
 
     name = "hybrid"
+    base_name = "hybrid"
     config_class = HybridConfig
     needs = ("depth_net", "pose_net", "flow_net")
 
+    def __init__(self, config: Any = None, weights=None, device: str = "cpu",
+                 provider: GeometryProvider | None = None, **overrides):
+        self.config = load_config(HybridConfig, config, preset_for=self.base_name, **overrides)
+        self.gt_scale = False
+        self.provider = open_provider(self.name, self.needs, weights, device, provider, self.config.precision,
+                                      self.config.torch_threads)
+        lo, hi = self.provider.depth_range()
+        self._depth_lo, self._depth_hi = lo * self.config.depth_margin, hi / self.config.depth_margin
+        self.reset()
+
     def reset(self) -> None:
         super().reset()
-        self._fallbacks = {reason: 0 for reason in FALLBACK_REASONS}
+        self.provider.reset()
+        self._ref_frame: Frame | None = None
+        self._ref_pose: np.ndarray | None = None
+        self._kf_depth: dict[int, _KeyframeDepth] = {}
+        self._fallbacks = {k: 0 for k in FALLBACKS}
+        self._recovered_from: dict[str, int] = {}
+        self._step_scale: dict = {}
+        #: road heights (trajectory units) of the first steps, the chain reference (``ground_reference: chain``)
+        self._ground_samples: list[float] = []
+        self._last_plane = None
+        self._metric = False
 
-    def step(self, frame: Frame) -> StepResult:
-        t0 = time.perf_counter()
-        depth = self.provider.depth(frame)
-        if not self._states:
-            return self._first(frame, depth, t0)
-        prev = self._states[-1]
-        K = self.provider.camera(frame).K
-        T, sigmas, reason, diag = self._geometry(prev, frame, K)
-        if reason is not None:
-            self._fallbacks[reason] += 1
-            T = self._scaled(self.provider.pose_pair(prev.frame, frame), prev.k)
-            if not np.all(np.isfinite(T)):
-                return self._lost(frame, depth, "posenet_not_finite", t0)
-            sigmas = self._posenet_sigmas(T)
-        diag.update(pose_source="posenet" if reason else "essential", fallback=reason)
-        T_world = prev.T_world_cam @ T
-        k, scale_diag = self._carry_scale(depth, K, T_world)
-        self._push(FrameState(frame, T_world, depth, k))
-        diag.update(scale_diag, translation=float(np.linalg.norm(T[:3, 3])), seconds=time.perf_counter() - t0)
-        return StepResult(frame.index, frame.timestamp, T_world,
-                          [RelativePoseMeasurement(prev.frame.index, frame.index, T, sigmas)], diagnostics=diag)
+    # --- correspondences ---------------------------------------------------------------------
+    def _features(self, frame: Frame) -> Features:
+        if self._ref is None or self._ref.gray.shape != frame.gray.shape or len(self._ref) == 0:
+            return super()._features(frame)
+        pts, ok = self._track(frame)
+        return Features(self._ref.ids[ok], pts[ok].astype(np.float32), gray=frame.gray)
 
-    def _geometry(self, prev: FrameState, frame: Frame, K: np.ndarray):
-        """``(T_prev_cur, sigmas, None, diag)`` from flow and epipolar geometry, or
-        ``(None, None, reason, diag)`` when it is degenerate."""
-        cfg = self.config
-        flow_ab, flow_ba = self.provider.flow_pair(prev.frame, frame)
-        pts_a, pts_b, _ = flow_correspondences(flow_ab, flow_ba, max_fb_error_px=cfg.fb_max_error_px,
-                                               rows=cfg.grid_rows, cols=cfg.grid_cols,
-                                               num_points=cfg.num_points, border=cfg.border_px)
-        diag: dict = {"correspondences": len(pts_a)}
-        if len(pts_a) < cfg.min_correspondences:
-            return None, None, "few_correspondences", diag
-        # A frozen or stopped camera: no flow, no geometry (checked before RANSAC, which would
-        # happily fit an essential matrix to noise).
-        flow_px = float(np.median(np.linalg.norm(pts_b - pts_a, axis=1)))
-        if flow_px < cfg.min_parallax_px:
-            diag["parallax_px"] = flow_px
-            return None, None, "small_parallax", diag
-        two = estimate_relative_pose(pts_a, pts_b, K, threshold_px=cfg.ransac_threshold_px,
-                                     confidence=cfg.ransac_confidence, max_iters=cfg.ransac_max_iters,
-                                     min_inliers=cfg.min_inliers, method=cfg.ransac_method)
-        diag.update(inliers=two.n_inliers, cheirality=two.n_cheirality)
-        if not two.ok:
-            diag["essential"] = two.reason
-            return None, None, ("few_inliers" if two.E is not None else "essential_failed"), diag
-        a, b = pts_a[two.inliers], pts_b[two.inliers]
-        parallax = float(np.median(derotated_parallax(a, b, K, two.T_i_j)))
-        diag["parallax_px"] = parallax
-        if parallax < cfg.min_parallax_px:
-            return None, None, "small_parallax", diag
-        tri = triangulate(a, b, K, two.T_i_j, max_reprojection_px=cfg.max_reprojection_px,
-                          min_angle_deg=cfg.min_triangulation_angle_deg)
-        d_net, inside = sample_nearest(prev.depth, a)
-        use = tri.valid & inside & (d_net > self._depth_lo) & (d_net < self._depth_hi)
-        scale, n = depth_scale_ratio(prev.k * d_net[use], tri.depth_i[use], min_points=cfg.min_scale_points)
-        diag.update(triangulated=tri.n_valid, scale_points=n)
-        if scale is None:
-            return None, None, "scale_failed", diag
-        T = two.T_i_j.copy()
-        T[:3, 3] *= scale
-        reproj = tri.rms_reprojection_px()
-        return T, self._sigmas(two.n_inliers, reproj, parallax, scale, float(K[0, 0])), None, diag
+    def _track(self, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+        """The reference frame's tracks in ``frame``: ``(N×2 pixels, (N,) kept)``."""
+        cfg: HybridConfig = self.config
+        ref, gray = self._ref, frame.gray
+        size = (gray.shape[1], gray.shape[0])
+        flow_ab, flow_ba = self.provider.flow_pair(self._ref_frame, frame)
+        p = ref.pts.astype(np.float64)
+        guess = p + sample_flow(flow_ab, p, size)
+        if cfg.refine:
+            lk = dict(winSize=(cfg.lk_window_px, cfg.lk_window_px), maxLevel=cfg.lk_levels,
+                      criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, cfg.lk_iterations, 0.01),
+                      flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+            q, st1, _ = cv2.calcOpticalFlowPyrLK(ref.gray, gray, p.astype(np.float32).reshape(-1, 1, 2),
+                                                 guess.astype(np.float32).reshape(-1, 1, 2), **lk)
+            q = q.reshape(-1, 2).astype(np.float64)
+            back_guess = q + sample_flow(flow_ba, q, size)
+            pb, st2, _ = cv2.calcOpticalFlowPyrLK(gray, ref.gray, q.astype(np.float32).reshape(-1, 1, 2),
+                                                  back_guess.astype(np.float32).reshape(-1, 1, 2), **lk)
+            ok = st1.ravel().astype(bool) & st2.ravel().astype(bool)
+            fb = np.linalg.norm(pb.reshape(-1, 2) - p, axis=1)
+            ok &= fb < cfg.fb_threshold_px
+        else:
+            q = guess
+            fb = np.linalg.norm(q + sample_flow(flow_ba, q, size) - p, axis=1)
+            ok = fb < cfg.flow_fb_threshold_px
+        W, H = size
+        ok &= np.isfinite(q).all(axis=1) & (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
+        return q, ok
 
-    def _sigmas(self, n_inliers: int, reproj_px: float, parallax_px: float, scale: float, focal: float) -> np.ndarray:
-        """First-order standard deviations: angle ≈ pixel noise / focal / √n; translation direction
-        ≈ pixel noise / parallax / √n, times its length; with floors for the systematic errors that
-        dominate on real images (the rule the OpenCV front ends use too)."""
-        cfg = self.config
-        px = max(reproj_px if np.isfinite(reproj_px) else cfg.sigma_px_floor, cfg.sigma_px_floor)
-        root_n = np.sqrt(max(n_inliers, 1))
-        s_rot = max(cfg.sigma_rot_floor_rad, px / focal / root_n)
-        s_trans = abs(scale) * max(cfg.sigma_trans_floor_rel, px / max(parallax_px, 1e-3) / root_n)
-        return np.array([s_rot] * 3 + [max(s_trans, 1e-6)] * 3)
+    def _commit(self, frame: Frame, feats: Features, keyframe: bool) -> Features:
+        feats = super()._commit(frame, feats, keyframe)
+        self._ref_frame = frame
+        return feats
+
+    # --- keyframes and scale -----------------------------------------------------------------
+    def _measure(self, kf: _Keyframe, feats: Features, frame: Frame, check_static: bool) -> _PairEstimate:
+        self._step_scale = {}
+        est = super()._measure(kf, feats, frame, check_static)
+        est.scale_parts = self._step_scale
+        return est
+
+    def _enough_parallax(self, est: _PairEstimate) -> bool:
+        return est.parallax_px >= self.config.min_parallax_px
+
+    def _is_keyframe(self, est: _PairEstimate) -> bool:
+        cfg: HybridConfig = self.config
+        # Tracks thinning out, relative to what the keyframe had (an absolute count would make every
+        # frame of a small or plain image a keyframe).
+        if est.n_matches < cfg.keyframe_track_ratio * len(self._kf.features):
+            return True
+        return est.pose_source == "essential" and est.parallax_px >= cfg.keyframe_parallax_px
+
+    def _set_keyframe(self, frame: Frame, feats: Features, T: np.ndarray, struct_ids, struct_pts, struct_depth,
+                      speed: float | None) -> None:
+        super()._set_keyframe(frame, feats, T, struct_ids, struct_pts, struct_depth, speed)
+        kf = self._kf
+        depth = self.provider.depth(frame)  # DepthNet runs on keyframes only
+        d_net = self._net_depth_at(depth, kf.struct_pts, frame)
+        factor, _ = depth_scale_ratio(kf.struct_depth, d_net, min_points=self.config.min_depth_points)
+        if factor is None:  # no structure yet (the first keyframe): keep the last, network units at the start
+            previous = self._kf_depth.get(self._kf_prev.index) if self._kf_prev is not None else None
+            factor = previous.factor if previous is not None else 1.0
+        self._kf_depth[kf.index] = _KeyframeDepth(depth, float(factor))
+        keep = {kf.index} | ({self._kf_prev.index} if self._kf_prev is not None else set())
+        self._kf_depth = {i: v for i, v in self._kf_depth.items() if i in keep}
+
+    def _net_depth_at(self, depth: np.ndarray, pts: np.ndarray, frame: Frame, top_crop: float = 0.0) -> np.ndarray:
+        """DepthNet depth (network units) at N×2 input pixels; NaN outside its reliable range and above
+        ``top_crop`` of the image."""
+        h, w = depth.shape
+        H, W = frame.gray.shape
+        small = (np.asarray(pts, np.float64).reshape(-1, 2) + 0.5) * np.array([w / W, h / H]) - 0.5
+        d, inside = sample_nearest(depth, small)
+        ok = inside & np.isfinite(d) & (d > self._depth_lo) & (d < self._depth_hi)
+        ok &= np.asarray(pts).reshape(-1, 2)[:, 1] >= top_crop * H
+        return np.where(ok, d, np.nan)
+
+    def _scale(self, kf: _Keyframe, frame: Frame, ids: np.ndarray, depth_unit: np.ndarray,
+               flow_px: float) -> tuple[float, str, int]:
+        cfg: HybridConfig = self.config
+        s_chain, n_chain = None, 0
+        if len(kf.struct_ids):
+            _, a, b = np.intersect1d(ids, kf.struct_ids, assume_unique=True, return_indices=True)
+            s_chain, n_chain = depth_scale_ratio(kf.struct_depth[b], depth_unit[a], min_points=cfg.min_scale_points)
+        s_depth, n_depth = None, 0
+        net = self._kf_depth.get(kf.index)
+        if net is not None:
+            _, a, b = np.intersect1d(ids, kf.features.ids, assume_unique=True, return_indices=True)
+            d_net = self._net_depth_at(net.depth, kf.features.pts[b], frame, cfg.depth_top_crop)
+            # In trajectory units the network's depth is d_net × 1: the first pair set the unit.
+            s_depth, n_depth = depth_scale_ratio(d_net, depth_unit[a], min_points=cfg.min_depth_points)
+        road_height = self._road_plane_height(kf, frame, ids, depth_unit)   # unit-baseline units
+        s_ground = None
+        reference = self._ground_reference_height(kf, frame)
+        if road_height is not None and reference is not None:
+            s_ground = reference / road_height.height
+        self._step_scale = {"scale_chain": s_chain, "scale_depth": s_depth, "scale_ground": s_ground}
+        s, source, n = self._combine(s_chain, n_chain, s_depth, n_depth, s_ground)
+        if s is not None:
+            if road_height is not None and len(self._ground_samples) < cfg.ground_calibration:
+                self._ground_samples.append(road_height.height * s)  # the road's height in trajectory units
+            return s, source, n
+        if kf.speed is not None:
+            return kf.speed * max(frame.index - kf.index, 1), "constant_speed", 0
+        return max(flow_px / cfg.keyframe_parallax_px, 1e-3), "gauge", 0
+
+    def _combine(self, s_chain, n_chain, s_depth, n_depth, s_ground) -> tuple[float | None, str, int]:
+        """The step's scale from the chain and the anchors that are there."""
+        cfg: HybridConfig = self.config
+        if s_ground is not None and cfg.camera_height_m > 0 and not self._metric:
+            # The first road seen in metres fixes the unit; the steps before it were in DepthNet's.
+            self._metric = True
+            return s_ground, "ground", 0
+        if s_chain is not None:
+            # The chain, pulled in log space towards the anchors that are there.
+            logs, weights, names = [np.log(s_chain)], [1.0], ["triangulation"]
+            for value, weight, label in ((s_depth, cfg.depth_anchor, "depth"), (s_ground, cfg.ground_anchor, "ground")):
+                if value is not None and weight > 0:
+                    logs.append(np.log(value))
+                    weights.append(weight)
+                    weights[0] -= weight
+                    names.append(label)
+            return float(np.exp(np.dot(weights, logs))), "+".join(names), n_chain
+        # No structure (the first pair, or after a re-anchor): the unit comes from an anchor.
+        if s_ground is not None and cfg.ground_anchor > 0:
+            return s_ground, "ground", 0
+        if s_depth is not None:
+            return s_depth, "depth", n_depth
+        return None, "", 0
+
+    def _road_plane_height(self, kf: _Keyframe, frame: Frame, ids: np.ndarray, depth_unit: np.ndarray):
+        """The road plane of a step's triangulated points in keyframe ``kf`` (units of ``depth_unit``), or None."""
+        cfg: HybridConfig = self.config
+        _, a, b = np.intersect1d(ids, kf.features.ids, assume_unique=True, return_indices=True)
+        pts, d = kf.features.pts[b].astype(np.float64), depth_unit[a]
+        K = frame.camera.K
+        H, W = frame.gray.shape
+        road = (pts[:, 1] >= cfg.road_top * H) & (np.abs(pts[:, 0] - K[0, 2]) <= cfg.road_half_width * W)
+        plane = fit_ground_plane(back_project(pts[road], d[road], K), min_inliers=cfg.ground_min_points)
+        self._last_plane = plane
+        return plane
+
+    def _ground_reference_height(self, kf: _Keyframe, frame: Frame) -> float | None:
+        """The camera's height above the road in trajectory units, or None while it is not known."""
+        cfg: HybridConfig = self.config
+        if cfg.camera_height_m > 0:
+            return cfg.camera_height_m
+        if cfg.ground_reference == "depth":
+            net, plane = self._kf_depth.get(kf.index), self._last_plane
+            return None if net is None or plane is None else self._net_road_height(net.depth, plane.normal, frame)
+        if len(self._ground_samples) < cfg.ground_calibration:
+            return None
+        return float(np.median(self._ground_samples))
+
+    def _net_road_height(self, depth: np.ndarray, normal: np.ndarray, frame: Frame) -> float | None:
+        """Median height of DepthNet's road pixels along ``normal`` (network units): the same pixels
+        every frame, so a network whose depth is biased but consistent gives a steady height."""
+        cfg: HybridConfig = self.config
+        h, w = depth.shape
+        key = (h, w, frame.camera.size)
+        if getattr(self, "_road_rays", (None,))[0] != key:
+            Kn = frame.camera.rescaled(w, h).K
+            v, u = np.mgrid[0:h, 0:w]
+            sel = (v >= cfg.road_top * h) & (np.abs(u - Kn[0, 2]) <= cfg.road_half_width * w)
+            rays = np.stack([u[sel], v[sel], np.ones(sel.sum())], axis=1) @ np.linalg.inv(Kn).T
+            self._road_rays = (key, sel, rays)
+        _, sel, rays = self._road_rays
+        d = depth[sel].astype(np.float64)
+        ok = np.isfinite(d) & (d > self._depth_lo) & (d < self._depth_hi)
+        if ok.sum() < cfg.ground_min_points:
+            return None
+        heights = (rays[ok] * d[ok, None]) @ normal
+        heights = heights[heights > 0]
+        return float(np.median(heights)) if len(heights) >= cfg.ground_min_points else None
+
+    # --- fallbacks ---------------------------------------------------------------------------
+    def _recover(self, kf: _Keyframe, feats: Features, frame: Frame, est: _PairEstimate) -> _PairEstimate:
+        reason = est.reason.split(" (")[0].split(":")[0]
+        for source in FALLBACKS:
+            alt = self._pnp(kf, feats, frame, est) if source == "pnp" else self._posenet(kf, frame, est)
+            if alt.ok:
+                self._fallbacks[source] += 1
+                self._recovered_from[reason] = self._recovered_from.get(reason, 0) + 1
+                alt.recovered_from = est.reason
+                return alt
+        return est
+
+    def _pnp(self, kf: _Keyframe, feats: Features, frame: Frame, est: _PairEstimate) -> _PairEstimate:
+        cfg: HybridConfig = self.config
+        fail = _PairEstimate(False, reason=est.reason, n_matches=est.n_matches)
+        kf_ids, kf_pts, cur_ids, cur_pts = self._correspond(kf, feats)
+        net = self._kf_depth.get(kf.index)
+        if len(kf_ids) < cfg.pnp_min_inliers or net is None:
+            return fail
+        # Triangulated depth where the keyframe knows it, DepthNet's (in trajectory units) elsewhere.
+        depth = net.factor * self._net_depth_at(net.depth, kf_pts, frame)
+        _, a, b = np.intersect1d(kf_ids, kf.struct_ids, assume_unique=True, return_indices=True)
+        depth[a] = kf.struct_depth[b]
+        use = np.isfinite(depth) & (depth > 0)
+        if use.sum() < cfg.pnp_min_inliers:
+            return fail
+        K = frame.camera.K
+        X_k = back_project(kf_pts[use].astype(np.float64), depth[use], K)
+        x_j = cur_pts[use].astype(np.float64)
+        try:
+            found, rvec, tvec, inl = cv2.solvePnPRansac(X_k, x_j, K, None, iterationsCount=cfg.pnp_iterations,
+                                                        reprojectionError=cfg.pnp_threshold_px, confidence=0.999,
+                                                        flags=cv2.SOLVEPNP_EPNP)
+        except cv2.error:
+            return fail
+        if not found or inl is None or len(inl) < cfg.pnp_min_inliers:
+            return fail
+        inl = inl.ravel()
+        rvec, tvec = cv2.solvePnPRefineLM(X_k[inl], x_j[inl], K, None, rvec, tvec)
+        T_j_k = make_pose(cv2.Rodrigues(rvec)[0], tvec.ravel())
+        T_k_j = invert(T_j_k)
+        proj, _ = cv2.projectPoints(X_k[inl], rvec, tvec, K, None)
+        reproj = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - x_j[inl]) ** 2, axis=1))))
+        X_j = X_k[inl] @ T_j_k[:3, :3].T + T_j_k[:3, 3]
+        front = X_j[:, 2] > 0
+        step = float(np.linalg.norm(T_k_j[:3, 3]))
+        return _PairEstimate(True, T_k_j=T_k_j, n_matches=est.n_matches, n_inliers=len(inl), flow_px=est.flow_px,
+                             reprojection_px=reproj, scale=step, scale_source="pnp", n_scale_points=len(inl),
+                             kf_ids=kf_ids, cur_pts=cur_pts, cur_ids=cur_ids[use][inl][front],
+                             cur_pts_struct=x_j[inl][front], cur_depth=X_j[front, 2],
+                             sigmas=self._sigmas(len(inl), reproj, max(est.flow_px, 1.0), step, frame.camera.fx),
+                             parallax_px=est.parallax_px, pose_source="pnp")
+
+    def _posenet(self, kf: _Keyframe, frame: Frame, est: _PairEstimate) -> _PairEstimate:
+        cfg: HybridConfig = self.config
+        net = self._kf_depth.get(kf.index)
+        if self._ref_frame is None or self._ref_pose is None or net is None:
+            return _PairEstimate(False, reason=est.reason, n_matches=est.n_matches)
+        T_ref_cur = np.array(self.provider.pose_pair(self._ref_frame, frame), dtype=np.float64)
+        T_ref_cur[:3, 3] *= net.factor  # PoseNet's translation is in network depth units
+        if not np.all(np.isfinite(T_ref_cur)):
+            return _PairEstimate(False, reason=f"{est.reason}; PoseNet gave no finite pose", n_matches=est.n_matches)
+        T_k_j = invert(kf.T_world_cam) @ self._ref_pose @ T_ref_cur
+        step = float(np.linalg.norm(T_k_j[:3, 3]))
+        sigmas = np.array([cfg.posenet_sigma_rot_rad] * 3 + [max(cfg.posenet_sigma_trans_rel * step, 1e-6)] * 3)
+        return _PairEstimate(True, T_k_j=T_k_j, sigmas=sigmas, n_matches=est.n_matches, flow_px=est.flow_px,
+                             scale=step, scale_source="posenet", kf_ids=est.kf_ids, cur_pts=est.cur_pts,
+                             cur_ids=np.zeros(0, np.int64), cur_pts_struct=np.zeros((0, 2)), cur_depth=np.zeros(0),
+                             parallax_px=est.parallax_px, pose_source="posenet")
+
+    # --- bookkeeping -------------------------------------------------------------------------
+    def _finish(self, frame: Frame, T: np.ndarray, measurements, lost: bool, diag: dict, t0: float):
+        if not lost:
+            self._ref_pose = T.copy()
+        return super()._finish(frame, T, measurements, lost, diag, t0)
 
     def summary(self) -> dict:
-        out = super().summary()
-        out["fallbacks"] = dict(self._fallbacks)
-        out["fallback_frames"] = int(sum(self._fallbacks.values()))
-        return out
+        """Counts for the run summary (``RunResult.notes``)."""
+        return {"provider": self.provider.describe(), "config": dict(vars(self.config)),
+                "fallbacks": dict(self._fallbacks), "fallback_frames": int(sum(self._fallbacks.values())),
+                "recovered_from": dict(sorted(self._recovered_from.items()))}
+
+    def run(self, frames, progress=None):
+        result = super().run(frames, progress)
+        result.notes.update(self.summary())
+        return result

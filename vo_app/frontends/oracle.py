@@ -22,7 +22,7 @@ import numpy as np
 from ..camera import Camera
 from ..errors import InputError
 from ..frame import Frame
-from ..pose import relative_pose
+from ..pose import invert, relative_pose
 from .network_runner import GeometryProvider
 
 __all__ = ["OracleProvider"]
@@ -82,10 +82,29 @@ class OracleProvider(GeometryProvider):
                 self._scaled(relative_pose(T_world_cur, self._pose(nxt)), cur))
 
     def flow_pair(self, a: Frame, b: Frame) -> tuple[np.ndarray, np.ndarray]:
-        if b.index != a.index + 1:
-            raise InputError(f"oracle flow exists only between consecutive frames, not {a.index} → {b.index}",
-                             "run the synthetic source with stride 1")
-        return self._extra(a, "flow_fwd"), self._extra(b, "flow_bwd")
+        if b.index == a.index + 1 and a.extras.get("flow_fwd") is not None and b.extras.get("flow_bwd") is not None:
+            return self._extra(a, "flow_fwd"), self._extra(b, "flow_bwd")
+        # Any other pair (a frame skipped after a tracking loss): the rigid flow of the static scene
+        # from depth and poses; moving cars and occlusions are not modelled there.
+        T_a_b = relative_pose(self._pose(a), self._pose(b))
+        return (rigid_flow(self._extra(a, "depth"), a.camera.K, T_a_b),
+                rigid_flow(self._extra(b, "depth"), b.camera.K, invert(T_a_b)))
 
     def describe(self) -> dict:
         return {"provider": self.name, "scale_jitter": self.scale_jitter, "seed": self.seed}
+
+
+def rigid_flow(depth: np.ndarray, K: np.ndarray, T_a_b: np.ndarray) -> np.ndarray:
+    """H×W×2 flow a → b of a static scene: pixels of a at ``depth`` moved by camera b's pose in a."""
+    H, W = depth.shape
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    rays = np.stack([u, v, np.ones_like(u)], axis=-1) @ np.linalg.inv(K).T
+    X_a = rays * depth[..., None]
+    T_b_a = invert(T_a_b)
+    X_b = X_a @ T_b_a[:3, :3].T + T_b_a[:3, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        proj = X_b @ K.T
+        uv = proj[..., :2] / proj[..., 2:3]
+    flow = uv - np.stack([u, v], axis=-1)
+    flow[~np.isfinite(flow).all(axis=-1) | (X_b[..., 2] <= 0)] = 1e6  # no match: fails every check
+    return flow.astype(np.float32)

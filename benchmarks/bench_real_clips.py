@@ -1,0 +1,143 @@
+"""Accuracy, fallbacks and speed of the online front ends on the real clips of ``shared/data``.
+
+``python benchmarks/bench_real_clips.py [--clips kitti00 kitti01 kitti03] [--methods klt hybrid ...]``
+
+Clips (all real KITTI, left gray camera, full resolution, read through the project's sources):
+``kitti00`` frames 0-150 (110 m, image folder), ``kitti01`` frames 0-50 (52 m, highway, image folder),
+``kitti03`` frames 301-800 (358 m, the H.264 video). Frames are decoded before the clock starts.
+
+Methods are front-end names with optional ``key=value`` overrides after a colon, e.g.
+``hybrid:refine=false``. Protocol of every number (eval's defaults): **ATE** RMSE after Sim(3)
+Umeyama alignment of the whole run; **rot** mean relative rotation error of consecutive frames (°);
+**t_err / r_err** KITTI devkit drift over 100-800 m segments (n/a when the clip is shorter);
+**fallback** frames whose pose did not come from the front end's main geometry (hybrid: PnP or
+PoseNet; classical: tracking loss); **fps** frames over the front end's wall time, with the torch/OpenCV
+thread count printed in the header (ratios between rows of one run are what a shared machine keeps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from eval.config import TrajectoryMetricsConfig
+from eval.suite import evaluate_run
+from vo_app import trajectory as tr
+from vo_app.registry import build_frontend
+from vo_app.sources.factory import open_source
+from vo_app.threads import configure_threads
+
+CLIPS = {
+    "kitti00": dict(images="kitti00_f000-150_gray", calib="kitti00_f000-150_gray/calib_P0P1.txt",
+                    times="kitti00_f000-150_gray/times.txt", gt="kitti00_f000-150_gray/poses.txt"),
+    "kitti01": dict(images="kitti01_f000-050_gray", calib="kitti01_f000-050_gray/calib_P0P1.txt",
+                    gt="kitti01_f000-050_gray/poses.txt"),
+    "kitti03": dict(video="kitti03_f301-800_video/kitti03_f301-800.mp4", calib="kitti03_f301-800_video/K.txt"),
+}
+
+
+def default_data_dir() -> Path:
+    return Path(os.environ.get("MONOVO_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+
+
+class _Preloaded:
+    """A source's frames decoded once, iterable many times; ground truth and indices as the source."""
+
+    def __init__(self, source, max_frames: int | None, gt_file: Path | None = None):
+        self.source = source
+        self._gt = None if gt_file is None else tr.poses_of(tr.read_kitti(gt_file))
+        self.frames = []
+        for frame in source:
+            self.frames.append(frame)
+            if max_frames and len(self.frames) >= max_frames:
+                break
+        self.indices = [f.index for f in self.frames]
+        self.name = getattr(source, "name", "clip")
+
+    def ground_truth(self):
+        gt = self._gt if self._gt is not None else self.source.ground_truth()
+        return None if gt is None else gt[: len(self.frames)]
+
+    def __iter__(self):
+        return iter(self.frames)
+
+    def __len__(self):
+        return len(self.frames)
+
+
+def open_clip(name: str, data: Path, max_frames: int | None) -> _Preloaded:
+    spec = {k: str(data / v) for k, v in CLIPS[name].items()}
+    # A video carries no ground truth: the clip's poses file (sequence world frame; eval re-bases it).
+    gt_file = data / "kitti03_f301-800_video" / "poses.txt" if name == "kitti03" else None
+    return _Preloaded(open_source(**spec), max_frames, gt_file)
+
+
+def parse_method(text: str) -> tuple[str, str, dict]:
+    name, _, rest = text.partition(":")
+    opts = {}
+    for item in filter(None, rest.split(",")):
+        key, _, value = item.partition("=")
+        opts[key] = yaml.safe_load(value)
+    return text, name, opts
+
+
+def fallback_frames(result) -> int:
+    notes = result.notes or {}
+    if "fallback_frames" in notes:
+        return int(notes["fallback_frames"])
+    return len(result.tracking_lost_frames)
+
+
+def run_one(clip: _Preloaded, method: str, name: str, opts: dict, metrics: TrajectoryMetricsConfig) -> dict:
+    frontend = build_frontend(name, **opts)
+    t0 = time.perf_counter()
+    result = frontend.run(clip)
+    seconds = time.perf_counter() - t0
+    est = tr.from_poses(result.poses, result.timestamps, result.posed_indices, method)
+    ev = evaluate_run(clip, est, metrics, result)
+    return {"method": method, "ate": ev.ate_rmse_m, "rot": ev.rpe_rot_deg, "t_err": ev.t_err_pct,
+            "r_err": ev.r_err_deg_per_100m, "fallback": fallback_frames(result), "frames": len(clip),
+            "fps": len(clip) / seconds, "notes": result.notes}
+
+
+def _fmt(v, spec):
+    return "n/a" if v is None else format(v, spec)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--clips", nargs="+", default=list(CLIPS), choices=list(CLIPS))
+    p.add_argument("--methods", nargs="+", default=["klt", "hybrid", "hybrid:refine=false", "learned"])
+    p.add_argument("--max-frames", type=int, default=None)
+    p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: vo_app.threads default)")
+    p.add_argument("--data", type=Path, default=default_data_dir())
+    p.add_argument("--verbose", action="store_true", help="print each run's counts")
+    args = p.parse_args(argv)
+    threads = configure_threads(args.threads)
+    metrics = TrajectoryMetricsConfig()
+    print(f"threads {threads}; protocol: ATE after Sim(3) Umeyama; rot = mean consecutive relative rotation "
+          f"error; t_err/r_err KITTI devkit 100-800 m")
+    print(f"{'clip':8s} {'method':28s} {'ATE[m]':>8s} {'rot[deg]':>9s} {'t_err[%]':>9s} {'r_err':>7s} "
+          f"{'fallback':>9s} {'fps':>6s}")
+    for clip_name in args.clips:
+        clip = open_clip(clip_name, args.data, args.max_frames)
+        for method in args.methods:
+            label, name, opts = parse_method(method)
+            row = run_one(clip, label, name, opts, metrics)
+            print(f"{clip_name:8s} {label:28s} {_fmt(row['ate'], '8.3f')} {_fmt(row['rot'], '9.3f')} "
+                  f"{_fmt(row['t_err'], '9.2f')} {_fmt(row['r_err'], '7.2f')} "
+                  f"{row['fallback']:4d}/{row['frames']:<4d} {row['fps']:6.1f}", flush=True)
+            if args.verbose:
+                notes = {k: v for k, v in row["notes"].items() if k not in ("config", "provider")}
+                print("   ", notes, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
