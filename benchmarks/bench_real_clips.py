@@ -4,7 +4,8 @@
 
 Clips (all real KITTI, left gray camera, full resolution, read through the project's sources):
 ``kitti00`` frames 0-150 (110 m, image folder), ``kitti01`` frames 0-50 (52 m, highway, image folder),
-``kitti03`` frames 301-800 (358 m, the H.264 video). Frames are decoded before the clock starts.
+``kitti03`` frames 301-800 (358 m, the H.264 video); and ``synth25``, the embedded synthetic drive as a
+25 fps camera sees it (0.4 m per frame, seed 2024). Frames are decoded before the clock starts.
 
 Methods are front-end names with optional ``key=value`` overrides after a colon, e.g.
 ``hybrid:refine=false``. Protocol of every number (eval's defaults): **ATE** RMSE after Sim(3)
@@ -72,6 +73,12 @@ class _Preloaded:
 
 
 def open_clip(name: str, data: Path, max_frames: int | None) -> _Preloaded:
+    if name == "synth25":
+        # The embedded drive as a 25 fps camera sees it (0.4 m per frame), a seed never trained on.
+        from vo_app.sources.synthetic import SyntheticSource
+        from vo_app.synthetic import SyntheticConfig
+
+        return _Preloaded(SyntheticSource(SyntheticConfig(seed=2024, num_frames=150, fps=25.0, speed=0.4)), max_frames)
     spec = {k: str(data / v) for k, v in CLIPS[name].items()}
     # A video carries no ground truth: the clip's poses file (sequence world frame; eval re-bases it).
     gt_file = data / "kitti03_f301-800_video" / "poses.txt" if name == "kitti03" else None
@@ -112,7 +119,7 @@ def _fmt(v, spec):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--clips", nargs="+", default=list(CLIPS), choices=list(CLIPS))
+    p.add_argument("--clips", nargs="+", default=list(CLIPS), choices=[*CLIPS, "synth25"])
     p.add_argument("--methods", nargs="+", default=["klt", "hybrid", "hybrid:refine=false", "learned"])
     p.add_argument("--max-frames", type=int, default=None)
     p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: vo_app.threads default)")

@@ -123,6 +123,26 @@ def test_learned_depth_every_skips_depth_and_still_tracks(drive):
     assert np.linalg.norm(result.poses[:, :3, 3] - gt[:20, :3, 3], axis=1).max() < 0.002 * length
 
 
+@pytest.mark.parametrize("kind", ["black", "noise"])
+def test_learned_blank_or_noise_frame_is_lost_with_no_motion_invented(drive, kind):
+    """PoseNet answers on any image (here: the oracle would say the true motion, a network says
+    steady forward motion); the image itself shows the frame cannot be measured."""
+    frames, gt, _ = drive
+    bad = 8
+    rng = np.random.default_rng(0)
+    image = (np.zeros_like(frames[bad].image) if kind == "black"
+             else rng.integers(0, 256, frames[bad].image.shape, dtype=np.uint8))
+    seq = list(frames[:16])
+    seq[bad] = Frame(bad, seq[bad].timestamp, image, seq[bad].camera, frames[bad].T_world_cam, dict(frames[bad].extras))
+    result = LearnedFrontEnd(provider=OracleProvider()).run(seq)
+    assert result.tracking_lost_frames == [bad]
+    P = result.poses
+    np.testing.assert_array_equal(P[bad], P[bad - 1])  # held, not extrapolated
+    assert any(k.startswith("lost:") for k in result.notes["counts"])
+    good = [k for k in range(16) if k != bad]
+    assert np.linalg.norm(P[good, :3, 3] - gt[good, :3, 3], axis=1).max() < 0.01 * path_length_m(gt[:16])
+
+
 # --- hybrid ----------------------------------------------------------------------------------------
 
 class WrongPoseOracle(OracleProvider):

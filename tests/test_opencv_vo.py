@@ -158,6 +158,15 @@ def test_noise_frame_is_lost_with_a_reason(kitti00, name):
     # ORB finds features in noise but cannot match them; KLT loses its tracks.
     expected = {"orb": "too few matches", "klt": "too few tracked features"}[name]
     assert result.steps[6].diagnostics["reason"].startswith(expected)
+    # No motion invented (a constant-velocity step made 5 units of false path on noise): the noise
+    # frame keeps the last pose, and the path stays the path of the real frames.
+    P = result.poses
+    np.testing.assert_array_equal(P[6], P[5])
+    real = [k for k in range(len(seq)) if k != 6]
+    steps = np.linalg.norm(np.diff(P[real][:, :3, 3], axis=0), axis=1)
+    gt = np.stack([seq[k].T_world_cam for k in real])
+    gt_steps = np.linalg.norm(np.diff(gt[:, :3, 3], axis=0), axis=1)
+    assert abs(steps.sum() / np.median(steps) - gt_steps.sum() / np.median(gt_steps)) < 1.0
 
 
 @pytest.mark.parametrize("name", list(FRONT_ENDS))

@@ -22,9 +22,10 @@ from vo_accuracy import ate_sim3_m, path_length_m
 pytestmark = [pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights in this checkout"),
               pytest.mark.usefixtures("one_torch_thread")]
 
-# Measured with the shipped weights (MODEL_CARD.md): KITTI 00 frames 0-79 learned 0.58 m, hybrid 0.69 m;
-# synthetic seed 2024 learned 0.57 m, hybrid 0.62 m. A still camera scores 22.0 m / 17.4 m.
-ATE_BOUND = {"kitti00": {"learned": 1.5, "hybrid": 1.5}, "drive": {"learned": 1.2, "hybrid": 1.2}}
+# Measured with the shipped weights (MODEL_CARD.md): KITTI 00 frames 0-79 learned 0.58 m, hybrid 0.14 m
+# (klt 0.24 m on the same frames: hybrid's bound sits near klt's, not near learned's); synthetic seed
+# 2024 learned 0.57 m, hybrid 0.14 m (klt 0.17 m). A still camera scores 22.0 m / 17.4 m.
+ATE_BOUND = {"kitti00": {"learned": 1.5, "hybrid": 0.3}, "drive": {"learned": 1.2, "hybrid": 0.3}}
 
 
 def _still_camera_ate(gt: np.ndarray) -> float:
@@ -71,3 +72,5 @@ def test_shipped_weights_track_real_kitti00_and_a_synthetic_drive(request, data,
           f"still camera {still:.2f} m; notes {result.notes.get('counts')}")
     assert ate < 0.05 * still
     assert ate < ATE_BOUND[data][name]
+    if name == "hybrid":
+        assert result.notes["fallback_frames"] == 0 and result.tracking_lost_frames == []

@@ -147,3 +147,25 @@ def test_transfer_px_and_median_flow():
     assert np.isnan(behind).all()
     assert median_flow_px(pts_i, pts_i + np.array([3.0, 4.0])) == pytest.approx(5.0)
     assert median_flow_px(np.zeros((0, 2)), np.zeros((0, 2))) == 0.0
+
+
+def test_ground_plane_fit_recovers_the_road_under_outliers():
+    """Road points 1.6 units below a camera pitched 3° down, with 30 % outliers (cars, poles): the
+    RANSAC fit with the down-axis prior finds the height within 1 % and the normal within 0.5°."""
+    from baselines.two_view import fit_ground_plane
+
+    rng = np.random.default_rng(0)
+    pitch = np.radians(3.0)
+    R = np.array([[1, 0, 0], [0, np.cos(pitch), -np.sin(pitch)], [0, np.sin(pitch), np.cos(pitch)]])
+    road = np.c_[rng.uniform(-4, 4, 140), np.full(140, 1.6), rng.uniform(4, 30, 140)]
+    road += rng.normal(0, 0.01, road.shape)
+    outliers = np.c_[rng.uniform(-4, 4, 60), rng.uniform(-1.0, 1.2, 60), rng.uniform(4, 30, 60)]
+    X = np.vstack([road, outliers]) @ R.T
+    plane = fit_ground_plane(X)
+    assert plane is not None and abs(plane.height - 1.6) < 0.016
+    assert np.degrees(np.arccos(np.clip(plane.normal @ (R @ [0, 1, 0]), -1, 1))) < 0.5
+    assert plane.n_inliers >= 130
+    # A wall (normal horizontal) is no road, and too few points give no plane.
+    wall = np.c_[np.full(100, 3.0), rng.uniform(-2, 1.5, 100), rng.uniform(4, 30, 100)]
+    assert fit_ground_plane(wall) is None
+    assert fit_ground_plane(road[:5]) is None

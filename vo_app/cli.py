@@ -32,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="cpu", help="torch device for learned/hybrid (cpu, cuda, cuda:1)")
     p.add_argument("--gt-scale", action="store_true",
                    help="DIAGNOSIS ONLY: take translation scale from ground truth (labelled in every output)")
+    p.add_argument("--camera-height", type=float, metavar="METRES",
+                   help="hybrid: the camera's height above the road; the trajectory comes out in metres")
     p.add_argument("--out", type=Path, help="output folder (default runs/<source>_<frontend>)")
     p.add_argument("--clean", action="store_true", help="remove the COLMAP work folder afterwards")
     p.add_argument("--threads", type=int, metavar="N",
@@ -53,6 +55,14 @@ def frontend_options(args, name: str, out_dir: Path) -> dict:
             opts["weights"] = args.weights
     if name == "colmap":
         opts.update(work_dir=out_dir / "colmap_work", clean=args.clean, verbose=args.verbose)
+    if getattr(args, "camera_height", None) is not None:
+        if name != "hybrid":
+            raise InputError(f"--camera-height sets the road-plane scale of hybrid, not of {name}",
+                             "use --frontend hybrid, or drop --camera-height")
+        if not args.camera_height > 0:
+            raise InputError(f"--camera-height must be > 0 metres, got {args.camera_height}",
+                             "give the camera's height above the road, e.g. 1.65 for KITTI")
+        opts["camera_height_m"] = float(args.camera_height)
     return opts
 
 

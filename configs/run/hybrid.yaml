@@ -9,7 +9,7 @@ options:
   # --- correspondences: FlowNet's flow as the initial guess, Lucas-Kanade refinement ---
   refine: true                    # false: the network flow alone (upsampled), checked by flow_fb_threshold_px
   lk_window_px: 21
-  lk_levels: 1                    # pyramid levels of the refinement around the network's guess
+  lk_levels: 2                    # pyramid levels of the refinement around the network's guess
   lk_iterations: 30
   fb_threshold_px: 1.0            # refined forward-backward consistency
   flow_fb_threshold_px: 3.0       # unrefined network flow's forward-backward consistency
@@ -33,8 +33,8 @@ options:
   static_flow_px: 0.5             # median flow to the previous good frame below this: static frame -> PnP
   max_lost_frames: 5
   # --- keyframes ---
-  keyframe_parallax_px: 8.0       # median derotated parallax to the keyframe that makes a new keyframe
-  keyframe_track_ratio: 0.5       # ... or when fewer than this fraction of the keyframe's tracks remain
+  keyframe_parallax_px: 3.0       # median derotated parallax to the keyframe that makes a new keyframe
+  keyframe_track_ratio: 0.7       # ... or when fewer than this fraction of the keyframe's tracks remain
   keyframe_flow_px: 8.0           # (klt's rules, unused by hybrid: raw flow, absolute track count)
   keyframe_min_matches: 400
   # --- triangulation, the scale chain and DepthNet's anchor ---
@@ -51,9 +51,10 @@ options:
   ground_reference: chain         # chain: the road height of the first steps; depth: DepthNet's road height
   ground_calibration: 10          # road measurements that set the chain reference
   camera_height_m: 0.0            # camera height above the road when known (m): a metric trajectory (0: unknown)
+  anchor_gate: 0.2                # an anchor further than this from the chain (|log ratio|) is an outlier, ignored
   road_top: 0.6                   # the road region: rows below this fraction of the height ...
   road_half_width: 0.3            # ... within this fraction of the width of the principal point
-  ground_min_points: 15
+  ground_min_points: 20
   # --- PnP fallback on the keyframe's 3-D points (triangulated, else DepthNet) ---
   pnp_threshold_px: 2.0
   pnp_min_inliers: 40

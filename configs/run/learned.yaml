@@ -14,5 +14,7 @@ options:
   scale_depth_margin: 1.5     # depths within x1.5 of DepthNet's range ends (saturated, sky) carry no scale
   scale_min_points: 50
   # PoseNet reports no uncertainty: fixed standard deviations for the back end.
+  min_image_contrast: 3.0           # thumbnail std below this (gray levels): blank frame, lost
+  min_frame_correlation: 0.3        # thumbnail correlation with the last good frame below this: noise or a cut, lost
   posenet_sigma_rot_rad: 0.005      # ~0.3 degrees per step
   posenet_sigma_trans_rel: 0.1      # of the translation's length

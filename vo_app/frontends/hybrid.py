@@ -66,7 +66,7 @@ class HybridConfig(KltConfig):
     ``klt``'s); ``lk_levels`` is the pyramid of the refinement around FlowNet's guess.
     """
 
-    lk_levels: int = 1
+    lk_levels: int = 2
     #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
     precision: str = "fp32"
     #: torch threads (0: keep the process's setting, see :mod:`vo_app.threads`).
@@ -76,9 +76,9 @@ class HybridConfig(KltConfig):
     #: Forward-backward limit of unrefined network flow, input pixels.
     flow_fb_threshold_px: float = 3.0
     #: Median derotated parallax (px) to the keyframe that makes a new keyframe ...
-    keyframe_parallax_px: float = 8.0
+    keyframe_parallax_px: float = 3.0
     #: ... or when fewer than this fraction of the keyframe's tracks reach the frame.
-    keyframe_track_ratio: float = 0.5
+    keyframe_track_ratio: float = 0.7
     #: ... and below which E's translation is not trusted (the frame is posed by PnP).
     min_parallax_px: float = 1.0
     #: Fraction by which each step's log scale is pulled towards DepthNet's (0: pure chain).
@@ -101,9 +101,11 @@ class HybridConfig(KltConfig):
     camera_height_m: float = 0.0
     #: The road region: rows below this fraction of the image height, within this half-width
     #: (fraction of the width) of the principal point.
+    #: Anchors further than this from the chain's scale (|log ratio|) are ignored for the step.
+    anchor_gate: float = 0.2
     road_top: float = 0.6
     road_half_width: float = 0.3
-    ground_min_points: int = 15
+    ground_min_points: int = 20
     # PnP on the keyframe's 3-D points (cv2.solvePnPRansac, EPnP + Levenberg-Marquardt refinement).
     pnp_threshold_px: float = 2.0
     pnp_min_inliers: int = 40
@@ -125,6 +127,8 @@ class HybridConfig(KltConfig):
             if not getattr(self, name) > 0:
                 raise InputError(f"hybrid: option {name} must be > 0, got {getattr(self, name)!r}",
                                  "fix the value in the --config YAML")
+        if not self.anchor_gate > 0:
+            raise InputError(f"hybrid: anchor_gate must be > 0, got {self.anchor_gate!r}", "use e.g. 0.2")
         if not 0.0 < self.keyframe_track_ratio < 1.0:
             raise InputError(f"hybrid: keyframe_track_ratio must be in (0, 1), got {self.keyframe_track_ratio!r}",
                              "fix the value in the --config YAML")
@@ -319,7 +323,7 @@ class HybridFrontEnd(KltFrontEnd):
         if road_height is not None and reference is not None:
             s_ground = reference / road_height.height
         self._step_scale = {"scale_chain": s_chain, "scale_depth": s_depth, "scale_ground": s_ground}
-        s, source, n = self._combine(s_chain, n_chain, s_depth, n_depth, s_ground)
+        s, source, n = self._combine(kf, s_chain, n_chain, s_depth, n_depth, s_ground)
         if s is not None:
             if road_height is not None and len(self._ground_samples) < cfg.ground_calibration:
                 self._ground_samples.append(road_height.height * s)  # the road's height in trajectory units
@@ -328,7 +332,7 @@ class HybridFrontEnd(KltFrontEnd):
             return kf.speed * max(frame.index - kf.index, 1), "constant_speed", 0
         return max(flow_px / cfg.keyframe_parallax_px, 1e-3), "gauge", 0
 
-    def _combine(self, s_chain, n_chain, s_depth, n_depth, s_ground) -> tuple[float | None, str, int]:
+    def _combine(self, kf: _Keyframe, s_chain, n_chain, s_depth, n_depth, s_ground) -> tuple[float | None, str, int]:
         """The step's scale from the chain and the anchors that are there."""
         cfg: HybridConfig = self.config
         if s_ground is not None and cfg.camera_height_m > 0 and not self._metric:
@@ -339,12 +343,21 @@ class HybridFrontEnd(KltFrontEnd):
             # The chain, pulled in log space towards the anchors that are there.
             logs, weights, names = [np.log(s_chain)], [1.0], ["triangulation"]
             for value, weight, label in ((s_depth, cfg.depth_anchor, "depth"), (s_ground, cfg.ground_anchor, "ground")):
-                if value is not None and weight > 0:
+                # An anchor that disagrees with the chain by more than anchor_gate (log) is an outlier
+                # (a car or a barrier taken for the road, blurred road tracks): the chain is right
+                # from step to step, an anchor only corrects its slow drift.
+                if value is not None and weight > 0 and abs(np.log(value / s_chain)) <= cfg.anchor_gate:
                     logs.append(np.log(value))
                     weights.append(weight)
                     weights[0] -= weight
                     names.append(label)
             return float(np.exp(np.dot(weights, logs))), "+".join(names), n_chain
+        if kf.struct_ids.size:
+            # The keyframe has structure but shares too little of it with this step: the road, or
+            # the keyframe's speed (the caller), keep the chain's unit; DepthNet's own scale would not.
+            if s_ground is not None and cfg.ground_anchor > 0:
+                return s_ground, "ground", 0
+            return None, "", 0
         # No structure (the first pair, or after a re-anchor): the unit comes from an anchor.
         if s_ground is not None and cfg.ground_anchor > 0:
             return s_ground, "ground", 0

@@ -62,6 +62,9 @@ class LearnedFrontEnd(NetworkFrontEnd):
     def step(self, frame: Frame) -> StepResult:
         t0 = time.perf_counter()
         cfg = self.config
+        problem = self._unusable(frame)
+        if problem is not None:
+            return self._lost(frame, None, problem, t0)
         if not self._states:
             return self._first(frame, self.provider.depth(frame), t0)
         depth = self.provider.depth(frame) if self._n_frames % cfg.depth_every == 0 else None

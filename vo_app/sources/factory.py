@@ -42,7 +42,7 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 #: Inputs whose source reads ``--gt`` itself (aligned to its frames, in its own frame convention).
-GT_READERS = ("images", "euroc")
+GT_READERS = ("images", "euroc", "video")
 
 
 def add_source_arguments(parser: argparse.ArgumentParser, with_gt: bool = False) -> None:
@@ -125,10 +125,10 @@ def open_source(video=None, images=None, kitti=None, kitti_raw=None, euroc=None,
 
         return SyntheticSource(config=synthetic_config, options=options)
     if kind == "video":
-        _reject(opts, kind, {"calib", "fov", "cam"})
+        _reject(opts, kind, {"calib", "fov", "cam", "gt"})
         from .video import VideoSource
 
-        return VideoSource(path, camera_spec(calib, cam_n, fov), options)
+        return VideoSource(path, camera_spec(calib, cam_n, fov), options, gt=gt)
     if kind == "images":
         _reject(opts, kind, {"calib", "fov", "cam", "times", "gt"})
         from .images import ImageFolderSource

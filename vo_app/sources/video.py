@@ -43,7 +43,7 @@ class VideoSource(FrameSource):
 
     name = "video"
 
-    def __init__(self, path, camera: CameraSpec | None, options: SourceOptions | None = None):
+    def __init__(self, path, camera: CameraSpec | None, options: SourceOptions | None = None, gt=None):
         super().__init__(options)
         path = Path(path)
         if not path.is_file():
@@ -77,7 +77,23 @@ class VideoSource(FrameSource):
         self.frames_decoded: int | None = None
         self.truncated = False
         self._cam = resolve_camera(camera, *self._size, f"--video {path}")
+        #: KITTI poses of the video's frames (one line per frame, frame i of the video on line i)
+        self.gt_path = None if gt is None else Path(gt)
+        self._gt = None if gt is None else self._read_gt(self.gt_path)
         self._undistorter = Undistorter(self._cam) if self._cam.distorted else None
+
+    def _read_gt(self, path: Path) -> np.ndarray:
+        from ..trajectory import frame_indices, poses_of, read_kitti
+
+        traj = read_kitti(path)
+        P = poses_of(traj)
+        if len(P) != self._frame_count or not np.array_equal(frame_indices(traj), np.arange(len(P))):
+            raise InputError(f"{path} has poses for {len(P)} frames but the video {self.path} has {self._frame_count}",
+                             "pass the pose file of exactly this video (one KITTI line per frame)")
+        return P
+
+    def _gt_raw(self):
+        return self._gt
 
     def _open(self) -> cv2.VideoCapture:
         cap = cv2.VideoCapture(str(self.path))
@@ -114,6 +130,7 @@ class VideoSource(FrameSource):
         if not wanted:
             return
         wanted_set, last = set(wanted), wanted[-1]
+        gt, wanted_pos = self.ground_truth(), {idx: k for k, idx in enumerate(wanted)}
         cap = self._open()
         i, stream_ended = 0, False
         self.truncated = False
@@ -146,7 +163,8 @@ class VideoSource(FrameSource):
                     raise InputError(f"{self.path}: frame {i} is {img.shape[1]}x{img.shape[0]}, "
                                      f"the video started at {self._size[0]}x{self._size[1]}",
                                      "pass --resize WxH to bring all frames to one size")
-                yield Frame(index=i, timestamp=t, image=img, camera=cam)
+                yield Frame(index=i, timestamp=t, image=img, camera=cam,
+                            T_world_cam=None if gt is None else gt[wanted_pos[i]])
                 i += 1
         finally:
             cap.release()
@@ -163,4 +181,5 @@ class VideoSource(FrameSource):
     def describe(self) -> dict:
         return {**super().describe(), "path": str(self.path), "fps": self.fps,
                 "size": list(self._size), "container_frames": self.container_frames,
-                "frames_decoded": self.frames_decoded, "truncated": self.truncated}
+                "frames_decoded": self.frames_decoded, "truncated": self.truncated,
+                "ground_truth": None if self.gt_path is None else str(self.gt_path)}
