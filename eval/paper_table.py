@@ -49,6 +49,9 @@ _FIXED = {
     "rpe_trans": Column("rpe_trans", "rpe_trans_m", "RPE trans", "m", 3),
     "rpe_rot": Column("rpe_rot", "rpe_rot_deg", "RPE rot", "deg", 3),
     "fps": Column("fps", "fps", "fps", "frames/s", 1, higher_is_better=True),
+    # Frames the front end could not measure (pose held) and frames a fallback posed (hybrid's PnP/PoseNet).
+    "lost": Column("lost", "lost_frames", "lost", "frames", 0),
+    "fallback": Column("fallback", "fallback_frames", "fallback", "frames", 0),
 }
 
 
@@ -86,6 +89,8 @@ def records_from_rows(rows) -> list[TableRecord]:
     for r in rows:
         vals = dict(r.evaluation.metric_values()) if r.evaluation is not None else {}
         vals["fps"] = r.fps
+        vals["lost_frames"] = getattr(r, "lost_frames", None)
+        vals["fallback_frames"] = getattr(r, "fallback_frames", None)
         out.append(TableRecord(r.sequence, r.method, r.status, vals))
     return out
 
@@ -189,6 +194,9 @@ def footnote(table: Table, align: str, lengths=(100.0, 800.0), step: int = 10, t
             n = c.name[8:]
             parts.append(f"snippet ATE {n} [m]: SfMLearner protocol, {n}-frame windows, one least-squares scale per "
                          "window, mean ± population std (independent of the alignment)")
+    if names & {"lost", "fallback"}:
+        parts.append("lost: frames the front end could not measure (pose held); fallback: frames posed by a "
+                     "fallback instead of the main geometry (hybrid: PnP, then PoseNet)")
     if "fps" in names:
         parts.append("fps: frames per second of front end + back end" +
                      (f" with {threads} thread(s)" if threads else ""))

@@ -114,7 +114,8 @@ def write_results_csv(path: Path, rows, snippet_sizes=(5, 3), threads: int | Non
     it was measured with), status, note and protocol."""
     keys = [k for k, _, _ in COLUMNS] + [f"snippet_ate_{n}_{s}" for n in snippet_sizes for s in ("mean", "std")]
     header = ["sequence", "method", "frontend", "backend", "status", "align", *keys,
-              "frames_evaluated", "frames_missing", "fps", "threads", "note", "protocol"]
+              "frames_evaluated", "frames_missing", "lost_frames", "fallback_frames", "fps", "threads", "note",
+              "protocol"]
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="") as f:
@@ -126,9 +127,14 @@ def write_results_csv(path: Path, rows, snippet_sizes=(5, 3), threads: int | Non
             w.writerow([r.sequence, r.method, r.frontend, r.backend, r.status, ev.align if ev else "",
                         *[("" if v.get(k) is None else repr(float(v[k]))) for k in keys],
                         ev.frames_evaluated if ev else "", ev.frames_missing if ev else "",
+                        _count(getattr(r, "lost_frames", None)), _count(getattr(r, "fallback_frames", None)),
                         "" if r.fps is None else repr(float(r.fps)), "" if threads is None else int(threads), r.note,
                         protocol_sentence(ev) if ev else ""])
     tmp.replace(path)
+
+
+def _count(v) -> str:
+    return "" if v is None else str(int(v))
 
 
 def _plt():

@@ -89,6 +89,9 @@ class SuiteRow:
     fps: float | None = None
     note: str = ""
     trajectory_file: Path | None = None
+    #: frames the front end flagged tracking-lost, and frames posed by a fallback (hybrid's PnP/PoseNet)
+    lost_frames: int | None = None
+    fallback_frames: int | None = None
 
 
 def unavailable_reason(method: MethodSpec) -> str | None:
@@ -229,6 +232,8 @@ def run_suite(sequences: list[SuiteSequence], methods: list[MethodSpec], config:
         source = sources[seq.name]
         try:
             est, row.fps, result = run_method(method, source, progress_bar)
+            row.lost_frames = len(result.tracking_lost_frames)
+            row.fallback_frames = int((result.notes or {}).get("fallback_frames", 0))
             if out_dir is not None:
                 row.trajectory_file = Path(out_dir) / method.label / f"{seq.name}.txt"
                 # 13-column "index + 12" whenever the poses are not simply frames 0..N-1 (missing frames, stride).

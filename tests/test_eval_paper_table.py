@@ -107,3 +107,15 @@ def test_unavailable_rows_and_bad_columns(records):
     assert "fps" not in render_table(no_fps, "md", COLS, "7dof").splitlines()[0]  # scored files: no speed column
     with pytest.raises(InputError, match="unknown --table-columns entry 'snippet_7'"):
         parse_columns("ate,snippet_7", (5, 3))
+
+
+def test_lost_and_fallback_columns_are_counts_with_their_protocol():
+    from eval.paper_table import TableRecord, parse_columns, render_table
+
+    recs = [TableRecord("s1", "klt", "ok", {"ate_rmse_m": 0.5, "lost_frames": 5.0, "fallback_frames": 0.0}),
+            TableRecord("s1", "hybrid", "ok", {"ate_rmse_m": 0.4, "lost_frames": 0.0, "fallback_frames": 2.0})]
+    text = render_table(recs, "md", parse_columns("ate,lost,fallback", (5, 3)), "7dof")
+    rows = [line for line in text.splitlines() if line.startswith("|") and ("klt" in line or "hybrid" in line)]
+    assert "| 5 |" in rows[0] and "**0** |" in rows[0].replace(" ", " ")  # klt: 5 lost, no fallback (best)
+    assert "**0**" in rows[1] and "| 2 |" in rows[1]
+    assert "fallback: frames posed by a fallback" in text

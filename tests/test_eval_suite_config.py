@@ -56,7 +56,8 @@ def test_shipped_comparison_suite_loads():
 
     path = Path(__file__).resolve().parents[1] / "configs" / "eval" / "comparison.yaml"
     cfg = load_suite_config(path)
-    assert [s.name for s in cfg.sequences] == ["kitti00_f000-150", "kitti01_f000-050", "synthetic_heldout_120"]
+    assert [s.name for s in cfg.sequences] == ["kitti00_f000-150", "kitti01_f000-050", "kitti03_f301-800",
+                                             "synthetic_heldout_120"]
     assert {m.label for m in cfg.methods} >= {"orb", "klt", "colmap", "learned", "hybrid", "orb+gtsam", "hybrid+gtsam"}
 
 

@@ -328,6 +328,24 @@ def test_video_stride_max_frames_resize(shared_data):
     assert fov.camera.guessed and fov.camera.fx == pytest.approx(620.0)
 
 
+def test_video_reads_its_ground_truth(shared_data, tmp_path):
+    """``--video X --gt poses.txt``: each frame carries its line's pose, re-based on the first yielded
+    frame, exactly as the image folder of the same clip gives them; a pose file of another length is
+    refused in one line."""
+    clip = shared_data / "kitti01_f000-050_gray"
+    video = open_source(video=clip / VIDEO.split("/")[1], calib=clip / "calib_P0P1.txt", gt=clip / "poses.txt",
+                        stride=2, max_frames=10)
+    images = open_source(images=clip, calib=clip / "calib_P0P1.txt", stride=2, max_frames=10)
+    np.testing.assert_allclose(video.ground_truth(), images.ground_truth(), atol=1e-12)
+    frames = list(video)
+    np.testing.assert_allclose(np.stack([f.T_world_cam for f in frames]), images.ground_truth(), atol=1e-12)
+    short = tmp_path / "short.txt"
+    short.write_text("\n".join((clip / "poses.txt").read_text().splitlines()[:20]) + "\n")
+    with pytest.raises(InputError) as err:
+        open_source(video=clip / VIDEO.split("/")[1], calib=clip / "calib_P0P1.txt", gt=short)
+    assert "poses for 20 frames" in one_line(err) and "51" in one_line(err)
+
+
 def test_video_bad_inputs(shared_data, tmp_path):
     with pytest.raises(InputError) as err:
         open_source(video=tmp_path / "none.mp4", fov=60)
@@ -620,12 +638,12 @@ def test_gt_flag_belongs_to_the_command(shared_data):
     clip = shared_data / "kitti01_f000-050_gray"
     video = ["--video", str(clip / VIDEO.split("/")[1]), "--fov", "60"]
     src = source_from_args(p.parse_args([*video, "--gt", str(clip / "poses.txt")]))
-    assert isinstance(src, VideoSource) and src.ground_truth() is None  # left to the command
+    assert isinstance(src, VideoSource) and src.ground_truth().shape == (51, 4, 4)  # one pose per frame
     src = source_from_args(p.parse_args(["--images", str(clip / "image_0"), "--fov", "60", "--gt", str(clip / "poses.txt")]))
     assert src.ground_truth().shape == (51, 4, 4)
-    with pytest.raises(InputError) as err:  # programmatic use has no command to hand it to
-        open_source(video=clip / VIDEO.split("/")[1], fov=60, gt=clip / "poses.txt")
-    assert "--gt is not used with --video" in one_line(err)
+    with pytest.raises(InputError) as err:  # a source whose ground truth comes with its layout
+        open_source(kitti=shared_data, seq="00", gt=clip / "poses.txt")
+    assert "--gt is not used with --kitti" in one_line(err)
 
 
 def test_factory_default_is_the_synthetic_drive():
