@@ -20,7 +20,7 @@ from vo_app.errors import InputError
 
 from .evaluate import evaluate_trajectory
 from .matching import match_by_frame_index
-from .suite import SuiteRow, SuiteSequence
+from .suite import SuiteRow, SuiteSequence, scored_file_note
 from .trajectory_files import match_files, read_for_eval
 
 __all__ = ["parse_extras", "check_extras", "extra_file", "evaluate_extras"]
@@ -109,11 +109,7 @@ def evaluate_extras(extras, sequences: list[SuiteSequence], config) -> list[Suit
                 else:
                     row.evaluation = _against_source(seq, est, config)
                 row.status = "ok"
-                notes = [f"{len(est.dropped_nonfinite)} NaN/inf pose(s) treated as missing"] \
-                    if est.dropped_nonfinite else []
-                if row.evaluation.not_computed:
-                    notes.append(row.evaluation.reasons_line())
-                row.note = "; ".join(notes)
+                row.note = scored_file_note(est, row.evaluation)
             except InputError as err:
                 row.note = str(err)
             rows.append(row)

@@ -279,13 +279,16 @@ def evaluate_traj_dir(traj_dir: Path, sequences: list[SuiteSequence], methods: l
                 row.trajectory_file = path
                 row.evaluation = evaluate_trajectory(match_files(gt, est), config)
                 row.status = "ok"
-                notes = []
-                if est.dropped_nonfinite:
-                    notes.append(f"{len(est.dropped_nonfinite)} NaN/inf pose(s) treated as missing")
-                if row.evaluation.not_computed:
-                    notes.append(row.evaluation.reasons_line())
-                row.note = "; ".join(notes)
+                row.note = scored_file_note(est, row.evaluation)
             except InputError as err:
                 row.note = str(err)
             rows.append(row)
     return rows
+
+
+def scored_file_note(est, evaluation: TrajectoryEvaluation) -> str:
+    """The note of a row scored from a trajectory file: dropped poses, then what was not computed."""
+    notes = [f"{len(est.dropped_nonfinite)} NaN/inf pose(s) treated as missing"] if est.dropped_nonfinite else []
+    if evaluation.not_computed:
+        notes.append(evaluation.reasons_line())
+    return "; ".join(notes)

@@ -99,10 +99,10 @@ class HybridConfig(KltConfig):
     ground_calibration: int = 10
     #: Camera height above the road (m) when known: the trajectory is then in metres (0: unknown).
     camera_height_m: float = 0.0
-    #: The road region: rows below this fraction of the image height, within this half-width
-    #: (fraction of the width) of the principal point.
     #: Anchors further than this from the chain's scale (|log ratio|) are ignored for the step.
     anchor_gate: float = 0.2
+    #: The road region: rows below this fraction of the image height, within this half-width
+    #: (fraction of the width) of the principal point.
     road_top: float = 0.6
     road_half_width: float = 0.3
     ground_min_points: int = 20
