@@ -126,3 +126,27 @@ def test_backend_writes_raw_and_refined(tmp_path, capsys):
     assert set(summary["metrics"]) == {"klt (raw)", "klt+gtsam"}
     assert summary["ate_rmse_m"] == summary["metrics"]["klt+gtsam"]["ate_rmse_m"]
     assert summary["ate_rmse_m"] < 0.15 * summary["gt_path_length_m"]
+
+
+def test_stride_run_keeps_true_frame_indices_and_vo_eval_scores_it_as_written(tmp_path, capsys, shared_data):
+    """vo-run --stride/--max-frames writes the 13-column form with the source's frame indices and the
+    ground truth of exactly its frames; vo-eval against the clip's full poses.txt gives the ATE
+    vo-run reported, with no hand edits."""
+    from eval.cli import main as vo_eval
+
+    clip = shared_data / "kitti00_f000-150_gray"
+    out = tmp_path / "run"
+    code, _, err = _run(["--images", clip, "--calib", clip / "calib_P0P1.txt", "--stride", "3", "--max-frames", "15",
+                         "--frontend", "klt", "--out", out], capsys)
+    assert code == 0, err
+    rows = [ln.split() for ln in (out / "trajectory.kitti").read_text().splitlines()]
+    assert [int(float(r[0])) for r in rows] == list(range(0, 45, 3)) and all(len(r) == 13 for r in rows)
+    gt_rows = [ln.split() for ln in (out / "ground_truth.kitti").read_text().splitlines()]
+    assert [int(float(r[0])) for r in gt_rows] == list(range(0, 45, 3))
+    summary = json.loads((out / "summary.json").read_text())
+    assert vo_eval(["--gt", str(clip / "poses.txt"), "--est", str(out / "trajectory.kitti"), "--align", "7dof",
+                    "--json", str(tmp_path / "eval.json")]) == 0
+    capsys.readouterr()
+    scored = json.loads((tmp_path / "eval.json").read_text())
+    assert scored["ate_rmse_m"] == pytest.approx(summary["ate_rmse_m"], rel=1e-6)
+    assert scored["frames_evaluated"] == 15

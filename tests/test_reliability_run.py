@@ -8,6 +8,7 @@ import signal
 from pathlib import Path
 
 import cv2
+import numpy as np
 import pytest
 
 import vo_app.run_outputs as ro
@@ -325,3 +326,16 @@ def test_threads_flag_is_applied_and_recorded(clip, tmp_path, capsys, monkeypatc
 def test_negative_threads_is_one_line(tmp_path, capsys, no_frames):
     code, _, err = _run(["--threads", "-1", "--out", tmp_path / "o"], capsys)
     assert code == 2 and "--threads" in _one_error_line(err)
+
+
+def test_motion_flags_find_jumps_and_static_stretches():
+    """A 1 m/frame drive with one 20 m jump and 5 held frames: both are named (summary.json 'motion')."""
+    from vo_app.run_outputs import motion_flags
+
+    z = np.concatenate([np.arange(10.0), np.full(5, 9.0), 29.0 + np.arange(10.0)])
+    poses = np.repeat(np.eye(4)[None], len(z), axis=0)
+    poses[:, 2, 3] = z
+    flags = motion_flags(poses)
+    assert flags["median_step"] == pytest.approx(1.0)
+    assert flags["jumps"] == [15] and flags["static_frames"] == 5
+    assert motion_flags(poses[:10]) == {"median_step": 1.0, "jumps": [], "static_frames": 0}

@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .errors import InputError
 
 
@@ -214,6 +216,16 @@ def run(args) -> int:
         "pose_convention": "T_world_cam (camera-to-world), first frame identity; x right, y down, z forward",
         "notes": result.notes,
     }
+    flags = ro.motion_flags(result.poses)
+    fallback = int((result.notes or {}).get("fallback_frames", 0))
+    summary["motion"] = {**flags, "fallback_fraction": fallback / max(len(result.steps), 1)}
+    if flags["jumps"]:
+        warnings.append(f"{len(flags['jumps'])} step(s) longer than 5x the median step (frames "
+                        f"{', '.join(str(result.posed_indices[k]) for k in flags['jumps'][:5])}"
+                        f"{', ...' if len(flags['jumps']) > 5 else ''}): a scale jump or a re-anchor")
+    if flags["static_frames"] > 0.2 * len(result.steps):
+        warnings.append(f"{flags['static_frames']} of {len(result.steps)} frames barely move (a stopped camera, or "
+                        "frames whose motion could not be measured)")
     if args.gt_scale:
         summary["scale_source"] = "ground_truth (DIAGNOSIS ONLY: not a monocular result)"
     trajs = {f"{frontend.name} (raw)" if refined is not None else frontend.name: raw}
@@ -236,7 +248,11 @@ def run(args) -> int:
     staged = ro.StagedOutputs(out_dir)
     try:
         with staged as stage:
-            with_index = len(result.missing_frames) > 0
+            # The 13-column "index + 12" form whenever line k is not frame k (missing frames, --stride,
+            # a --max-frames window): vo-eval then scores it against the full sequence's poses as it is.
+            with_index = not np.array_equal(result.posed_indices, np.arange(len(result.posed_indices)))
+            if gt_poses is not None:  # the ground truth of exactly these frames, in the same form
+                tr.write_kitti(stage / "ground_truth.kitti", gt_traj, with_index=with_index)
             if refined is not None:
                 tr.write_kitti(stage / "trajectory_raw.kitti", raw, with_index=with_index)
             tr.write_kitti(stage / "trajectory.kitti", final, with_index=with_index)

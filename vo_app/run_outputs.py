@@ -23,7 +23,7 @@ import numpy as np
 from .errors import InputError
 
 OUTPUT_FILES = ("trajectory.kitti", "trajectory_raw.kitti", "trajectory.tum", "trajectory.png",
-                "summary.json")
+                "ground_truth.kitti", "summary.json")
 
 
 def check_out_dir(out_dir: Path, flag: str = "--out") -> None:
@@ -143,6 +143,23 @@ def _sigint_held():
 #: Ground truth whose positions all lie within this of the first (m) does not move: a still platform's
 #: mocap noise is sub-millimetre, and no Sim(3) alignment (hence no ATE) can be fitted to it.
 STILL_GT_M = 1e-3
+
+
+def motion_flags(poses: np.ndarray, jump_factor: float = 5.0, static_fraction: float = 0.05) -> dict:
+    """What a user must know about an estimate's motion (N×4×4 ``T_world_cam`` in frame order).
+
+    ``jumps``: indices (into ``poses``) of steps longer than ``jump_factor`` × the median step (a
+    scale blow-up, a re-anchor); ``static_frames``: steps shorter than ``static_fraction`` × the
+    median (a stopped car, or frames whose motion was held); ``median_step``: in trajectory units.
+    """
+    steps = np.linalg.norm(np.diff(np.asarray(poses)[:, :3, 3], axis=0), axis=1)
+    if steps.size == 0 or not np.isfinite(steps).all():
+        return {"median_step": None, "jumps": [], "static_frames": 0}
+    med = float(np.median(steps))
+    if med <= 0:
+        return {"median_step": med, "jumps": [], "static_frames": int(steps.size)}
+    return {"median_step": med, "jumps": [int(k) + 1 for k in np.flatnonzero(steps > jump_factor * med)],
+            "static_frames": int((steps < static_fraction * med).sum())}
 
 
 def still_ground_truth(gt_poses, where=None) -> str | None:
