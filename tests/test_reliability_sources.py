@@ -197,3 +197,18 @@ def test_unreadable_video(tmp_path, monkeypatch):
     with pytest.raises(InputError) as err:
         open_source(video=video, fov=90)
     assert "permission denied reading video" in _one_line(err)
+
+
+def test_text_file_is_refused_as_a_video(tmp_path, shared_data):
+    """FFmpeg's tty demuxer would decode a text file as frames of rendered text."""
+    from vo_app.errors import InputError
+    from vo_app.sources.factory import open_source
+
+    text = tmp_path / "notes.mp4"
+    text.write_text("frame list\n" * 300 + "héllo\n")
+    with pytest.raises(InputError, match="is a text file, not a video") as err:
+        open_source(video=text, fov=60)
+    assert "\n" not in str(err.value)
+    # A real video still opens.
+    video = shared_data / "kitti01_f000-050_gray" / "derived_kitti01_f000-050_10fps.mp4"
+    assert len(open_source(video=video, fov=60)) == 51

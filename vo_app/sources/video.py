@@ -49,9 +49,14 @@ class VideoSource(FrameSource):
         if not path.is_file():
             raise InputError(f"video not found: {path}", "check the --video path")
         try:  # OpenCV reports a denied read as "cannot open"; say what it is
-            open(path, "rb").close()
+            with open(path, "rb") as f:
+                head = f.read(4096)
         except PermissionError:
             raise unreadable(path, "video") from None
+        if _looks_like_text(head):
+            # FFmpeg's tty demuxer "decodes" any text file as a video of rendered characters.
+            raise InputError(f"{path} is a text file, not a video",
+                             "pass a video file (mp4, avi, mkv, ...) to --video, or frames with --images DIR")
         self.path = path
         cap = self._open()
         try:
@@ -183,3 +188,16 @@ class VideoSource(FrameSource):
                 "size": list(self._size), "container_frames": self.container_frames,
                 "frames_decoded": self.frames_decoded, "truncated": self.truncated,
                 "ground_truth": None if self.gt_path is None else str(self.gt_path)}
+
+
+def _looks_like_text(head: bytes) -> bool:
+    """True for the start of a text file: every container and raw stream OpenCV reads holds binary
+    (NUL or non-UTF-8) bytes in its first kilobytes."""
+    if not head or b"\x00" in head:
+        return False
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as err:
+        if err.start < len(head) - 4:  # not just a character cut at the end of the read
+            return False
+    return True
