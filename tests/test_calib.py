@@ -367,3 +367,57 @@ def test_unreadable_calibration_is_one_line(tmp_path, monkeypatch, name, text):
         camera_spec(calib=path)
     msg = one_line(err)
     assert "permission denied" in msg and str(path) in msg and "chmod" in msg
+
+
+def test_kalibr_orbslam_and_colmap_calibrations_are_read(tmp_path):
+    """The files people have: a Kalibr camchain (cam0/cam1 nested), ORB-SLAM2 and ORB-SLAM3 settings,
+    COLMAP cameras.txt; each gives the K, distortion model and size written in it."""
+    from vo_app.calib import load_camera
+
+    kalibr = tmp_path / "camchain.yaml"
+    kalibr.write_text(
+        "cam0:\n  camera_model: pinhole\n  intrinsics: [458.6, 457.3, 367.2, 248.4]\n"
+        "  distortion_model: radtan\n  distortion_coeffs: [-0.28, 0.07, 0.0002, 0.00002]\n  resolution: [752, 480]\n"
+        "cam1:\n  camera_model: pinhole\n  intrinsics: [457.6, 456.1, 379.9, 255.2]\n"
+        "  distortion_model: equidistant\n  distortion_coeffs: [0.01, -0.002, 0.0003, -0.0001]\n  resolution: [752, 480]\n")
+    c0, c1 = load_camera(kalibr, 0), load_camera(kalibr, 1)
+    assert (c0.fx, c0.fy, c0.cx, c0.cy, c0.size) == (458.6, 457.3, 367.2, 248.4, (752, 480))
+    assert c0.dist_model == "radtan" and c0.dist[0] == -0.28 and c0.dist[3] == 0.00002
+    assert c1.dist_model == "equidistant" and c1.cx == 379.9 and list(c1.dist) == [0.01, -0.002, 0.0003, -0.0001]
+    with pytest.raises(InputError, match="no cam2"):
+        load_camera(kalibr, 2)
+
+    orb3 = tmp_path / "orbslam3.yaml"
+    orb3.write_text('%YAML:1.0\nCamera.type: "PinHole"\nCamera1.fx: 718.856\nCamera1.fy: 718.856\n'
+                    "Camera1.cx: 607.1928\nCamera1.cy: 185.2157\nCamera1.k1: 0.0\nCamera1.k2: 0.0\n"
+                    "Camera1.p1: 0.0\nCamera1.p2: 0.0\nCamera.width: 1241\nCamera.height: 376\nCamera.fps: 10\n")
+    c = load_camera(orb3)
+    assert (c.fx, c.cx, c.cy, c.size) == (718.856, 607.1928, 185.2157, (1241, 376)) and not c.distorted
+    orb2 = tmp_path / "orbslam2.yaml"
+    orb2.write_text("%YAML:1.0\nCamera.fx: 500.0\nCamera.fy: 501.0\nCamera.cx: 320.0\nCamera.cy: 240.0\n"
+                    "Camera.k1: -0.1\nCamera.k2: 0.01\nCamera.p1: 0.0\nCamera.p2: 0.0\n"
+                    "Camera.width: 640\nCamera.height: 480\n")
+    c = load_camera(orb2)
+    assert (c.fy, c.size, c.dist_model, c.dist[0]) == (501.0, (640, 480), "radtan", -0.1)
+    kb = tmp_path / "orbslam3_fisheye.yaml"
+    kb.write_text(orb3.read_text().replace('"PinHole"', '"KannalaBrandt8"').replace("Camera1.p1: 0.0\nCamera1.p2: 0.0\n",
+                                                                                 "Camera1.k3: 0.001\nCamera1.k4: 0.0002\n"))
+    assert load_camera(kb).dist_model == "equidistant"
+    (tmp_path / "rect.yaml").write_text('%YAML:1.0\nCamera.type: "Rectified"\nCamera1.fx: 1\n')
+    with pytest.raises(InputError, match="Camera.type"):
+        load_camera(tmp_path / "rect.yaml")
+
+    colmap = tmp_path / "cameras.txt"
+    colmap.write_text("# Camera list with one line of data per camera:\n#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+                      "1 PINHOLE 1241 376 718.856 718.856 607.1928 185.2157\n"
+                      "2 OPENCV_FISHEYE 1280 720 400.0 401.0 640.0 360.0 0.1 0.01 0.001 0.0001\n"
+                      "3 SIMPLE_RADIAL 640 480 500.0 320.0 240.0 -0.05\n")
+    c = load_camera(colmap, 0)
+    assert (c.fx, c.fy, c.cx, c.cy, c.size, c.distorted) == (718.856, 718.856, 607.1928, 185.2157, (1241, 376), False)
+    f = load_camera(colmap, 1)
+    assert f.dist_model == "equidistant" and (f.fy, f.size) == (401.0, (1280, 720))
+    r = load_camera(colmap, 2)
+    assert (r.fx, r.fy, r.dist[0]) == (500.0, 500.0, -0.05)
+    (tmp_path / "full.txt").write_text("1 FULL_OPENCV 640 480 1 1 1 1 0 0 0 0 0 0 0 0\n")
+    with pytest.raises(InputError, match="FULL_OPENCV is not supported"):
+        load_camera(tmp_path / "full.txt")

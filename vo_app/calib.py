@@ -10,9 +10,13 @@
   used, so the default is the first line;
 * a 3×3 K as text (three lines of three numbers, or nine numbers on one line);
 * YAML: OpenCV ``FileStorage`` / ROS ``camera_info`` (``camera_matrix``,
-  ``distortion_coefficients``, ``image_width``/``image_height``) and EuRoC ``sensor.yaml``
+  ``distortion_coefficients``, ``image_width``/``image_height``), EuRoC ``sensor.yaml``
   (``intrinsics: [fu, fv, cu, cv]``, radial-tangential ``distortion_coefficients``,
-  ``resolution: [w, h]``).
+  ``resolution: [w, h]``), a Kalibr camchain (``cam0:``, ``cam1:`` … nested, ``distortion_coeffs``;
+  ``cam`` picks ``camN``) and ORB-SLAM2/3 settings (``Camera.fx`` / ``Camera1.fx`` …,
+  ``Camera.type: PinHole`` or ``KannalaBrandt8``);
+* COLMAP ``cameras.txt`` (SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, OPENCV_FISHEYE; ``cam``
+  picks the N-th listed camera).
 
 Image size: KITTI files carry no size (except ``S_rect``), so the caller passes the size of the
 images the calibration will be used with. When a file does carry a size and the images differ, K
@@ -199,7 +203,7 @@ def _distortion(data: dict, path: Path) -> tuple[np.ndarray, str]:
         raise InputError(f"{path}: distortion model {name!r} is not supported",
                          "monovo undistorts radial-tangential (plumb_bob) and equidistant (fisheye) lenses; "
                          "undistort the images first and pass a calibration without distortion")
-    key = "distortion_coefficients" if "distortion_coefficients" in data else "dist_coeffs"
+    key = next((k for k in ("distortion_coefficients", "distortion_coeffs") if k in data), "dist_coeffs")
     d = numbers(data.get(key, []), key, path).ravel()
     if model == "equidistant":
         if d.size != 4:
@@ -215,6 +219,15 @@ def _distortion(data: dict, path: Path) -> tuple[np.ndarray, str]:
 
 
 def _camera_from_yaml(path: Path, data: dict, cam: int):
+    cams = sorted(k for k in data if re.fullmatch(r"cam\d+", str(k)))
+    if cams and isinstance(data[cams[0]], dict):  # Kalibr camchain: cam0:, cam1: ... nested
+        key = f"cam{cam}"
+        if key not in data:
+            raise InputError(f"{path} has no {key}", f"pick one of {', '.join(cams)} with --cam N")
+        return _camera_from_yaml(path, data[key], 0)
+    prefix = next((p for p in ("Camera1.", "Camera.") if f"{p}fx" in data), None)
+    if prefix is not None:  # ORB-SLAM2/3 settings
+        return _camera_from_orbslam(path, data, prefix, cam)
     if cam != 0:
         raise InputError(f"{path} holds one camera, but --cam {cam} was asked for",
                          "drop --cam or pass the calibration of that camera")
@@ -243,7 +256,77 @@ def _camera_from_yaml(path: Path, data: dict, cam: int):
                      "or a EuRoC sensor.yaml (intrinsics, distortion_coefficients)")
 
 
+def _camera_from_orbslam(path: Path, data: dict, prefix: str, cam: int):
+    """ORB-SLAM2 (``Camera.fx``) / ORB-SLAM3 (``Camera1.fx``, ``Camera.type``) settings YAML."""
+    if cam != 0 and prefix == "Camera.":
+        raise InputError(f"{path} holds one camera, but --cam {cam} was asked for", "drop --cam")
+    if cam not in (0, 1) and prefix == "Camera1.":
+        raise InputError(f"{path}: ORB-SLAM3 settings hold Camera1 and Camera2, not --cam {cam}", "use --cam 0 or 1")
+    p = f"Camera{cam + 1}." if prefix == "Camera1." else prefix
+    kind = str(data.get("Camera.type", "PinHole")).strip().lower()
+    if kind not in ("pinhole", "kannalabrandt8"):
+        raise InputError(f"{path}: Camera.type {data.get('Camera.type')!r} is not supported",
+                         "monovo reads PinHole and KannalaBrandt8 (fisheye) cameras")
+
+    def num(name, default=None):
+        if f"{p}{name}" not in data:
+            if default is None:
+                raise InputError(f"{path} has no {p}{name}", "write the ORB-SLAM settings of a pinhole camera")
+            return default
+        return float(numbers(data[f"{p}{name}"], f"{p}{name}", path).ravel()[0])
+
+    K = np.array([[num("fx"), 0.0, num("cx")], [0.0, num("fy"), num("cy")], [0.0, 0.0, 1.0]])
+    if kind == "kannalabrandt8":
+        dist, model = np.array([num(k, 0.0) for k in ("k1", "k2", "k3", "k4")]), "equidistant"
+    else:
+        dist, model = np.array([num(k, 0.0) for k in ("k1", "k2", "p1", "p2", "k3")]), "radtan"
+    size = None
+    for w, h in ((f"{p}width", f"{p}height"), ("Camera.width", "Camera.height")):
+        if w in data and h in data:
+            size = _size(data[w], data[h], f"{w}/{h}", path)
+            break
+    return K, dist, model, size
+
+
+#: COLMAP camera models (cameras.txt) monovo reads: parameter names in COLMAP's order.
+_COLMAP_MODELS = {
+    "SIMPLE_PINHOLE": ("f", "cx", "cy"), "PINHOLE": ("fx", "fy", "cx", "cy"),
+    "SIMPLE_RADIAL": ("f", "cx", "cy", "k1"), "RADIAL": ("f", "cx", "cy", "k1", "k2"),
+    "OPENCV": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"),
+    "OPENCV_FISHEYE": ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4"),
+}
+
+
+def _camera_from_colmap(path: Path, lines: list[str], cam: int):
+    """COLMAP ``cameras.txt``: ``CAMERA_ID MODEL WIDTH HEIGHT PARAMS…``; ``cam`` picks the N-th camera."""
+    if cam >= len(lines):
+        raise InputError(f"{path} lists {len(lines)} camera(s), so there is no camera {cam}",
+                         f"use --cam 0..{len(lines) - 1}")
+    fields = lines[cam].split()
+    model = fields[1]
+    if model not in _COLMAP_MODELS:
+        raise InputError(f"{path}: COLMAP camera model {model} is not supported",
+                         f"use one of {', '.join(_COLMAP_MODELS)} (or undistort the images with COLMAP first)")
+    names = _COLMAP_MODELS[model]
+    values = numbers(fields[4:], f"camera {fields[0]} parameters", path).ravel()
+    if values.size != len(names):
+        raise InputError(f"{path}: camera {fields[0]} ({model}) has {values.size} parameters, expected {len(names)}",
+                         "fix the cameras.txt line")
+    v = dict(zip(names, values))
+    fx, fy = v.get("fx", v.get("f")), v.get("fy", v.get("f"))
+    K = np.array([[fx, 0.0, v["cx"]], [0.0, fy, v["cy"]], [0.0, 0.0, 1.0]])
+    if model == "OPENCV_FISHEYE":
+        dist, dmodel = np.array([v["k1"], v["k2"], v["k3"], v["k4"]]), "equidistant"
+    else:
+        dist, dmodel = np.array([v.get("k1", 0.0), v.get("k2", 0.0), v.get("p1", 0.0), v.get("p2", 0.0), 0.0]), "radtan"
+    return K, dist, dmodel, _size(fields[2], fields[3], "WIDTH/HEIGHT", path)
+
+
 def _camera_from_text(path: Path, cam: int):
+    body = [ln.strip() for ln in _read_text(path, "calibration").splitlines() if ln.strip() and not ln.startswith("#")]
+    if body and all(re.fullmatch(r"\d+\s+[A-Z_]+\s+\d+\s+\d+(\s+\S+)+", ln) for ln in body):
+        return _camera_from_colmap(path, body, cam)
+
     keyed = read_keyed_matrices(path)
     kitti_keys = sorted(k for k in keyed if re.fullmatch(r"P\d", k))
     rect_keys = sorted(k for k in keyed if re.fullmatch(r"P_rect_\d\d", k))
