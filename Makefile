@@ -15,8 +15,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/vo-run --frontend orb --out runs/demo
-	MPLBACKEND=Agg $(BIN)/vo-run --frontend hybrid --out runs/demo_hybrid
+	MPLBACKEND=Agg $(BIN)/vo-run --frontend orb --out runs/demo --overwrite
+	MPLBACKEND=Agg $(BIN)/vo-run --frontend hybrid --out runs/demo_hybrid --overwrite
 	@echo "outputs: runs/demo (orb) and runs/demo_hybrid (the shipped networks): trajectory.kitti, trajectory.tum, trajectory.png, summary.json"
 
 test: $(STAMP)

@@ -295,8 +295,11 @@ class Trainer:
         if self.config.log.tensorboard:
             try:
                 from torch.utils.tensorboard import SummaryWriter
-            except ImportError:  # the tensorboard package is optional
+            except ImportError:  # the tensorboard package is optional: say so once, metrics.jsonl has it all
                 self._writer = None
+                if self.dist.is_main:
+                    print("vo-train: TensorBoard is not installed (pip install tensorboard); the scalars are in "
+                          f"{self.out_dir / 'metrics.jsonl'}", file=sys.stderr)
             else:
                 self._writer = SummaryWriter(str(self.out_dir / "tensorboard"))
 

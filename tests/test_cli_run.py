@@ -150,3 +150,22 @@ def test_stride_run_keeps_true_frame_indices_and_vo_eval_scores_it_as_written(tm
     scored = json.loads((tmp_path / "eval.json").read_text())
     assert scored["ate_rmse_m"] == pytest.approx(summary["ate_rmse_m"], rel=1e-6)
     assert scored["frames_evaluated"] == 15
+
+
+def test_a_run_is_never_overwritten_silently(tmp_path, capsys, monkeypatch):
+    """An explicit --out holding a run is refused without --overwrite (and left as it was); the
+    default folder, when taken, gives way to a timestamped one beside it."""
+    out = tmp_path / "run"
+    assert _run(["--max-frames", "5", "--out", out], capsys)[0] == 0
+    before = (out / "summary.json").read_bytes()
+    code, _, err = _run(["--max-frames", "6", "--out", out], capsys)
+    assert code == 2 and "already holds a run" in err and "--overwrite" in err
+    assert (out / "summary.json").read_bytes() == before
+    assert _run(["--max-frames", "6", "--out", out, "--overwrite"], capsys)[0] == 0
+    assert json.loads((out / "summary.json").read_text())["frames"] == 6
+    monkeypatch.chdir(tmp_path)
+    assert _run(["--max-frames", "5"], capsys)[0] == 0
+    code, stdout, err = _run(["--max-frames", "5"], capsys)
+    assert code == 0 and "holds a run; writing to" in err
+    runs = sorted(p.name for p in (tmp_path / "runs").iterdir())
+    assert len(runs) == 2 and runs[1].startswith(runs[0] + "_")

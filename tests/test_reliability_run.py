@@ -73,7 +73,7 @@ def test_ctrl_c_while_writing_keeps_the_previous_run(tmp_path, capsys, monkeypat
     def interrupted(*a, **k):  # the second output file: trajectory.kitti is already written
         raise KeyboardInterrupt
     monkeypatch.setattr(tr, "write_tum", interrupted)
-    code, stdout, err = _run(["--max-frames", "8", "--out", out], capsys)
+    code, stdout, err = _run(["--max-frames", "8", "--out", out, "--overwrite"], capsys)
     assert code == 130
     assert "no new outputs written" in err and "outputs in" not in stdout
     assert _snapshot(out) == before  # every file of the previous run, byte for byte
@@ -93,7 +93,7 @@ def test_ctrl_c_during_the_final_rename_is_held_until_it_is_done(tmp_path, capsy
         calls.append((a, b))
         return real_rename(a, b)
     monkeypatch.setattr(ro.os, "rename", rename_with_ctrl_c)
-    code, _, err = _run(["--max-frames", "8", "--out", out], capsys)
+    code, _, err = _run(["--max-frames", "8", "--out", out, "--overwrite"], capsys)
     assert code == 130 and len(calls) >= 2
     assert "no new outputs written" not in err and "outputs were complete" in err
     summary = json.loads((out / "summary.json").read_text())
@@ -108,7 +108,7 @@ def test_rerun_replaces_outputs_and_keeps_other_files(tmp_path, capsys):
     assert (out / "trajectory_raw.kitti").is_file()
     (out / "notes.txt").write_text("mine")
     mode = out.stat().st_mode
-    code, stdout, _ = _run(["--max-frames", "7", "--out", out], capsys)
+    code, stdout, _ = _run(["--max-frames", "7", "--out", out, "--overwrite"], capsys)
     assert code == 0
     assert not (out / "trajectory_raw.kitti").exists()  # stale output of the earlier run is gone
     assert (out / "notes.txt").read_text() == "mine" and out.stat().st_mode == mode
@@ -315,7 +315,7 @@ def test_threads_flag_is_applied_and_recorded(clip, tmp_path, capsys, monkeypatc
         assert code == 0, err
         assert calls == [2] and torch.get_num_threads() == 2 and cv2.getNumThreads() == 2
         assert json.loads((out / "summary.json").read_text())["threads"] == 2
-        code, _, err = _run(["--images", folder, "--calib", calib, "--out", out], capsys)
+        code, _, err = _run(["--images", folder, "--calib", calib, "--out", out, "--overwrite"], capsys)
         assert code == 0 and calls == [2, None]
         assert json.loads((out / "summary.json").read_text())["threads"] == default_threads()
     finally:

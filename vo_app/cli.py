@@ -36,7 +36,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="DIAGNOSIS ONLY: take translation scale from ground truth (labelled in every output)")
     p.add_argument("--camera-height", type=float, metavar="METRES",
                    help="hybrid: the camera's height above the road; the trajectory comes out in metres")
-    p.add_argument("--out", type=Path, help="output folder (default runs/<source>_<frontend>)")
+    p.add_argument("--out", type=Path, help="output folder (default runs/<source>_<frontend>, "
+                                             "timestamped when that one holds a run)")
+    p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
     p.add_argument("--clean", action="store_true", help="remove the COLMAP work folder afterwards")
     p.add_argument("--threads", type=int, metavar="N",
                    help="torch and OpenCV threads (default 0: half the cores, at most 4; 1 on a 2-core machine)")
@@ -149,6 +151,13 @@ def run(args) -> int:
         print(f"vo-run: warning: {fov_warning()}", file=sys.stderr)
     name = args.frontend
     out_dir = args.out or Path("runs") / f"{source.name}_{name}"
+    if ro.holds_a_run(out_dir) and not args.overwrite:
+        if args.out is not None:
+            raise InputError(f"{out_dir} already holds a run (summary.json)",
+                             "pass --overwrite to replace it, or another --out")
+        # The default folder is taken: a new one beside it, never a silent overwrite.
+        out_dir = out_dir.with_name(f"{out_dir.name}_{time.strftime('%Y%m%d-%H%M%S')}")
+        print(f"vo-run: {args.out or 'the default folder'} holds a run; writing to {out_dir}", file=sys.stderr)
     ro.check_out_dir(out_dir)
     threads = configure_threads(args.threads)  # once, before the front end builds its networks
     frontend = build_frontend(name, **frontend_options(args, name, out_dir))

@@ -26,6 +26,11 @@ OUTPUT_FILES = ("trajectory.kitti", "trajectory_raw.kitti", "trajectory.tum", "t
                 "ground_truth.kitti", "summary.json")
 
 
+def holds_a_run(out_dir: Path) -> bool:
+    """True when ``out_dir`` holds the outputs of an earlier run (its summary.json)."""
+    return (Path(out_dir) / "summary.json").is_file()
+
+
 def check_out_dir(out_dir: Path, flag: str = "--out") -> None:
     """InputError unless ``out_dir`` can receive a run's outputs: a folder (or a path that can become
     one) this user may write, inside a folder this user may write (the outputs are staged beside it)."""
