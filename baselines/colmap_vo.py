@@ -35,6 +35,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from vo_app.camera import Camera
+from vo_app.configs import config_path
 from vo_app.errors import InputError
 from vo_app.frame import Frame
 from vo_app.frontend import FrontEnd, ProgressFn, RunResult, StepResult
@@ -44,7 +45,7 @@ from vo_app.presets import load_preset_config
 __all__ = ["ColmapConfig", "load_colmap_config", "ColmapFrontEnd", "DEFAULT_COLMAP_YAML", "MAPPERS",
            "colmap_camera", "trajectory_from_reconstruction"]
 
-DEFAULT_COLMAP_YAML = Path(__file__).resolve().parents[1] / "configs" / "run" / "colmap.yaml"
+DEFAULT_COLMAP_YAML = config_path("run", "colmap.yaml")
 MAPPERS = ("incremental", "global")
 #: Bump when the work-folder layout or the pipeline changes, so old caches are not reused.
 _CACHE_VERSION = 1

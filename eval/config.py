@@ -12,6 +12,7 @@ from pathlib import Path
 import yaml
 
 from vo_app.errors import InputError
+from vo_app.configs import config_path
 
 from .alignment import ALIGN_MODES
 from .files import read_text
@@ -19,7 +20,7 @@ from .files import read_text
 __all__ = ["TrajectoryMetricsConfig", "FlowMetricsConfig", "DepthMetricsConfig", "MetricsConfig",
            "DEFAULT_METRICS_YAML", "load_metrics_config"]
 
-DEFAULT_METRICS_YAML = Path(__file__).resolve().parents[1] / "configs" / "eval" / "metrics.yaml"
+DEFAULT_METRICS_YAML = config_path("eval", "metrics.yaml")
 
 
 @dataclass(frozen=True)

@@ -28,13 +28,14 @@ from typing import Any, Mapping
 import yaml
 
 from vo_app.errors import InputError
+from vo_app.configs import config_path
 
 __all__ = ["LossWeights", "LossConfig", "AugmentConfig", "DataConfig", "ValidationConfig",
            "OptimConfig", "LogConfig", "StageConfig", "ResolvedStage", "TrainConfig",
            "load_train_config", "deep_merge", "TRAIN_CONFIG_DIR"]
 
 #: ``configs/train`` of the checkout (presets: base, paper, smoke, cpu_hour).
-TRAIN_CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "train"
+TRAIN_CONFIG_DIR = config_path("train")
 
 
 @dataclass(frozen=True)

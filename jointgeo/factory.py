@@ -15,6 +15,7 @@ from typing import Any, Mapping
 import yaml
 
 from vo_app.errors import InputError
+from vo_app.configs import config_path
 
 from .nets import DepthNet, DepthNetConfig, FlowNet, FlowNetConfig, PoseNet, PoseNetConfig
 
@@ -22,7 +23,7 @@ __all__ = ["MODEL_CONFIG_DIR", "load_model_config", "config_from_dict", "build_d
            "build_pose_net", "build_flow_net", "build_networks"]
 
 #: ``configs/model`` of the checkout (named presets: ``default``, ``lite``).
-MODEL_CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs" / "model"
+MODEL_CONFIG_DIR = config_path("model")
 
 _SECTIONS = {"depth": DepthNetConfig, "pose": PoseNetConfig, "flow": FlowNetConfig}
 

@@ -10,15 +10,15 @@ silently fall back to a default.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..configs import config_path
 from ..presets import load_preset_config
 
 __all__ = ["GtsamBackendConfig", "KERNELS", "DEFAULT_BACKEND_YAML", "load_backend_config"]
 
-DEFAULT_BACKEND_YAML = Path(__file__).resolve().parents[2] / "configs" / "backend" / "gtsam.yaml"
+DEFAULT_BACKEND_YAML = config_path("backend", "gtsam.yaml")
 
 #: Robust kernels applied to the whitened residual norm of every relative-pose factor.
 KERNELS = ("cauchy", "huber", "none")
