@@ -176,6 +176,14 @@ def _cell(values: dict, c: Column, with_std: bool = True) -> str:
     return text + (f" ± {s:.{c.decimals}f}" if s is not None else "")
 
 
+#: What a method's row is, where its name could be read as something else.
+METHOD_NOTES = {
+    "orb": "orb: ORB features matched to keyframes with monovo's two-view geometry, not ORB-SLAM (no map, no "
+           "bundle adjustment, no relocalisation)",
+    "colmap": "colmap: offline incremental SfM over all frames at once",
+}
+
+
 def footnote(table: Table, align: str, lengths=(100.0, 800.0), step: int = 10, threads: int | None = None) -> str:
     """The protocol of every column, in one paragraph."""
     parts = []
@@ -200,6 +208,10 @@ def footnote(table: Table, align: str, lengths=(100.0, 800.0), step: int = 10, t
     if "fps" in names:
         parts.append("fps: frames per second of front end + back end" +
                      (f" with {threads} thread(s)" if threads else ""))
+    methods = {m.split("+")[0] for _, rows in table.blocks for m, _, _ in rows}
+    for name, what in METHOD_NOTES.items():
+        if name in methods:
+            parts.append(what)
     text = "; ".join(parts) + ". Best value per sequence in bold."
     if len(table.sequences) > 1:
         partial = [f"{c.head} over {', '.join(table.mean_over[c.name])}" for c in table.columns

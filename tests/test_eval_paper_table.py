@@ -119,3 +119,13 @@ def test_lost_and_fallback_columns_are_counts_with_their_protocol():
     assert "| 5 |" in rows[0] and "**0** |" in rows[0].replace(" ", " ")  # klt: 5 lost, no fallback (best)
     assert "**0**" in rows[1] and "| 2 |" in rows[1]
     assert "fallback: frames posed by a fallback" in text
+
+
+def test_rows_that_could_be_misread_are_named_in_the_footnote():
+    from eval.paper_table import TableRecord, parse_columns, render_table
+
+    cols = parse_columns("ate", (5, 3))
+    with_orb = render_table([TableRecord("s1", "orb+gtsam", "ok", {"ate_rmse_m": 0.5})], "md", cols, "7dof")
+    assert "not ORB-SLAM" in with_orb
+    without = render_table([TableRecord("s1", "klt", "ok", {"ate_rmse_m": 0.5})], "md", cols, "7dof")
+    assert "ORB-SLAM" not in without
