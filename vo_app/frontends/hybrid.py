@@ -7,21 +7,24 @@ here every geometric step happens on the input frames with their full K:
 
 * **Correspondences (FlowNet + sub-pixel refinement).** Corners are tracked from the last good
   frame to the new one. FlowNet's forward flow, upsampled to the frame, is each track's initial
-  guess; one pyramid level of Lucas-Kanade (``lk_levels``) refines it, and the track is kept when
+  guess; Lucas-Kanade over ``lk_levels`` pyramid levels refines it, and the track is kept when
   the refined backward track (seeded by FlowNet's backward flow) returns within ``fb_threshold_px``
   of where it started (``refine: false`` keeps the network flow as it is, with its own
   forward-backward check ``flow_fb_threshold_px`` in full-resolution pixels).
 * **Keyframes by parallax.** Each frame is measured against the last keyframe, as in ``klt``
   (:class:`baselines.opencv_vo.MonoVOFrontEnd`): 5-point E, triangulation, the structure check. A
   frame becomes the next keyframe once the median parallax left after removing E's rotation
-  reaches ``keyframe_parallax_px`` (or its tracks thin out), so a stopped car or a 30 fps camera
-  never builds geometry on a baseline of a pixel.
+  reaches ``keyframe_parallax_px`` or fewer than ``keyframe_track_ratio`` of the keyframe's tracks
+  remain, so a stopped car or a 30 fps camera never builds geometry on a baseline of a pixel.
 * **Scale that holds.** The translation is scaled by the depths the keyframe already knows from its
-  own pair (the triangulation chain of ``klt``), pulled in log space a fraction ``depth_anchor``
-  towards the scale DepthNet gives the same points (robust median; the image top, DepthNet's clamped
-  range and the sky excluded): a slow anchor, so a jittery depth cannot make a jittery step, but
-  the chain cannot drift away from the network's scale either. The first pair takes DepthNet's
-  scale: the trajectory is in the network's depth units (metres as far as training taught it).
+  own pair (the triangulation chain of ``klt``), pulled in log space a fraction ``ground_anchor``
+  towards the scale that puts the triangulated road at the camera's height (the road under a car
+  stays at one height, so this scale cannot drift; the reference height is the median of the first
+  road measurements, or ``camera_height_m`` for metres), and optionally ``depth_anchor`` towards
+  DepthNet's scale of the same points (off by default: the shipped network's depth is compressed
+  and scene-dependent). An anchor further than ``anchor_gate`` from the chain is an outlier and
+  ignored. The first pair takes DepthNet's scale: without a camera height the trajectory is in the
+  network's depth units (metres as far as training taught it).
 * **Fallbacks, counted.** When E is degenerate (small parallax, a stopped car, the structure check)
   the pose comes from **PnP** (RANSAC) on the keyframe's 3-D points: triangulated where known,
   DepthNet's depth elsewhere. Only when that fails too does **PoseNet** give the motion from the
@@ -29,10 +32,11 @@ here every geometric step happens on the input frames with their full K:
   pose is held, no motion invented.
 
 Networks' share: FlowNet's flow (initial guess and outlier check of every track), DepthNet's depth
-(absolute scale, its anchor, the PnP points), PoseNet (last resort). Geometry's share: rotation and
-translation direction (E), triangulation, the scale chain, PnP. Diagnostics per frame:
-``pose_source`` (``essential``/``pnp``/``posenet``), ``scale_chain``, ``scale_depth`` and the
-``scale_ratio`` used; ``notes["fallbacks"]`` counts PnP and PoseNet frames.
+(the first scale, the PnP points, an optional anchor), PoseNet (last resort). Geometry's share:
+rotation and translation direction (E), triangulation, the scale chain, the road plane, PnP.
+Diagnostics per frame: ``pose_source`` (``essential``/``pnp``/``posenet``), ``scale_chain``,
+``scale_ground``, ``scale_depth`` and the ``scale_ratio`` used; ``notes["fallbacks"]`` counts PnP
+and PoseNet frames.
 """
 
 from __future__ import annotations
