@@ -213,18 +213,23 @@ def test_hybrid_slow_drive_is_posed_by_geometry_not_posenet():
     assert ate < 0.01 * length and ate < 0.05 * still
 
 
-def test_hybrid_camera_height_gives_metres_whatever_the_depth_unit():
-    """``--camera-height``: a depth network 3.7× off in its unit, and the trajectory still comes out
-    in metres within 5 % (measured 1.9 %), from the road plane of the triangulated points. At 832×256:
-    the 416×128 drive has too few road corners for a plane."""
+@pytest.fixture(scope="module")
+def big_drive():
+    """40 frames at 832×256: the 416×128 drive has too few road corners for a road plane."""
     source = SyntheticSource(SyntheticConfig(seed=2024, num_frames=40, width=832, height=256))
-    frames, gt = list(source), source.ground_truth()
+    return list(source), source.ground_truth(), source.config.camera_height
+
+
+def test_hybrid_camera_height_gives_metres_whatever_the_depth_unit(big_drive):
+    """``--camera-height``: a depth network 3.7× off in its unit, and the trajectory still comes out
+    in metres within 5 % (measured 1.9 %), from the road plane of the triangulated points."""
+    frames, gt, height = big_drive
 
     class OwnUnitDepth(WrongPoseOracle):
         def depth(self, frame):
             return 3.7 * super().depth(frame)
 
-    result = HybridFrontEnd(provider=OwnUnitDepth(), camera_height_m=source.config.camera_height).run(frames)
+    result = HybridFrontEnd(provider=OwnUnitDepth(), camera_height_m=height).run(frames)
     grounds = [s.diagnostics.get("scale_ground") for s in result.steps[1:]]
     assert sum(g is not None for g in grounds) >= 0.8 * len(grounds)
     ratio = path_length_m(result.poses) / path_length_m(gt)
@@ -232,6 +237,17 @@ def test_hybrid_camera_height_gives_metres_whatever_the_depth_unit():
     # Without the height the unit is the network's (3.7× too long): the test above is not vacuous.
     unscaled = HybridFrontEnd(provider=OwnUnitDepth()).run(frames)
     assert path_length_m(unscaled.poses) / path_length_m(gt) > 3.0
+
+
+def test_hybrid_road_height_from_depthnet_keeps_the_network_unit(big_drive):
+    """``ground_reference: depth``: the reference height is DepthNet's road height at each keyframe,
+    so with exact depth the trajectory stays metric, step after step, within 5 %."""
+    frames, gt, _ = big_drive
+    result = HybridFrontEnd(provider=WrongPoseOracle(), ground_reference="depth").run(frames)
+    grounds = [s.diagnostics.get("scale_ground") for s in result.steps[1:]]
+    assert sum(g is not None for g in grounds) >= 0.8 * len(grounds)
+    assert abs(path_length_m(result.poses) / path_length_m(gt) - 1.0) < 0.05
+    assert ate_sim3_m(result.poses, gt) < 0.01 * path_length_m(gt)
 
 
 def _stopped_drive(frames, stop_after=4, stop_frames=3, total=12):

@@ -222,6 +222,8 @@ class HybridFrontEnd(KltFrontEnd):
         self._ground_samples: list[float] = []
         self._last_plane = None
         self._metric = False
+        #: (network depth size, frame size) → the road pixels of the depth map and their rays, cached
+        self._road_rays: tuple | None = None
 
     # --- correspondences ---------------------------------------------------------------------
     def _features(self, frame: Frame) -> Features:
@@ -399,7 +401,7 @@ class HybridFrontEnd(KltFrontEnd):
         cfg: HybridConfig = self.config
         h, w = depth.shape
         key = (h, w, frame.camera.size)
-        if getattr(self, "_road_rays", (None,))[0] != key:
+        if self._road_rays is None or self._road_rays[0] != key:
             Kn = frame.camera.rescaled(w, h).K
             v, u = np.mgrid[0:h, 0:w]
             sel = (v >= cfg.road_top * h) & (np.abs(u - Kn[0, 2]) <= cfg.road_half_width * w)
