@@ -169,3 +169,29 @@ def test_ground_plane_fit_recovers_the_road_under_outliers():
     wall = np.c_[np.full(100, 3.0), rng.uniform(-2, 1.5, 100), rng.uniform(4, 30, 100)]
     assert fit_ground_plane(wall) is None
     assert fit_ground_plane(road[:5]) is None
+
+
+def test_derotated_parallax_is_zero_for_pure_rotation_and_grows_with_translation():
+    from baselines.two_view import derotated_parallax
+    from vo_app.pose import make_pose, so3_exp
+
+    K = np.array([[80.0, 0.0, 49.5], [0.0, 80.0, 29.5], [0.0, 0.0, 1.0]])
+    rng = np.random.default_rng(1)
+    pts_a = rng.uniform([0, 0], [100, 60], size=(200, 2))
+    depth = rng.uniform(5, 30, size=200)
+    X_a = np.hstack([pts_a, np.ones((200, 1))]) @ np.linalg.inv(K).T * depth[:, None]
+
+    def view(T_a_b):
+        T_b_a = np.linalg.inv(T_a_b)
+        X_b = X_a @ T_b_a[:3, :3].T + T_b_a[:3, 3]
+        h = X_b @ K.T
+        return h[:, :2] / h[:, 2:3]
+
+    R = so3_exp([0.01, -0.03, 0.005])
+    assert np.max(derotated_parallax(pts_a, view(make_pose(R, [0, 0, 0])), K, make_pose(R, [0, 0, 0]))) < 1e-9
+    T = make_pose(R, [0.5, 0.0, 0.0])
+    par = derotated_parallax(pts_a, view(T), K, T)
+    # Sideways motion of 0.5 m: parallax = f · 0.5 / z_b, so between 80·0.5/30 and 80·0.5/5 px.
+    assert par.min() > 1.0 and par.max() < 8.5
+    # The raw flow is not the parallax: the rotation alone moves points by ~0.03 · 80 = 2.4 px.
+    assert np.max(np.abs(np.linalg.norm(view(T) - pts_a, axis=1) - par)) > 1.0

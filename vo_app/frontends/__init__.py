@@ -1,6 +1,6 @@
 """The network front ends of monovo: ``learned`` (PoseNet + DepthNet) and ``hybrid`` (DF-VO style).
 
-Modules, lowest first: :mod:`.flow_matching` and :mod:`.depth_scale` (pure numpy geometry),
+Modules, lowest first: :mod:`.depth_scale` (pure numpy geometry),
 :mod:`.network_runner` (the :class:`GeometryProvider` contract and batch-1 inference of a
 checkpoint), :mod:`.oracle` (ground truth in place of the networks, for tests), :mod:`.base` (what
 both front ends share), :mod:`.learned`, :mod:`.hybrid`. The registry (:mod:`vo_app.registry`) imports
