@@ -25,7 +25,8 @@ from ..presets import load_preset_config
 from .depth_scale import anchored_scale, implied_depth_ratio
 from .network_runner import PRECISIONS, GeometryProvider, NetworkRunner
 
-__all__ = ["NetworkFrontEndConfig", "NetworkFrontEnd", "FrameState", "open_provider"]
+__all__ = ["NetworkFrontEndConfig", "NetworkFrontEnd", "FrameState", "open_provider", "check_network_options",
+           "posenet_sigmas"]
 
 
 @dataclass
@@ -58,20 +59,43 @@ class NetworkFrontEndConfig:
     posenet_sigma_trans_rel: float = 0.1
 
     def __post_init__(self):
-        if self.precision not in PRECISIONS:
-            raise InputError(f"unknown precision {self.precision!r}", f"choose one of: {', '.join(PRECISIONS)}")
-        if self.torch_threads < 0:
-            raise InputError(f"torch_threads must be >= 0, got {self.torch_threads!r}", "use 0 (torch's default) or e.g. 1")
+        check_network_options(self)
         if not 0.0 <= self.scale_anchor <= 1.0:
             raise InputError(f"scale_anchor must be in [0, 1], got {self.scale_anchor!r}",
                              "fix the value in the --config YAML (0: pure chain, 1: trust every frame's depth)")
-        for name in ("scale_grid_step_px", "scale_min_points", "posenet_sigma_rot_rad", "posenet_sigma_trans_rel"):
+        for name in ("scale_grid_step_px", "scale_min_points"):
             if not getattr(self, name) > 0:
                 raise InputError(f"front-end option {name} must be > 0, got {getattr(self, name)!r}",
                                  "fix the value in the --config YAML")
         if not self.scale_depth_margin >= 1.0:
             raise InputError(f"scale_depth_margin must be >= 1, got {self.scale_depth_margin!r}",
                              "fix the value in the --config YAML (e.g. 1.5)")
+
+
+def _thumbnail(frame: Frame) -> np.ndarray:
+    """64×20 float32 gray thumbnail (area-averaged) of a frame."""
+    return cv2.resize(frame.gray, (64, 20), interpolation=cv2.INTER_AREA).astype(np.float32)
+
+
+def check_network_options(cfg, who: str = "") -> None:
+    """The options every network front end's config has: ``precision``, ``torch_threads`` and the
+    PoseNet standard deviations; ``who`` prefixes the messages (``"hybrid: "``)."""
+    if cfg.precision not in PRECISIONS:
+        raise InputError(f"{who}unknown precision {cfg.precision!r}", f"choose one of: {', '.join(PRECISIONS)}")
+    if cfg.torch_threads < 0:
+        raise InputError(f"{who}torch_threads must be >= 0, got {cfg.torch_threads!r}",
+                         "use 0 (keep the process setting) or e.g. 1")
+    for name in ("posenet_sigma_rot_rad", "posenet_sigma_trans_rel"):
+        if not getattr(cfg, name) > 0:
+            raise InputError(f"{who}option {name} must be > 0, got {getattr(cfg, name)!r}",
+                             "fix the value in the --config YAML")
+
+
+def posenet_sigmas(T_i_j: np.ndarray, sigma_rot_rad: float, sigma_trans_rel: float, factor: float = 1.0) -> np.ndarray:
+    """Standard deviations of a PoseNet measurement (it reports none): fixed for the rotation, a fraction
+    of the translation's length (floored) for the translation, in GTSAM's (r, t) order."""
+    s_t = max(sigma_trans_rel * float(np.linalg.norm(T_i_j[:3, 3])), 1e-6)
+    return factor * np.array([sigma_rot_rad] * 3 + [s_t] * 3)
 
 
 def open_provider(frontend: str, needs: tuple[str, ...], weights=None, device: str = "cpu",
@@ -141,6 +165,8 @@ class NetworkFrontEnd(FrontEnd):
         self._states: list[FrameState] = []
         self._n_frames = 0
         self._counts: dict[str, int] = {}
+        #: (frame, 64×20 float thumbnail) of the last frame :meth:`_unusable` passed
+        self._last_thumb: tuple | None = None
         self._scale_carried = 0
 
     # --- shared steps ----------------------------------------------------------------------------
@@ -185,8 +211,7 @@ class NetworkFrontEnd(FrontEnd):
 
     def _posenet_sigmas(self, T_i_j: np.ndarray, factor: float = 1.0) -> np.ndarray:
         cfg = self.config
-        s_t = max(cfg.posenet_sigma_trans_rel * float(np.linalg.norm(T_i_j[:3, 3])), 1e-6)
-        return factor * np.array([cfg.posenet_sigma_rot_rad] * 3 + [s_t] * 3)
+        return posenet_sigmas(T_i_j, cfg.posenet_sigma_rot_rad, cfg.posenet_sigma_trans_rel, factor)
 
     def _lost(self, frame: Frame, depth: np.ndarray, reason: str, t0: float) -> StepResult:
         """The motion could not be measured: hold the pose (no motion invented), keep the factor.
@@ -208,15 +233,18 @@ class NetworkFrontEnd(FrontEnd):
         ≥ 0.8 measured on KITTI, ~0 for noise).
         """
         cfg = self.config
-        thumb = cv2.resize(frame.gray, (64, 20), interpolation=cv2.INTER_AREA).astype(np.float32)
+        thumb = _thumbnail(frame)
         if float(thumb.std()) < cfg.min_image_contrast:
             return f"blank frame (thumbnail contrast {float(thumb.std()):.1f} < {cfg.min_image_contrast} gray levels)"
         if self._states:
-            ref = cv2.resize(self._states[-1].frame.gray, (64, 20), interpolation=cv2.INTER_AREA).astype(np.float32)
+            # The last usable frame's thumbnail is kept: almost always the last good state's.
+            ref_frame, last = self._states[-1].frame, self._last_thumb
+            ref = last[1] if last is not None and last[0] is ref_frame else _thumbnail(ref_frame)
             corr = float(np.corrcoef(thumb.ravel(), ref.ravel())[0, 1])
             if not corr >= cfg.min_frame_correlation:
                 return (f"frame unrelated to the last good one (thumbnail correlation {corr:.2f} < "
                         f"{cfg.min_frame_correlation}): noise, a cut, or a covered lens")
+        self._last_thumb = (frame, thumb)
         return None
 
     def _count(self, key: str) -> None:

@@ -52,9 +52,9 @@ from baselines.two_view import depth_scale_ratio, fit_ground_plane
 from ..errors import InputError
 from ..frame import Frame
 from ..pose import invert, make_pose
-from .base import open_provider
+from .base import check_network_options, open_provider, posenet_sigmas
 from .depth_scale import back_project, sample_nearest
-from .network_runner import PRECISIONS, GeometryProvider
+from .network_runner import GeometryProvider
 
 __all__ = ["HybridConfig", "HybridFrontEnd", "FALLBACKS"]
 
@@ -120,13 +120,9 @@ class HybridConfig(KltConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.precision not in PRECISIONS:
-            raise InputError(f"hybrid: unknown precision {self.precision!r}", f"choose one of: {', '.join(PRECISIONS)}")
-        if self.torch_threads < 0:
-            raise InputError(f"hybrid: torch_threads must be >= 0, got {self.torch_threads!r}",
-                             "use 0 (keep the process setting) or e.g. 1")
+        check_network_options(self, "hybrid: ")
         positive = ["flow_fb_threshold_px", "keyframe_parallax_px", "min_depth_points", "pnp_threshold_px",
-                    "pnp_min_inliers", "pnp_iterations", "posenet_sigma_rot_rad", "posenet_sigma_trans_rel"]
+                    "pnp_min_inliers", "pnp_iterations"]
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"hybrid: option {name} must be > 0, got {getattr(self, name)!r}",
@@ -227,15 +223,16 @@ class HybridFrontEnd(KltFrontEnd):
 
     # --- correspondences ---------------------------------------------------------------------
     def _features(self, frame: Frame) -> Features:
-        if self._ref is None or self._ref.gray.shape != frame.gray.shape or len(self._ref) == 0:
+        if self._ref is None or self._ref.gray.shape != frame.image.shape[:2] or len(self._ref) == 0:
             return super()._features(frame)
-        pts, ok = self._track(frame)
-        return Features(self._ref.ids[ok], pts[ok].astype(np.float32), gray=frame.gray)
+        gray = frame.gray  # a conversion for colour frames: once per frame
+        pts, ok = self._track(frame, gray)
+        return Features(self._ref.ids[ok], pts[ok].astype(np.float32), gray=gray)
 
-    def _track(self, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
-        """The reference frame's tracks in ``frame``: ``(N×2 pixels, (N,) kept)``."""
+    def _track(self, frame: Frame, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The reference frame's tracks in ``frame`` (``gray``): ``(N×2 pixels, (N,) kept)``."""
         cfg: HybridConfig = self.config
-        ref, gray = self._ref, frame.gray
+        ref = self._ref
         size = (gray.shape[1], gray.shape[0])
         flow_ab, flow_ba = self.provider.flow_pair(self._ref_frame, frame)
         p = ref.pts.astype(np.float64)
@@ -302,7 +299,7 @@ class HybridFrontEnd(KltFrontEnd):
         """DepthNet depth (network units) at N×2 input pixels; NaN outside its reliable range and above
         ``top_crop`` of the image."""
         h, w = depth.shape
-        H, W = frame.gray.shape
+        H, W = frame.image.shape[:2]
         small = (np.asarray(pts, np.float64).reshape(-1, 2) + 0.5) * np.array([w / W, h / H]) - 0.5
         d, inside = sample_nearest(depth, small)
         ok = inside & np.isfinite(d) & (d > self._depth_lo) & (d < self._depth_hi)
@@ -377,7 +374,7 @@ class HybridFrontEnd(KltFrontEnd):
         _, a, b = np.intersect1d(ids, kf.features.ids, assume_unique=True, return_indices=True)
         pts, d = kf.features.pts[b].astype(np.float64), depth_unit[a]
         K = frame.camera.K
-        H, W = frame.gray.shape
+        H, W = frame.image.shape[:2]
         road = (pts[:, 1] >= cfg.road_top * H) & (np.abs(pts[:, 0] - K[0, 2]) <= cfg.road_half_width * W)
         plane = fit_ground_plane(back_project(pts[road], d[road], K), min_inliers=cfg.ground_min_points)
         self._last_plane = plane
@@ -480,7 +477,7 @@ class HybridFrontEnd(KltFrontEnd):
             return _PairEstimate(False, reason=f"{est.reason}; PoseNet gave no finite pose", n_matches=est.n_matches)
         T_k_j = invert(kf.T_world_cam) @ self._ref_pose @ T_ref_cur
         step = float(np.linalg.norm(T_k_j[:3, 3]))
-        sigmas = np.array([cfg.posenet_sigma_rot_rad] * 3 + [max(cfg.posenet_sigma_trans_rel * step, 1e-6)] * 3)
+        sigmas = posenet_sigmas(T_k_j, cfg.posenet_sigma_rot_rad, cfg.posenet_sigma_trans_rel)
         return _PairEstimate(True, T_k_j=T_k_j, sigmas=sigmas, n_matches=est.n_matches, flow_px=est.flow_px,
                              scale=step, scale_source="posenet", kf_ids=est.kf_ids, cur_pts=est.cur_pts,
                              cur_ids=np.zeros(0, np.int64), cur_pts_struct=np.zeros((0, 2)), cur_depth=np.zeros(0),
