@@ -27,6 +27,7 @@ from ..camera import Camera
 from ..errors import InputError
 from ..frame import Frame
 from ..pose import rebase_to_first
+from ..trajectory import frame_indices, poses_of, read_kitti
 
 
 @dataclass
@@ -160,3 +161,16 @@ class FrameSource(ABC):
             img = self._image(i, cam)
             yield Frame(index=i, timestamp=self._timestamp(i), image=img, camera=cam,
                         T_world_cam=None if gt is None else gt[k], extras=self._extras(i))
+
+
+def read_frame_poses(path, num_frames: int, what: str) -> np.ndarray:
+    """N×4×4 poses of a KITTI pose file holding exactly one line per frame of a source.
+
+    ``what`` names the source's frames in the error (``"the folder has 51 images"``).
+    """
+    traj = read_kitti(path)
+    P = poses_of(traj)
+    if len(P) != num_frames or not np.array_equal(frame_indices(traj), np.arange(len(P))):
+        raise InputError(f"{path} has poses for {len(P)} frames but {what}",
+                         "pass the pose file of exactly these frames (one KITTI line per frame)")
+    return P

@@ -27,8 +27,7 @@ import numpy as np
 from ..calib import CameraSpec, Undistorter, load_camera, resolve_camera, unreadable
 from ..camera import Camera
 from ..errors import InputError
-from ..trajectory import poses_of, read_kitti, frame_indices
-from .base import FrameSource, SourceOptions
+from .base import FrameSource, SourceOptions, read_frame_poses
 
 __all__ = ["ImageFolderSource", "IMAGE_SUFFIXES", "list_images", "natural_key", "image_size",
            "read_times", "read_image"]
@@ -233,17 +232,7 @@ class ImageFolderSource(FrameSource):
         if gt is None and clip is not None and (clip / "poses.txt").is_file():
             gt = clip / "poses.txt"
         self.gt_path = None if gt is None else Path(gt)
-        self._gt = None if gt is None else self._read_gt(Path(gt), len(files))
-
-    @staticmethod
-    def _read_gt(path: Path, n: int) -> np.ndarray:
-        traj = read_kitti(path)
-        idx = frame_indices(traj)
-        P = poses_of(traj)
-        if len(P) != n or not np.array_equal(idx, np.arange(n)):
-            raise InputError(f"{path} has poses for {len(P)} frames but the folder has {n} images",
-                             "pass the pose file of exactly these images (one KITTI line per image)")
-        return P
+        self._gt = None if gt is None else read_frame_poses(gt, len(files), f"the folder has {len(files)} images")
 
     def _num_total(self) -> int:
         return len(self.files)

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..calib import load_camera, read_keyed_matrices
 from ..errors import InputError
-from .base import SourceOptions
+from .base import SourceOptions, read_frame_poses
 from .images import ImageFolderSource, image_size, list_images
 
 __all__ = ["KittiOdometrySource", "camera_offset_from_projection"]
@@ -80,7 +80,7 @@ class KittiOdometrySource(ImageFolderSource):
         self.root, self.seq, self.cam_index = root, seq, int(cam)
         gt_path = root / "poses" / f"{seq}.txt"
         if gt_path.is_file():
-            gt = self._read_gt(gt_path, len(self.files))
+            gt = read_frame_poses(gt_path, len(self.files), f"the sequence has {len(self.files)} images")
             if cam != 0:
                 T_cam0_camN = camera_offset_from_projection(read_keyed_matrices(calib)[f"P{cam}"])
                 gt = gt @ T_cam0_camN[None]

@@ -25,7 +25,7 @@ from ..calib import CameraSpec, Undistorter, resolve_camera, unreadable
 from ..camera import Camera
 from ..errors import InputError
 from ..frame import Frame
-from .base import FrameSource, SourceOptions
+from .base import FrameSource, SourceOptions, read_frame_poses
 
 __all__ = ["VideoSource"]
 
@@ -84,18 +84,9 @@ class VideoSource(FrameSource):
         self._cam = resolve_camera(camera, *self._size, f"--video {path}")
         #: KITTI poses of the video's frames (one line per frame, frame i of the video on line i)
         self.gt_path = None if gt is None else Path(gt)
-        self._gt = None if gt is None else self._read_gt(self.gt_path)
+        self._gt = None if gt is None else read_frame_poses(self.gt_path, self._frame_count,
+                                                             f"the video {self.path} has {self._frame_count}")
         self._undistorter = Undistorter(self._cam) if self._cam.distorted else None
-
-    def _read_gt(self, path: Path) -> np.ndarray:
-        from ..trajectory import frame_indices, poses_of, read_kitti
-
-        traj = read_kitti(path)
-        P = poses_of(traj)
-        if len(P) != self._frame_count or not np.array_equal(frame_indices(traj), np.arange(len(P))):
-            raise InputError(f"{path} has poses for {len(P)} frames but the video {self.path} has {self._frame_count}",
-                             "pass the pose file of exactly this video (one KITTI line per frame)")
-        return P
 
     def _gt_raw(self):
         return self._gt
