@@ -216,7 +216,6 @@ class HybridFrontEnd(KltFrontEnd):
         self._step_scale: dict = {}
         #: road heights (trajectory units) of the first steps, the chain reference (``ground_reference: chain``)
         self._ground_samples: list[float] = []
-        self._last_plane = None
         self._metric = False
         #: (network depth size, frame size) → the road pixels of the depth map and their rays, cached
         self._road_rays: tuple | None = None
@@ -313,17 +312,19 @@ class HybridFrontEnd(KltFrontEnd):
         if len(kf.struct_ids):
             _, a, b = np.intersect1d(ids, kf.struct_ids, assume_unique=True, return_indices=True)
             s_chain, n_chain = depth_scale_ratio(kf.struct_depth[b], depth_unit[a], min_points=cfg.min_scale_points)
+        # The step's triangulated points (unit baseline) at their keyframe pixels.
+        _, a, b = np.intersect1d(ids, kf.features.ids, assume_unique=True, return_indices=True)
+        pts, d_unit = kf.features.pts[b].astype(np.float64), depth_unit[a]
         s_depth, n_depth = None, 0
         net = self._kf_depth.get(kf.index)
         if net is not None:
-            _, a, b = np.intersect1d(ids, kf.features.ids, assume_unique=True, return_indices=True)
-            d_net = self._net_depth_at(net.depth, kf.features.pts[b], frame, cfg.depth_top_crop)
+            d_net = self._net_depth_at(net.depth, pts, frame, cfg.depth_top_crop)
             # In trajectory units the network's depth is d_net × 1: the first pair set the unit.
-            s_depth, n_depth = depth_scale_ratio(d_net, depth_unit[a], min_points=cfg.min_depth_points)
-        road_height = self._road_plane_height(kf, frame, ids, depth_unit)   # unit-baseline units
+            s_depth, n_depth = depth_scale_ratio(d_net, d_unit, min_points=cfg.min_depth_points)
+        road_height = self._road_plane(frame, pts, d_unit)   # unit-baseline units
         s_ground = None
-        reference = self._ground_reference_height(kf, frame)
-        if road_height is not None and reference is not None:
+        reference = None if road_height is None else self._ground_reference_height(kf, frame, road_height)
+        if reference is not None:
             s_ground = reference / road_height.height
         self._step_scale = {"scale_chain": s_chain, "scale_depth": s_depth, "scale_ground": s_ground}
         s, source, n = self._combine(kf, s_chain, n_chain, s_depth, n_depth, s_ground)
@@ -355,39 +356,31 @@ class HybridFrontEnd(KltFrontEnd):
                     weights[0] -= weight
                     names.append(label)
             return float(np.exp(np.dot(weights, logs))), "+".join(names), n_chain
-        if kf.struct_ids.size:
-            # The keyframe has structure but shares too little of it with this step: the road, or
-            # the keyframe's speed (the caller), keep the chain's unit; DepthNet's own scale would not.
-            if s_ground is not None and cfg.ground_anchor > 0:
-                return s_ground, "ground", 0
-            return None, "", 0
-        # No structure (the first pair, or after a re-anchor): the unit comes from an anchor.
+        # No chain for this step: the road keeps the trajectory's unit. DepthNet's own scale sets it only
+        # where there is no unit yet (no structure: the first pair, or after a re-anchor); otherwise
+        # the keyframe's speed (the caller) carries it, as in klt.
         if s_ground is not None and cfg.ground_anchor > 0:
             return s_ground, "ground", 0
-        if s_depth is not None:
+        if s_depth is not None and not kf.struct_ids.size:
             return s_depth, "depth", n_depth
         return None, "", 0
 
-    def _road_plane_height(self, kf: _Keyframe, frame: Frame, ids: np.ndarray, depth_unit: np.ndarray):
-        """The road plane of a step's triangulated points in keyframe ``kf`` (units of ``depth_unit``), or None."""
+    def _road_plane(self, frame: Frame, pts: np.ndarray, depth: np.ndarray):
+        """The road plane of a step's points (N×2 keyframe pixels at ``depth``, camera of the keyframe), or None."""
         cfg: HybridConfig = self.config
-        _, a, b = np.intersect1d(ids, kf.features.ids, assume_unique=True, return_indices=True)
-        pts, d = kf.features.pts[b].astype(np.float64), depth_unit[a]
         K = frame.camera.K
         H, W = frame.image.shape[:2]
         road = (pts[:, 1] >= cfg.road_top * H) & (np.abs(pts[:, 0] - K[0, 2]) <= cfg.road_half_width * W)
-        plane = fit_ground_plane(back_project(pts[road], d[road], K), min_inliers=cfg.ground_min_points)
-        self._last_plane = plane
-        return plane
+        return fit_ground_plane(back_project(pts[road], depth[road], K), min_inliers=cfg.ground_min_points)
 
-    def _ground_reference_height(self, kf: _Keyframe, frame: Frame) -> float | None:
+    def _ground_reference_height(self, kf: _Keyframe, frame: Frame, plane) -> float | None:
         """The camera's height above the road in trajectory units, or None while it is not known."""
         cfg: HybridConfig = self.config
         if cfg.camera_height_m > 0:
             return cfg.camera_height_m
         if cfg.ground_reference == "depth":
-            net, plane = self._kf_depth.get(kf.index), self._last_plane
-            return None if net is None or plane is None else self._net_road_height(net.depth, plane.normal, frame)
+            net = self._kf_depth.get(kf.index)
+            return None if net is None else self._net_road_height(net.depth, plane.normal, frame)
         if len(self._ground_samples) < cfg.ground_calibration:
             return None
         return float(np.median(self._ground_samples))
