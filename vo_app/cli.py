@@ -156,15 +156,15 @@ def run(args) -> int:
             raise InputError(f"{out_dir} already holds a run (summary.json)",
                              "pass --overwrite to replace it, or another --out")
         # The default folder is taken: a new one beside it, never a silent overwrite.
-        out_dir = out_dir.with_name(f"{out_dir.name}_{time.strftime('%Y%m%d-%H%M%S')}")
-        print(f"vo-run: {args.out or 'the default folder'} holds a run; writing to {out_dir}", file=sys.stderr)
+        taken, out_dir = out_dir, out_dir.with_name(f"{out_dir.name}_{time.strftime('%Y%m%d-%H%M%S')}")
+        print(f"vo-run: {taken} holds a run; writing to {out_dir}", file=sys.stderr)
     ro.check_out_dir(out_dir)
     threads = configure_threads(args.threads)  # once, before the front end builds its networks
     frontend = build_frontend(name, **frontend_options(args, name, out_dir))
 
     gt_poses = source.ground_truth()
     if args.gt is not None and gt_poses is None:
-        # Sources that do not read --gt themselves (video, KITTI, synthetic): one pose per frame of
+        # Sources that do not read --gt themselves (KITTI, synthetic, TUM): one pose per frame of
         # the full sequence, selected like the frames.
         gt_all = tr.poses_of(tr.read_trajectory(args.gt))
         if len(gt_all) != source.num_total:
