@@ -38,6 +38,40 @@ class RelativePoseMeasurement:
 
 
 @dataclass
+class TrackObservations:
+    """What a keyframe saw of the scene, for a bundle-adjustment back end (``--backend gtsam-ba``).
+
+    The front end stays ignorant of GTSAM: it only names its tracked points and where it saw them.
+
+    Attributes:
+        track_ids: (N,) int64, one id per scene point for the whole run; a point observed in several
+            keyframes keeps its id, so equal ids across keyframes are one landmark.
+        pixels_uv: N×2 float64 pixel coordinates (u right, v down) in this frame's image, whose
+            intrinsics are ``K`` (the frame's :class:`~vo_app.camera.Camera`, undistorted).
+        K: 3×3 intrinsics of those pixels.
+        depths: (N,) float64 depth along z in this camera, in the trajectory's unit, NaN where the
+            front end does not know it; None when it knows none (a back end may initialise
+            landmarks from it).
+    """
+
+    track_ids: np.ndarray
+    pixels_uv: np.ndarray
+    K: np.ndarray
+    depths: np.ndarray | None = None
+
+    def __post_init__(self):
+        self.track_ids = np.asarray(self.track_ids, dtype=np.int64).reshape(-1)
+        self.pixels_uv = np.asarray(self.pixels_uv, dtype=np.float64).reshape(-1, 2)
+        self.K = np.asarray(self.K, dtype=np.float64).reshape(3, 3)
+        if len(self.track_ids) != len(self.pixels_uv):
+            raise ValueError(f"{len(self.track_ids)} track ids for {len(self.pixels_uv)} pixels")
+        if self.depths is not None:
+            self.depths = np.asarray(self.depths, dtype=np.float64).reshape(-1)
+            if len(self.depths) != len(self.track_ids):
+                raise ValueError(f"{len(self.depths)} depths for {len(self.track_ids)} tracks")
+
+
+@dataclass
 class StepResult:
     """What a front end knows after seeing frame ``index``."""
 
@@ -49,6 +83,10 @@ class StepResult:
     #: (constant velocity); counted in the summary.
     tracking_lost: bool = False
     diagnostics: dict = field(default_factory=dict)
+    #: True when the front end made this frame a keyframe (it then may carry ``observations``).
+    keyframe: bool = False
+    #: The keyframe's tracked points (None on other frames and for front ends without tracks).
+    observations: TrackObservations | None = None
 
 
 @dataclass
