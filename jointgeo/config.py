@@ -125,8 +125,42 @@ class LossConfig:
     epipolar_threshold_px: float = 1.0
     epipolar_confidence: float = 0.99
     epipolar_max_iters: int = 500
+    # --- the supervised warm start (a stage with ``supervised: true``; jointgeo/supervised.py) ---
+    #: Weights of its three terms against the synthetic world's exact ground truth: depth (the form
+    #: below), flow (multi-scale EPE in px on non-occluded pixels), pose (L1, m and rad).
+    gt_depth_weight: float = 1.0
+    gt_flow_weight: float = 0.1
+    gt_pose_weight: float = 1.0
+    #: "silog": Eigen et al.'s scale-invariant log error with their λ = 0.5; "inv_l1": L1 on
+    #: inverse depth (monodepth2's disparity space).
+    gt_depth_form: str = "silog"
+    gt_silog_lambda: float = 0.5
+    #: The scale of the targets. "network" (default): per sample, the GT depth and both GT
+    #: translations are multiplied by the one factor that matches the GT depth to the predicted one
+    #: (the geometric mean ratio, no gradient), so the warm start teaches structure, flow,
+    #: rotation and the direction and *relative* size of the motion in the networks' own scale —
+    #: the one the self-supervised stages need consistent and cannot fix. "metric": the world's
+    #: metres. Measured on the smoke drive (lr 1e-3, 15 iterations): metric targets spend the whole
+    #: stage moving DepthNet from its initial 0.2 m towards the world's ~10 m (silog 9.7 → 2.1,
+    #: AbsRel unchanged 0.513), into the sigmoid's flat end.
+    gt_scale: str = "network"
+    #: Depth GT beyond this (m) is not supervised (the Eigen cap; the synthetic sky has none).
+    gt_max_depth: float = 80.0
+    #: PWC-Net's multi-scale weights, finest first (its α of levels 2..6); FlowNet's outputs beyond
+    #: the list are not supervised.
+    gt_flow_level_weights: tuple = (0.32, 0.08, 0.02, 0.01, 0.005)
+    #: Rotation vector error (rad) weighted against translation (m): a frame's rotation is ~100x
+    #: smaller than its translation (DeepVO weights it by κ = 100 on the squared error: 10 on L1).
+    gt_rotation_weight: float = 10.0
 
     def __post_init__(self):
+        _require(self.gt_scale in ("network", "metric"),
+                 f"loss.gt_scale {self.gt_scale!r} is unknown", "use 'network' or 'metric'")
+        _require(self.gt_depth_form in ("silog", "inv_l1"),
+                 f"loss.gt_depth_form {self.gt_depth_form!r} is unknown", "use 'silog' or 'inv_l1'")
+        _require(min(self.gt_depth_weight, self.gt_flow_weight, self.gt_pose_weight, self.gt_rotation_weight) >= 0
+                 and 0.0 <= self.gt_silog_lambda <= 1.0 and self.gt_max_depth > 0,
+                 "loss.gt_* weights must be >= 0, gt_silog_lambda in [0, 1], gt_max_depth > 0")
         _require(self.flow_consistency_form in ("unit", "paper"),
                  f"loss.flow_consistency_form {self.flow_consistency_form!r} is unknown", "use 'unit' or 'paper'")
         _require(self.depth_occlusion_from in ("flow", "depth"),
@@ -192,6 +226,9 @@ class DataConfig:
     augment: AugmentConfig = field(default_factory=AugmentConfig)
     #: Frames kept decoded in memory (False: read from disk per sample, for large data sets).
     cache_frames: bool = True
+    #: Frames of the supervised warm-start stages (``supervised: true``): a source with exact depth,
+    #: flows, occlusions and poses — the synthetic world (another drive than validation's seed 1000).
+    warm_start_sources: tuple = ({"synthetic": {"seed": 0, "num_frames": 200}},)
 
     def __post_init__(self):
         _require(self.width >= 64 and self.height >= 32,
@@ -256,6 +293,10 @@ class StageConfig:
     iterations: int
     loss: Mapping[str, Any] = field(default_factory=dict)
     optim: Mapping[str, Any] = field(default_factory=dict)
+    #: A supervised warm start on ``data.warm_start_sources``' ground truth (jointgeo/supervised.py)
+    #: instead of the self-supervised total loss; put it before the paper's three stages, as PWC-Net
+    #: is trained on synthetic data before its self-supervised fine-tuning.
+    supervised: bool = False
 
     def __post_init__(self):
         _require(self.iterations >= 1, f"stage {self.name!r} has {self.iterations} iterations", "give >= 1")
@@ -270,6 +311,7 @@ class ResolvedStage:
     iterations: int
     loss: LossConfig
     optim: OptimConfig
+    supervised: bool = False
 
 
 def _paper_stages() -> tuple:
@@ -315,7 +357,7 @@ class TrainConfig:
         s = self.stages[index]
         loss = _build(LossConfig, deep_merge(_as_dict(self.loss), dict(s.loss)), f"stages[{s.name}].loss")
         optim = _build(OptimConfig, deep_merge(_as_dict(self.optim), dict(s.optim)), f"stages[{s.name}].optim")
-        return ResolvedStage(index, s.name, s.iterations, loss, optim)
+        return ResolvedStage(index, s.name, s.iterations, loss, optim, s.supervised)
 
     def model_config(self) -> dict:
         """The model sections for :func:`jointgeo.factory.build_networks` (preset merged with overrides)."""
@@ -407,8 +449,9 @@ def _absolutise_sources(data: dict, folder: Path) -> dict:
         return out
 
     data = copy.deepcopy(data)
-    if isinstance(data.get("data"), dict) and "sources" in data["data"]:
-        data["data"]["sources"] = fix(data["data"]["sources"])
+    for key in ("sources", "warm_start_sources"):
+        if isinstance(data.get("data"), dict) and key in data["data"]:
+            data["data"][key] = fix(data["data"][key])
     if isinstance(data.get("validation"), dict) and "sources" in data["validation"]:
         data["validation"]["sources"] = fix(data["validation"]["sources"])
     return data

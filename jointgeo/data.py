@@ -33,7 +33,7 @@ from vo_app.sources.base import FrameSource, SourceOptions
 from .config import AugmentConfig, DataConfig
 
 __all__ = ["open_training_source", "open_sources", "FrameStore", "is_static_triplet",
-           "augment_triplet", "flip_intrinsics", "TripletDataset"]
+           "augment_triplet", "augment_targets", "flip_intrinsics", "TripletDataset"]
 
 
 def open_training_source(spec: Mapping[str, Any], size: tuple[int, int], with_gt: bool = False
@@ -259,11 +259,19 @@ def augment_triplet(images: torch.Tensor, K: torch.Tensor, config: AugmentConfig
     both image sets, the flip also to ``K``; the colour jitter (probability ``jitter_prob``, one draw shared by
     the three frames, so photometric consistency between them is kept) only to the network inputs.
     """
+    images, net_images, K, _, _ = _augment(images, K, config, generator)
+    return images, net_images, K
+
+
+def _augment(images, K, config: AugmentConfig, generator: torch.Generator):
+    """:func:`augment_triplet` plus what it drew: ``(images, net_images, K, reversed, flipped)``
+    (the same 7 random numbers, so a run's batches do not depend on whether it is supervised)."""
     W = images.shape[-1]
     u = torch.rand(7, generator=generator).tolist()
-    if u[6] < config.reverse_prob:
+    reversed_, flipped = u[6] < config.reverse_prob, u[0] < config.flip_prob
+    if reversed_:
         images = images.flip(0)
-    if u[0] < config.flip_prob:
+    if flipped:
         images = images.flip(-1)
         K = flip_intrinsics(K, W)
     net_images = images
@@ -273,7 +281,34 @@ def augment_triplet(images: torch.Tensor, K: torch.Tensor, config: AugmentConfig
 
         net_images = _jitter(images, factor(u[2], config.brightness), factor(u[3], config.contrast),
                              factor(u[4], config.saturation), config.hue * (2.0 * u[5] - 1.0))
-    return images, net_images, K
+    return images, net_images, K, reversed_, flipped
+
+
+#: Mirror of the x axis: a pose of the flipped images is ``S T S`` (``S = diag(−1, 1, 1, 1)``).
+_MIRROR = torch.diag(torch.tensor([-1.0, 1.0, 1.0, 1.0]))
+
+
+def augment_targets(targets: dict[str, torch.Tensor], reversed_: bool, flipped: bool) -> dict[str, torch.Tensor]:
+    """The ground truth of a triplet under the same time reversal / flip as its images.
+
+    ``targets``: ``depth`` 1×H×W, ``flow_{bwd,fwd}`` 2×H×W (px, from frame ``t``), ``noc_{bwd,fwd}``
+    1×H×W (1 = visible in the other frame), ``pose_{bwd,fwd}`` 4×4 ``T_t_{t∓1}``. Reversal swaps the
+    two directions; the flip mirrors the maps, negates u and conjugates the poses by the mirror.
+    """
+    t = dict(targets)
+    if reversed_:
+        for a, b in (("flow_bwd", "flow_fwd"), ("noc_bwd", "noc_fwd"), ("pose_bwd", "pose_fwd")):
+            t[a], t[b] = t[b], t[a]
+    if flipped:
+        for key in ("depth", "noc_bwd", "noc_fwd"):
+            t[key] = t[key].flip(-1)
+        for key in ("flow_bwd", "flow_fwd"):
+            f = t[key].flip(-1).clone()
+            f[0] = -f[0]
+            t[key] = f
+        for key in ("pose_bwd", "pose_fwd"):
+            t[key] = _MIRROR @ t[key] @ _MIRROR
+    return t
 
 
 class TripletDataset:
@@ -307,11 +342,17 @@ class TripletDataset:
                              "use sequences of at least 3 moving frames, or lower data.static_flow_px")
 
     @classmethod
-    def from_config(cls, config: DataConfig) -> "TripletDataset":
-        """The data of a config section (its relative paths were resolved when the YAML was read)."""
+    def from_config(cls, config: DataConfig, supervised: bool = False) -> "TripletDataset":
+        """The data of a config section (its relative paths were resolved when the YAML was read);
+        ``supervised``: ``data.warm_start_sources`` with their ground truth (cached), for the
+        supervised warm-start stage."""
         size = (config.width, config.height)
-        stores = [(FrameStore(src, cache=config.cache_frames), centres)
-                  for src, centres in open_sources(config.sources, size)]
+        if supervised:
+            stores = [(FrameStore(src, cache=True), centres)
+                      for src, centres in open_sources(config.warm_start_sources, size, with_gt=True)]
+        else:
+            stores = [(FrameStore(src, cache=config.cache_frames), centres)
+                      for src, centres in open_sources(config.sources, size)]
         return cls(stores, config.static_flow_px)
 
     def __len__(self) -> int:
@@ -330,18 +371,49 @@ class TripletDataset:
         return images, torch.from_numpy(store.K).float()
 
     def batch(self, indices, augment: AugmentConfig | None = None,
-              generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
-        """A batch ``{"images": B×3×3×H×W, "net_images": B×3×3×H×W, "K": B×3×3}`` of the items."""
-        imgs, nets, Ks = [], [], []
+              generator: torch.Generator | None = None, targets: bool = False) -> dict[str, torch.Tensor]:
+        """A batch ``{"images": B×3×3×H×W, "net_images": B×3×3×H×W, "K": B×3×3}`` of the items;
+        with ``targets`` also the ground truth of :meth:`targets` stacked (``gt_depth`` B×1×H×W,
+        ``gt_flow_{bwd,fwd}`` B×2×H×W, ``gt_noc_{bwd,fwd}`` B×1×H×W, ``gt_pose_{bwd,fwd}`` B×4×4),
+        augmented as the images."""
+        imgs, nets, Ks, gts = [], [], [], []
         for i in indices:
             images, K = self.triplet(int(i))
-            net_images = images
+            net_images, reversed_, flipped = images, False, False
             if augment is not None:
-                images, net_images, K = augment_triplet(images, K, augment, generator)
+                images, net_images, K, reversed_, flipped = _augment(images, K, augment, generator)
             imgs.append(images)
             nets.append(net_images)
             Ks.append(K)
-        return {"images": torch.stack(imgs), "net_images": torch.stack(nets), "K": torch.stack(Ks)}
+            if targets:
+                gts.append(augment_targets(self.targets(int(i)), reversed_, flipped))
+        out = {"images": torch.stack(imgs), "net_images": torch.stack(nets), "K": torch.stack(Ks)}
+        for key in (gts[0] if gts else {}):
+            out[f"gt_{key}"] = torch.stack([g[key] for g in gts])
+        return out
+
+    def targets(self, i: int) -> dict[str, torch.Tensor]:
+        """Ground truth of item ``i`` (a source with depth, flows, occlusions and poses: the synthetic
+        world): ``depth`` 1×H×W (m; 0 on sky, which has none), ``flow_{bwd,fwd}`` 2×H×W px,
+        ``noc_{bwd,fwd}`` 1×H×W, ``pose_{bwd,fwd}`` 4×4 ``T_t_{t∓1}``."""
+        n, k = self.items[i]
+        store = self.stores[n]
+        ex = store.extras(k)
+        missing = [key for key in ("depth", "flow_bwd", "flow_fwd", "occlusion_bwd", "occlusion_fwd")
+                   if ex.get(key) is None]
+        if missing or store.poses is None or store.indices[k + 1] - store.indices[k - 1] != 2:
+            raise InputError(f"{store.source.name} has no ground truth {missing or ['poses']} for a supervised stage",
+                             "give data.warm_start_sources the synthetic world (stride 1)")
+        depth = np.asarray(ex["depth"], dtype=np.float32)
+        if ex.get("sky") is not None:
+            depth = np.where(ex["sky"], 0.0, depth).astype(np.float32)
+        inv = np.linalg.inv(store.poses[k])
+        out = {"depth": torch.from_numpy(depth)[None]}
+        for d, other in (("bwd", k - 1), ("fwd", k + 1)):
+            out[f"flow_{d}"] = torch.from_numpy(np.asarray(ex[f"flow_{d}"], dtype=np.float32)).permute(2, 0, 1)
+            out[f"noc_{d}"] = torch.from_numpy(~np.asarray(ex[f"occlusion_{d}"], dtype=bool)).float()[None]
+            out[f"pose_{d}"] = torch.from_numpy((inv @ store.poses[other]).astype(np.float32))
+        return out
 
     def describe(self) -> dict:
         return {"sources": [s.describe() for s in self.stores], "triplets": len(self.items),

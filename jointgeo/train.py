@@ -53,6 +53,7 @@ from .config import TrainConfig
 from .data import TripletDataset
 from .factory import build_networks
 from .losses import TERM_NAMES, Predictions, total_loss
+from .supervised import supervised_loss
 
 __all__ = ["JointNetworks", "Trainer", "TrainingInterrupted", "learning_rate", "CHECKPOINT_NAME", "METRICS_NAME"]
 
@@ -224,6 +225,9 @@ class Trainer:
         # writer owns files of that name in a run folder, so they are stale by now.
         self.removed_temporaries = remove_stale_temporaries(self.out_dir) if self.dist.is_main else []
         self.dataset = TripletDataset.from_config(config.data)
+        # The supervised warm start's frames, with their ground truth (only if a stage needs them).
+        self.warm_dataset = (TripletDataset.from_config(config.data, supervised=True)
+                             if any(s.supervised for s in config.stages) else None)
         self.model_config = config.model_config()
         nets = build_networks(self.model_config)
         self.model = JointNetworks(nets["depth"], nets["pose"], nets["flow"]).to(self.device)
@@ -325,6 +329,7 @@ class Trainer:
             "stage": {"index": self.stage_index, "name": stage.name, "iteration": self.stage_iteration},
             "iteration": self.iteration,
             "data": self.dataset.describe(),
+            "warm_start_data": None if self.warm_dataset is None else self.warm_dataset.describe(),
             "architecture": {"model": self.model_config, "input_size": list(self.dataset.size),
                              "dtype": "float32"},
             "validation": self.validation_records,
@@ -368,10 +373,11 @@ class Trainer:
         return record
 
     # --- the loop -------------------------------------------------------------------------------
-    def _batch(self, iteration: int, batch_size: int) -> dict[str, torch.Tensor]:
+    def _batch(self, iteration: int, batch_size: int, supervised: bool = False) -> dict[str, torch.Tensor]:
         g = torch.Generator().manual_seed(_seed_for(self.config.seed, iteration, self.dist.rank, 1))
-        indices = torch.randint(len(self.dataset), (batch_size,), generator=g)
-        batch = self.dataset.batch(indices.tolist(), self.config.data.augment, g)
+        dataset = self.warm_dataset if supervised else self.dataset
+        indices = torch.randint(len(dataset), (batch_size,), generator=g)
+        batch = dataset.batch(indices.tolist(), self.config.data.augment, g, targets=supervised)
         return {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
 
     def run(self) -> dict:
@@ -452,7 +458,10 @@ class Trainer:
         ramp = stage.optim.weight_ramp_iterations
         if stage.index == 0 or ramp <= 0 or self.stage_iteration >= ramp:
             return stage.loss.weights
-        before = self.config.stage(stage.index - 1).loss.weights
+        previous = self.config.stage(stage.index - 1)
+        if previous.supervised:  # a warm start's λ were not used: nothing to ramp from
+            return stage.loss.weights
+        before = previous.loss.weights
         a = (self.stage_iteration + 1) / ramp
         return dataclasses.replace(stage.loss.weights, **{
             name: (1 - a) * getattr(before, name) + a * getattr(stage.loss.weights, name) for name in TERM_NAMES})
@@ -463,18 +472,21 @@ class Trainer:
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         cv2.setRNGSeed(_seed_for(cfg.seed, self.iteration, self.dist.rank, 2) % (1 << 31))
-        batch = self._batch(self.iteration, stage.optim.batch_size)
+        batch = self._batch(self.iteration, stage.optim.batch_size, supervised=stage.supervised)
         images = batch["images"].unbind(1)
         pred = self.train_model(batch["net_images"])
-        g = torch.Generator().manual_seed(_seed_for(cfg.seed, self.iteration, self.dist.rank, 3))
-        out = total_loss(images, batch["K"], pred, stage.loss, self._stage_weights(stage),
-                         use_dynamic_mask=stage.loss.dynamic_mask, generator=g)
+        if stage.supervised:
+            out = supervised_loss(pred, batch, stage.loss)
+        else:
+            g = torch.Generator().manual_seed(_seed_for(cfg.seed, self.iteration, self.dist.rank, 3))
+            out = total_loss(images, batch["K"], pred, stage.loss, self._stage_weights(stage),
+                             use_dynamic_mask=stage.loss.dynamic_mask, generator=g)
         if not torch.isfinite(out.total):
             raise FloatingPointError(f"non-finite total loss at iteration {self.iteration} "
                                      f"(terms: { {k: float(v) for k, v in out.terms.items()} })")
         self.optimizer.zero_grad(set_to_none=True)
         out.total.backward()
-        if self.iteration < stage.optim.depth_frozen_iterations:
+        if not stage.supervised and self.iteration < stage.optim.depth_frozen_iterations:
             for p in self.model.depth.parameters():  # Adam skips parameters without a gradient
                 p.grad = None
         if stage.optim.grad_clip > 0:

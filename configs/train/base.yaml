@@ -17,6 +17,8 @@ data:
     - synthetic: {seed: 0, num_frames: 200}
   static_flow_px: 1.0      # drop triplets whose median LK flow t-1 -> t+1 is below this (px)
   cache_frames: true       # keep decoded frames in memory (false for large data sets)
+  warm_start_sources:      # frames of a supervised warm-start stage (exact GT: the synthetic world)
+    - synthetic: {seed: 0, num_frames: 200}
   augment:
     flip_prob: 0.5         # horizontal flip of the triplet, K adjusted
     reverse_prob: 0.0      # the triplet backwards (t+1, t, t-1); on for data that also moves backwards (config.py)
@@ -55,6 +57,16 @@ loss:
   epipolar_threshold_px: 1.0
   epipolar_confidence: 0.99
   epipolar_max_iters: 500
+  # The supervised warm start (stages with `supervised: true`, jointgeo/supervised.py; warm_start.yaml):
+  gt_depth_weight: 1.0          # Eigen's scale-invariant log error (or L1 on inverse depth)
+  gt_flow_weight: 0.1           # PWC-Net's multi-scale EPE (px), non-occluded pixels
+  gt_pose_weight: 1.0           # L1 of translation (m) + gt_rotation_weight x L1 of rotation vector (rad)
+  gt_depth_form: silog          # silog | inv_l1
+  gt_silog_lambda: 0.5          # Eigen et al.'s λ
+  gt_scale: network             # targets in the networks' own scale (network) or metres (metric); config.py
+  gt_max_depth: 80.0
+  gt_flow_level_weights: [0.32, 0.08, 0.02, 0.01, 0.005]   # PWC-Net's α, finest first
+  gt_rotation_weight: 10.0      # DeepVO weights rotation up (κ = 100 on squared errors)
 
 optim:
   lr: 1.0e-4               # Adam, lr 1e-4 -> 1e-5 after 200K iterations (paper)
