@@ -155,16 +155,25 @@ REAL_SETS = {"kitti03_video": "kitti03_f301-800_video", "lidar": "kitti_object_l
 HELD_BACK_FRAMES = 100
 
 
-def log_log_slope(pred: np.ndarray, ref: np.ndarray) -> float:
-    """Least-squares slope ``b`` of ``log pred = a + b log ref`` over matched positive depths (N,).
+def log_log_slope(pred: np.ndarray, ref: np.ndarray, max_points: int = 400) -> float:
+    """Slope ``b`` of ``log pred ≈ a + b log ref`` over matched positive depths (N,), by Theil–Sen
+    (the median of the pairwise slopes, of at most ``max_points`` evenly spaced points).
 
-    1 for any ``pred = s·ref``; 0 for a constant ``pred``. None-safe: NaN with fewer than 3 points
-    or no spread in ``ref``."""
+    1 for any ``pred = s·ref``; 0 for a constant ``pred``; NaN with fewer than 3 points or no spread
+    in ``ref``. Not least squares: a triangulated reference has a few gross errors (a corner on a
+    depth edge, a moving car), and measured on the synthetic drive with exact depth as ``pred``
+    they pulled the least-squares slope of three frame pairs to 0.72, 0.42 and 0.89 (Theil–Sen:
+    0.94, 0.93, 0.95)."""
     x, y = np.log(np.asarray(ref, dtype=np.float64)), np.log(np.asarray(pred, dtype=np.float64))
-    if x.size < 3 or np.ptp(x) == 0:
+    if x.size > max_points:
+        keep = np.linspace(0, x.size - 1, max_points).round().astype(int)
+        x, y = x[keep], y[keep]
+    i, j = np.triu_indices(x.size, 1)
+    dx = x[j] - x[i]
+    ok = np.abs(dx) > 1e-9
+    if x.size < 3 or not ok.any():
         return float("nan")
-    x = x - x.mean()
-    return float((x * (y - y.mean())).sum() / (x * x).sum())
+    return float(np.median((y[j] - y[i])[ok] / dx[ok]))
 
 
 def scale_invariant_log_error(pred: np.ndarray, ref: np.ndarray) -> float:
