@@ -23,7 +23,7 @@ from ..frontend import FrontEnd, ProgressFn, RunResult, StepResult
 from ..pose import invert
 from ..presets import load_preset_config
 from .depth_scale import anchored_scale, implied_depth_ratio
-from .network_runner import PRECISIONS, GeometryProvider, NetworkRunner
+from .network_runner import ENGINES, PRECISIONS, GeometryProvider, NetworkRunner
 
 __all__ = ["NetworkFrontEndConfig", "NetworkFrontEnd", "FrameState", "open_provider", "check_network_options",
            "posenet_sigmas"]
@@ -38,6 +38,9 @@ class NetworkFrontEndConfig:
 
     #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
     precision: str = "fp32"
+    #: Inference engine: ``torch``, or ``onnx`` (ONNX Runtime for DepthNet and PoseNet, faster on
+    #: the CPU; :mod:`vo_app.frontends.onnx_engine`).
+    engine: str = "torch"
     #: torch intra-op threads, process-wide (0: leave the process's setting, which the CLIs choose
     #: once with ``--threads``, see :mod:`vo_app.threads`).
     torch_threads: int = 0
@@ -78,10 +81,12 @@ def _thumbnail(frame: Frame) -> np.ndarray:
 
 
 def check_network_options(cfg, who: str = "") -> None:
-    """The options every network front end's config has: ``precision``, ``torch_threads`` and the
+    """The options every network front end's config has: ``precision``, ``engine``, ``torch_threads`` and the
     PoseNet standard deviations; ``who`` prefixes the messages (``"hybrid: "``)."""
     if cfg.precision not in PRECISIONS:
         raise InputError(f"{who}unknown precision {cfg.precision!r}", f"choose one of: {', '.join(PRECISIONS)}")
+    if cfg.engine not in ENGINES:
+        raise InputError(f"{who}unknown engine {cfg.engine!r}", f"choose one of: {', '.join(ENGINES)}")
     if cfg.torch_threads < 0:
         raise InputError(f"{who}torch_threads must be >= 0, got {cfg.torch_threads!r}",
                          "use 0 (keep the process setting) or e.g. 1")
@@ -100,7 +105,7 @@ def posenet_sigmas(T_i_j: np.ndarray, sigma_rot_rad: float, sigma_trans_rel: flo
 
 def open_provider(frontend: str, needs: tuple[str, ...], weights=None, device: str = "cpu",
                   provider: GeometryProvider | None = None, precision: str = "fp32",
-                  torch_threads: int = 0) -> GeometryProvider:
+                  torch_threads: int = 0, engine: str = "torch") -> GeometryProvider:
     """The given provider, or the networks of ``weights`` (default: the shipped checkpoint).
 
     ``torch_threads`` 0 leaves the process's thread count as it is (the CLIs set it once,
@@ -110,7 +115,7 @@ def open_provider(frontend: str, needs: tuple[str, ...], weights=None, device: s
         if weights is not None:
             raise InputError("both a provider and --weights were given", "pass only one of them")
         return provider
-    runner = NetworkRunner.from_checkpoint(weights, device, precision, torch_threads or None)
+    runner = NetworkRunner.from_checkpoint(weights, device, precision, torch_threads or None, engine)
     missing = [n for n in needs if getattr(runner, n) is None]
     if missing:
         raise InputError(f"front end {frontend} needs {', '.join(missing)} but the checkpoint has none",
@@ -152,7 +157,7 @@ class NetworkFrontEnd(FrontEnd):
         self.config = load_preset_config(self.config_class, config, kind_key="frontend", kind=self.name,
                                          **overrides)
         self.provider = open_provider(self.name, self.needs, weights, device, provider, self.config.precision,
-                                      self.config.torch_threads)
+                                      self.config.torch_threads, self.config.engine)
         lo, hi = self.provider.depth_range()
         #: depths of the provider that carry scale (see ``scale_depth_margin``)
         self._depth_lo, self._depth_hi = lo * self.config.scale_depth_margin, hi / self.config.scale_depth_margin

@@ -73,6 +73,9 @@ class HybridConfig(KltConfig):
     lk_levels: int = 2
     #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
     precision: str = "fp32"
+    #: Inference engine: ``torch``, or ``onnx`` (ONNX Runtime for DepthNet and PoseNet; FlowNet stays
+    #: in torch, :mod:`vo_app.frontends.onnx_engine`).
+    engine: str = "torch"
     #: torch threads (0: keep the process's setting, see :mod:`vo_app.threads`).
     torch_threads: int = 0
     #: Refine FlowNet's matches with Lucas-Kanade at the input resolution (off: the network flow alone).
@@ -200,7 +203,7 @@ class HybridFrontEnd(KltFrontEnd):
         self.config = load_config(HybridConfig, config, preset_for=self.base_name, **overrides)
         self.gt_scale = False
         self.provider = open_provider(self.name, self.needs, weights, device, provider, self.config.precision,
-                                      self.config.torch_threads)
+                                      self.config.torch_threads, self.config.engine)
         lo, hi = self.provider.depth_range()
         self._depth_lo, self._depth_hi = lo * self.config.depth_margin, hi / self.config.depth_margin
         self.reset()

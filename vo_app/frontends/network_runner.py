@@ -30,9 +30,12 @@ from ..camera import Camera
 from ..errors import InputError
 from ..frame import Frame
 
-__all__ = ["DEFAULT_WEIGHTS", "GeometryProvider", "NetworkRunner", "resolve_device", "image_to_tensor"]
+__all__ = ["DEFAULT_WEIGHTS", "ENGINES", "GeometryProvider", "NetworkRunner", "resolve_device", "image_to_tensor"]
 
 PRECISIONS = ("fp32", "bf16")
+#: Inference engines: ``torch`` (eager, channels-last) or ``onnx`` (ONNX Runtime for DepthNet and
+#: PoseNet, FlowNet stays in torch; :mod:`vo_app.frontends.onnx_engine` says why and what it buys).
+ENGINES = ("torch", "onnx")
 
 #: The checkpoint shipped with monovo (``vo-run --frontend learned|hybrid`` without ``--weights``).
 DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "default.pt"
@@ -128,13 +131,16 @@ class NetworkRunner(GeometryProvider):
             threads that wait for each other.
         cache_frames: how many recent frames keep their input tensor, depth and flow features
             (a triplet needs 3; the depth of a frame is never computed twice while cached).
+        engine: ``"torch"`` or ``"onnx"`` (:data:`ENGINES`); ``onnx`` runs on the CPU in fp32 only.
+        engine_key: names the weights in the ONNX cache (the checkpoint's sha256); None exports in
+            memory on every construction.
     """
 
     name = "networks"
 
     def __init__(self, depth_net, pose_net, flow_net, input_size: tuple[int, int], device: str = "cpu",
                  metadata: dict | None = None, precision: str = "fp32", threads: int | None = None,
-                 cache_frames: int = 4):
+                 cache_frames: int = 4, engine: str = "torch", engine_key: str | None = None):
         self.device = resolve_device(device)
         if threads is not None:
             if threads < 1:
@@ -149,13 +155,23 @@ class NetworkRunner(GeometryProvider):
             None if net is None else net.to(self.device, memory_format=torch.channels_last).eval()
             for net in (depth_net, pose_net, flow_net))
         self.metadata = dict(metadata or {})
+        self.engine = engine
+        self._onnx = None
+        if engine not in ENGINES:
+            raise InputError(f"unknown engine {engine!r}", f"choose one of: {', '.join(ENGINES)}")
+        if engine == "onnx":
+            if self.device.type != "cpu" or precision != "fp32":
+                raise InputError(f"engine onnx runs on the CPU in fp32 (asked: {self.device}, {precision})",
+                                 "use engine: torch for a GPU or bf16")
+            from .onnx_engine import OnnxNetworks
+            self._onnx = OnnxNetworks(self.depth_net, self.pose_net, self.input_size, engine_key)
         self.cache_frames = int(cache_frames)
         self._cache: OrderedDict[int, dict] = OrderedDict()
         self._checked_size: tuple[int, int] | None = None
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, device: str = "cpu",
-                        precision: str = "fp32", threads: int | None = None) -> "NetworkRunner":
+                        precision: str = "fp32", threads: int | None = None, engine: str = "torch") -> "NetworkRunner":
         """Load a ``vo-train`` checkpoint (default :data:`DEFAULT_WEIGHTS`); errors are one-line InputErrors."""
         path = Path(path) if path is not None else DEFAULT_WEIGHTS
         if not path.is_file():
@@ -167,8 +183,13 @@ class NetworkRunner(GeometryProvider):
         from jointgeo.checkpoint import load_networks
 
         depth_net, pose_net, flow_net, metadata = load_networks(path, dev)
+        key = None
+        if engine == "onnx":
+            from .onnx_engine import file_sha256
+            key = file_sha256(path)
         return cls(depth_net, pose_net, flow_net, checkpoint_input_size(metadata, path), dev,
-                   metadata={"path": str(path), **metadata}, precision=precision, threads=threads)
+                   metadata={"path": str(path), **metadata}, precision=precision, threads=threads,
+                   engine=engine, engine_key=key)
 
     # --- per-frame state -------------------------------------------------------------------------
     def reset(self) -> None:
@@ -184,6 +205,13 @@ class NetworkRunner(GeometryProvider):
             while len(self._cache) > self.cache_frames:
                 self._cache.popitem(last=False)
         return entry
+
+    @staticmethod
+    def _numpy(entry: dict) -> np.ndarray:
+        """The entry's input as the contiguous NCHW float32 array ONNX Runtime takes (made once)."""
+        if "image_np" not in entry:
+            entry["image_np"] = np.ascontiguousarray(entry["image"].float().cpu().numpy())
+        return entry["image_np"]
 
     def _check_size(self, frame: Frame) -> None:
         size = (frame.image.shape[1], frame.image.shape[0])
@@ -210,6 +238,8 @@ class NetworkRunner(GeometryProvider):
     @torch.inference_mode()
     def depth(self, frame: Frame) -> np.ndarray:
         entry = self._entry(frame)
+        if "depth" not in entry and self._onnx is not None:
+            entry["depth"] = self._onnx.depth(self._numpy(entry))[0][0, 0]
         if "depth" not in entry:
             with self._autocast():
                 entry["depth"] = self.depth_net(entry["image"])[0][0, 0].float().cpu().numpy()
@@ -217,12 +247,17 @@ class NetworkRunner(GeometryProvider):
 
     @torch.inference_mode()
     def pose_pair(self, a: Frame, b: Frame) -> np.ndarray:
+        if self._onnx is not None:
+            return self._onnx.pose_pair(self._numpy(self._entry(a)), self._numpy(self._entry(b)))[0][0].astype(np.float64)
         with self._autocast():
             T = self.pose_net.pairwise(self._entry(a)["image"], self._entry(b)["image"])
         return T[0].double().cpu().numpy()
 
     @torch.inference_mode()
     def pose_triplet(self, prev: Frame, cur: Frame, nxt: Frame) -> tuple[np.ndarray, np.ndarray]:
+        if self._onnx is not None:
+            T_back, T_fwd = self._onnx.pose_triplet(*(self._numpy(self._entry(f)) for f in (prev, cur, nxt)))
+            return T_back[0].astype(np.float64), T_fwd[0].astype(np.float64)
         with self._autocast():
             T_back, T_fwd = self.pose_net(self._entry(prev)["image"], self._entry(cur)["image"],
                                           self._entry(nxt)["image"])
@@ -249,7 +284,7 @@ class NetworkRunner(GeometryProvider):
         return flow[0], flow[1]
 
     def describe(self) -> dict:
-        return {"provider": self.name, "device": str(self.device), "precision": self.precision,
+        return {"provider": self.name, "device": str(self.device), "precision": self.precision, "engine": self.engine,
                 "torch_threads": torch.get_num_threads(),
                 "input_size": list(self.input_size),
                 "checkpoint": {k: self.metadata.get(k) for k in ("path", "architecture", "stage", "iteration")

@@ -1,0 +1,160 @@
+"""ONNX Runtime inference of DepthNet and PoseNet (``engine: onnx`` of the network front ends).
+
+Why: measured on this 2-core CPU, one thread, the shipped networks at 208×64
+(``benchmarks/bench_inference.py``): DepthNet 26 ms in ONNX Runtime vs 35 ms in PyTorch eager with
+channels-last (44 ms contiguous), PoseNet's triplet 2.4 vs 4.3 ms, outputs equal to 1e-6. FlowNet is
+*not* exported: its pure-PyTorch cost volume (81 shifted products) ran slower in ONNX Runtime
+(103 vs 64 ms), so it stays in torch whatever the engine.
+
+The graphs are exported once per checkpoint and input size with ``torch.onnx.export`` (the dynamo
+exporter: PoseNet's adaptive pooling to a grid that does not divide the feature map is beyond the
+TorchScript one) and cached under ``$MONOVO_CACHE_DIR`` (default ``~/.cache/monovo``)
+``/onnx/<checkpoint sha256>-<W>x<H>-<net>.onnx``; a later run loads them in well under a second.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import warnings
+from pathlib import Path
+
+import torch
+
+from ..errors import InputError
+
+__all__ = ["OnnxNetworks", "onnx_available", "cache_dir"]
+
+OPSET = 18
+
+
+def onnx_available() -> bool:
+    try:
+        import onnxruntime  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("MONOVO_CACHE_DIR") or Path.home() / ".cache" / "monovo") / "onnx"
+
+
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+class _Depth(torch.nn.Module):
+    """``image 1×3×H×W`` → the finest depth ``1×1×H×W`` (what the front ends use)."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, image):
+        return self.net(image)[0]
+
+
+class _PosePair(torch.nn.Module):
+    """``(a, b)`` → ``T_a_b`` ``1×4×4`` (:meth:`PoseNet.pairwise`)."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, img_a, img_b):
+        return self.net.pairwise(img_a, img_b)
+
+
+class _PoseTriplet(torch.nn.Module):
+    """``(prev, cur, next)`` → ``(T_cur_prev, T_cur_next)``, each ``1×4×4`` (PoseNet's forward)."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, prev, cur, nxt):
+        return self.net(prev, cur, nxt)
+
+
+def export_bytes(module: torch.nn.Module, inputs: tuple) -> bytes:
+    """The ONNX graph of ``module`` traced at ``inputs``."""
+    # The exporter is chatty (progress lines, deprecation notes) and none of it is for our user.
+    logging.disable(logging.WARNING)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            program = torch.onnx.export(module.eval(), inputs, dynamo=True, opset_version=OPSET, verbose=False)
+            return program.model_proto.SerializeToString()
+    finally:
+        logging.disable(logging.NOTSET)
+
+
+def _export_to(module: torch.nn.Module, inputs: tuple, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(export_bytes(module, inputs))
+    os.replace(tmp, path)  # a concurrent run never reads a half-written graph
+
+
+class OnnxNetworks:
+    """DepthNet and PoseNet as ONNX Runtime sessions at one input size.
+
+    ``depth(image)``, ``pose_pair(a, b)``, ``pose_triplet(prev, cur, next)`` take NCHW float32 arrays
+    (``NetworkRunner._numpy``) and return the list of the graph's outputs (``[1×1×H×W]``, ``[1×4×4]``,
+    ``[1×4×4, 1×4×4]``), the torch networks' results.
+
+    Args:
+        depth_net, pose_net: the torch networks (eval mode), exported on first use.
+        input_size: ``(width, height)``.
+        key: identifies the weights in the cache (the checkpoint's sha256); None: no cache, export
+            in memory (networks built in memory, tests).
+        threads: ONNX Runtime intra-op threads (torch's current setting by default, so one
+            ``--threads`` governs both engines).
+    """
+
+    def __init__(self, depth_net, pose_net, input_size: tuple[int, int], key: str | None = None,
+                 threads: int | None = None):
+        if not onnx_available():
+            raise InputError("engine onnx needs the onnxruntime package, which is not installed",
+                             "pip install onnxruntime, or use engine: torch")
+        import onnxruntime as ort
+
+        self._ort = ort
+        self.input_size = (int(input_size[0]), int(input_size[1]))
+        self.threads = int(threads or torch.get_num_threads())
+        W, H = self.input_size
+        # Distinct example tensors: traced with one tensor passed twice, the exporter merged the two
+        # inputs into one, and PoseNet's graph then saw (a, a) for every pair (measured 4 % off).
+        generator = torch.Generator().manual_seed(0)
+        images = [torch.rand(1, 3, H, W, generator=generator) for _ in range(3)]
+        self.depth = None if depth_net is None else self._session(_Depth(depth_net), images[:1], key, "depth")
+        self.pose_pair = None if pose_net is None else self._session(_PosePair(pose_net), images[:2], key, "pose2")
+        self.pose_triplet = None if pose_net is None else self._session(_PoseTriplet(pose_net), images, key,
+                                                                         "pose3")
+
+    def _session(self, module, inputs: list, key, net: str):
+        W, H = self.input_size
+        if key is None:
+            path, source = Path("<memory>"), export_bytes(module, tuple(inputs))
+        else:
+            path = cache_dir() / f"{key[:16]}-{W}x{H}-{net}-opset{OPSET}-torch{torch.__version__}-v3.onnx"
+            if not path.is_file():
+                _export_to(module, tuple(inputs), path)
+            source = str(path)
+        options = self._ort.SessionOptions()
+        options.intra_op_num_threads = self.threads
+        options.inter_op_num_threads = 1
+        options.log_severity_level = 3
+        try:
+            session = self._ort.InferenceSession(source, options, providers=["CPUExecutionProvider"])
+        except Exception as err:  # a truncated cache file from a killed export of an older version
+            raise InputError(f"ONNX Runtime could not load {path} ({type(err).__name__})",
+                             f"delete {path.parent} and run again (it is re-exported)") from None
+        names = [i.name for i in session.get_inputs()]
+        return lambda *arrays: session.run(None, dict(zip(names, arrays)))
