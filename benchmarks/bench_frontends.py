@@ -1,34 +1,51 @@
-"""Frames per second of every registered front end on KITTI 00 (``python benchmarks/bench_frontends.py``).
+"""Speed of every online front end on real KITTI frames, per stage, against the naive floor.
 
-Runs each front end of :data:`vo_app.registry.FRONTENDS` with its default options over the first
-``--frames`` frames of ``shared/data/kitti00_f000-150_gray`` (left gray camera), at KITTI's full
-resolution 1241×376 and resized to 416×128 (the learned networks' input size; K rescaled by the
-source). Frames are decoded before the clock starts, so the figures are the front end's own time
-(``FrontEnd.run``: detection, matching/tracking, geometry). Each figure is the best of
-``--repeats`` passes, since other processes on a shared machine only ever make a pass slower; the
-median pass is printed beside it. Front ends that do not import or construct here are listed as
-unavailable with the reason; offline ones (COLMAP) are skipped unless named in ``--frontends``.
+``python benchmarks/bench_frontends.py [--frames 151] [--frontends orb klt learned hybrid learned:engine=onnx]``
+
+Protocol: KITTI 00 frames 0-150 from ``shared/data/kitti00_f000-150_gray`` (left gray camera) at
+full resolution 1241×376, read through the project's image-folder source. Decoding is timed once on
+its own (ms per frame) and done before the clock starts, so each front end's figure is its own work.
+In the same process, on the same frames:
+
+* **floor** — :func:`naive_floor.naive_orb_odometry`, the 30-line frame-to-frame ORB + 5-point
+  RANSAC that anyone writes first; every front end's fps is also printed as a ratio to it, which is
+  what a shared machine keeps stable;
+* each front end (registry name with optional ``key=value`` overrides after a colon): fps as the best
+  of ``--repeats`` passes (other processes only ever make a pass slower; the median beside it), then
+  one more pass under :class:`stage_profiler.StageProfiler` for the milliseconds per frame of each
+  stage (resize, features, matching, tracking, flownet, depthnet, posenet, ransac, triangulation,
+  scale, and the Python bookkeeping that remains); ATE (Sim(3) Umeyama, metres) and lost frames of
+  that pass, so that an optimisation that costs accuracy shows up beside its speed.
+
+Threads: ``--threads`` (default :func:`vo_app.threads.configure_threads`'s rule), printed in the
+header. ``--device cuda`` runs the network front ends on a GPU.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
-from tqdm import tqdm
+import yaml
 
+from naive_floor import naive_orb_odometry
+from stage_profiler import StageProfiler
+
+from eval.alignment import fit_alignment
 from vo_app.errors import InputError
 from vo_app.registry import FRONTENDS, frontend_class
 from vo_app.sources.base import SourceOptions
 from vo_app.sources.images import ImageFolderSource
+from vo_app.threads import configure_threads
 
-SIZES = ((1241, 376), (416, 128))
 CLIP = "kitti00_f000-150_gray"
+NETWORK_FRONTENDS = ("learned", "hybrid")
 
 
 def default_data_dir() -> Path:
@@ -36,74 +53,104 @@ def default_data_dir() -> Path:
     return Path(os.environ.get("MONOVO_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 
 
-def load_frames(data: Path, frames: int, size: tuple[int, int]) -> list:
-    resize = None if size == (1241, 376) else size
-    source = ImageFolderSource(data / CLIP, options=SourceOptions(max_frames=frames, resize=resize))
-    return list(tqdm(source, total=len(source), desc=f"decode {size[0]}x{size[1]}", unit="frame",
-                     file=sys.stderr, leave=False))
+def load_frames(data: Path, frames: int) -> tuple[list, float]:
+    """The clip's first ``frames`` frames and the decode time in ms per frame."""
+    source = ImageFolderSource(data / CLIP, options=SourceOptions(max_frames=frames))
+    start = time.perf_counter()
+    decoded = list(source)
+    return decoded, 1e3 * (time.perf_counter() - start) / len(decoded)
 
 
-def frames_per_second(name: str, frames: list, repeats: int) -> tuple[float, float, int]:
-    """(best, median) frames/s over ``repeats`` runs, and the tracking-lost count of the last."""
-    seconds, lost = [], 0
-    for r in range(repeats):
-        frontend = frontend_class(name)()
-        bar = tqdm(total=len(frames), desc=f"{name} pass {r + 1}/{repeats}", unit="frame", file=sys.stderr,
-                   leave=False)
+def parse_spec(text: str) -> tuple[str, dict]:
+    """``"hybrid:lk_levels=3,engine=onnx"`` → ``("hybrid", {"lk_levels": 3, "engine": "onnx"})``."""
+    name, _, rest = text.partition(":")
+    options = {}
+    for item in filter(None, rest.split(",")):
+        key, _, value = item.partition("=")
+        options[key] = yaml.safe_load(value)
+    return name, options
+
+
+def ate_m(result, frames: list) -> float:
+    gt = {f.index: f.T_world_cam for f in frames if f.T_world_cam is not None}
+    pairs = [(gt[s.index], s.T_world_cam) for s in result.steps if s.index in gt]
+    if len(pairs) < 3:
+        return float("nan")
+    p_gt, p_est = (np.stack(p)[:, :3, 3] for p in zip(*pairs))
+    a = fit_alignment(p_gt, p_est, "7dof")
+    aligned = a.scale * p_est @ a.rotation.T + a.translation
+    return float(np.sqrt(np.mean(np.sum((aligned - p_gt) ** 2, axis=1))))
+
+
+def time_floor(frames: list, repeats: int) -> float:
+    grays = [f.gray for f in frames]
+    K = frames[0].camera.K
+    seconds = []
+    for _ in range(repeats):
         start = time.perf_counter()
-        result = frontend.run(frames, progress=lambda step: bar.update(1))
+        naive_orb_odometry(grays, K)
         seconds.append(time.perf_counter() - start)
-        bar.close()
-        lost = len(result.tracking_lost_frames)
-    return len(frames) / min(seconds), len(frames) / float(np.median(seconds)), lost
+    return len(frames) / min(seconds)
 
 
-def availability(name: str, requested: bool) -> str | None:
-    """None when ``name`` can be benchmarked, else the reason it is not."""
-    try:
-        cls = frontend_class(name)
-        if not cls.online and not requested:
-            return "offline (whole-sequence reconstruction); name it in --frontends to time it"
-        cls()
-    except InputError as err:
-        return str(err)
-    except Exception as err:  # a front end that needs weights or a missing library
-        return f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"
-    return None
+def bench_frontend(name: str, options: dict, frames: list, repeats: int) -> dict:
+    cls = frontend_class(name)
+    seconds = []
+    for _ in range(repeats):
+        frontend = cls(**options)
+        start = time.perf_counter()
+        frontend.run(frames)
+        seconds.append(time.perf_counter() - start)
+    frontend = cls(**options)
+    with StageProfiler() as prof:
+        start = time.perf_counter()
+        result = frontend.run(frames)
+        profiled_s = time.perf_counter() - start
+    return {"fps": len(frames) / min(seconds), "fps_median": len(frames) / statistics.median(seconds),
+            "stages": prof.breakdown(profiled_s, len(frames)), "ate": ate_m(result, frames),
+            "lost": len(result.tracking_lost_frames)}
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=60, help="frames of KITTI 00 per pass (≤ 151)")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--frontends", nargs="*", default=None,
-                        help=f"registry names (default: every online one of {', '.join(FRONTENDS)})")
-    parser.add_argument("--data", type=Path, default=None, help="shared data folder (default ../shared/data)")
-    args = parser.parse_args(argv)
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--frames", type=int, default=151, help="frames of KITTI 00 (≤ 151)")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--frontends", nargs="+", default=None,
+                   help="registry names with optional :key=value overrides (default: every online front end)")
+    p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: the vo_app.threads rule)")
+    p.add_argument("--device", default=None, help="torch device for learned/hybrid (default: their config's)")
+    p.add_argument("--data", type=Path, default=None, help="shared data folder (default ../shared/data)")
+    args = p.parse_args(argv)
     data = args.data or default_data_dir()
     if not (data / CLIP).is_dir():
-        raise SystemExit(f"bench_frontends: {data / CLIP} not found; pass --data or set MONOVO_SHARED_DATA")
-    names = args.frontends or list(FRONTENDS)
-    unknown = [n for n in names if n not in FRONTENDS]
-    if unknown:
-        raise SystemExit(f"bench_frontends: unknown front end(s) {unknown}; choose from {list(FRONTENDS)}")
+        print(f"bench_frontends: {data / CLIP} not found; pass --data or set MONOVO_SHARED_DATA", file=sys.stderr)
+        return 2
+    threads = configure_threads(args.threads)
+    specs = args.frontends or [n for n in FRONTENDS if frontend_class(n).online]
 
-    clips = {size: load_frames(data, args.frames, size) for size in SIZES}
-    print(f"front ends on KITTI 00 frames 0-{args.frames - 1}, best (median) of {args.repeats} passes, "
-          f"{os.cpu_count()} CPU cores, OpenCV {cv2.__version__} with {cv2.getNumThreads()} threads")
-    header = "".join(f"{f'{w}x{h}':>26s}" for w, h in SIZES)
-    print(f"  {'front end':12s}{header}")
-    for name in names:
-        why = availability(name, requested=args.frontends is not None)
-        if why is not None:
-            print(f"  {name:12s}  unavailable: {why}")
+    frames, decode_ms = load_frames(data, args.frames)
+    w, h = frames[0].camera.width, frames[0].camera.height
+    floor_fps = time_floor(frames, args.repeats)
+    print(f"KITTI 00 frames 0-{len(frames) - 1} at {w}x{h}; {os.cpu_count()} cores, {threads} thread(s), "
+          f"OpenCV {cv2.__version__}; best (median) of {args.repeats} passes; ms/frame per stage from one "
+          f"profiled pass; ATE Sim(3) [m]")
+    print(f"decode (PNG, not in the front ends' time): {decode_ms:.1f} ms/frame")
+    print(f"  {'floor (naive ORB, f2f)':30s} {floor_fps:6.1f} fps          1.00x floor")
+    for spec in specs:
+        name, options = parse_spec(spec)
+        if args.device is not None and name in NETWORK_FRONTENDS:
+            options.setdefault("device", args.device)
+        try:
+            row = bench_frontend(name, options, frames, args.repeats)
+        except InputError as err:
+            print(f"  {spec:30s} unavailable: {err}")
             continue
-        cells = []
-        for size in SIZES:
-            best, median, lost = frames_per_second(name, clips[size], args.repeats)
-            cells.append(f"{best:7.1f} fps ({median:5.1f})" + (f" {lost:2d} lost" if lost else "        "))
-        print(f"  {name:12s}" + "".join(f"{c:>26s}" for c in cells))
+        stages = "  ".join(f"{s} {v:.1f}" for s, v in row["stages"].items())
+        print(f"  {spec:30s} {row['fps']:6.1f} fps ({row['fps_median']:5.1f})  {row['fps'] / floor_fps:4.2f}x floor"
+              f"  ATE {row['ate']:.3f}  lost {row['lost']}")
+        print(f"  {'':30s} ms/frame: {stages}", flush=True)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
