@@ -102,7 +102,7 @@ def _run_config(out: Path):
         data = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as err:
         raise InputError(f"cannot read {path} ({type(err).__name__})", "pass the run's --config") from None
-    return TrainConfig.from_dict(data, root=data.get("root", "."))
+    return TrainConfig.from_stored(data, root=data.get("root", "."))
 
 
 def _resume_command(args) -> str:

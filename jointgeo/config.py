@@ -100,6 +100,24 @@ class LossConfig:
     #: "unit" (|F_f/‖F_f‖ + F_b/‖F_b‖|) or "paper" (|F_f/‖F_f‖² + F_b/‖F_b‖²|); see losses.py.
     flow_consistency_form: str = "unit"
     num_scales: int = 4
+    #: L_c^df (losses.depth_flow_consistency_error): "paper" (px, as printed) or "relative"
+    #: (normalised by the two flows' magnitudes); ``detach``: the side that is a fixed target
+    #: ("none": both learn, the paper; "flow": FlowNet's flow is the target of depth and pose;
+    #: "rigid"). The default, relative + flow, is the fix of the joint stages' collapse (issue 13).
+    #: Why: |F_net − F_rig| in px is of degree 1 in the motion, so any disagreement is cut by
+    #: shrinking both flows — PoseNet's translation and FlowNet's flow together — and its per-pixel
+    #: gradient (1/px) is ~100x the photometric terms', so at λ = 1 it wins. Measured on the smoke
+    #: drive, the joint stage for 8 iterations from the v1 weights, λ_c^df = 1 at once (train-batch
+    #: mean |F_net| px / |F_rig| px / |t| of PoseNet, then validation flow EPE px / AbsRel; start
+    #: 1.80 / 1.95 / 0.0106, 1.78 / 0.253):
+    #:   λ_c^df = 0 (control)   1.82 / 2.45 / 0.0121   1.54 / 0.264
+    #:   paper, none            0.53 / 0.77 / 0.0058   2.98 / 0.322   (the collapse)
+    #:   relative, none         1.26 / 1.76 / 0.0083   2.29 / 0.235   (the flow still copies the rigid flow)
+    #:   paper, flow            1.85 / 1.32 / 0.0075   1.54 / 0.288
+    #:   relative, flow         1.85 / 1.59 / 0.0076   1.54 / 0.258   (the default)
+    #: The 208x64 runs of the CPU hour's data say the same (docs in the report of issue 13).
+    depth_flow_consistency_form: str = "relative"
+    depth_flow_consistency_detach: str = "flow"
     #: Apply M_o to the flow photometric term (the paper does). M_o keeps at most one direction per
     #: pixel (δ < 0.5); depth is shared by both directions, but each flow direction is free per
     #: pixel, so the direction M_o drops there is left unsupervised. Measured on the synthetic drive
@@ -154,6 +172,12 @@ class LossConfig:
     gt_rotation_weight: float = 10.0
 
     def __post_init__(self):
+        _require(self.depth_flow_consistency_form in ("paper", "relative"),
+                 f"loss.depth_flow_consistency_form {self.depth_flow_consistency_form!r} is unknown",
+                 "use 'paper' or 'relative'")
+        _require(self.depth_flow_consistency_detach in ("none", "flow", "rigid"),
+                 f"loss.depth_flow_consistency_detach {self.depth_flow_consistency_detach!r} is unknown",
+                 "use 'none', 'flow' or 'rigid'")
         _require(self.gt_scale in ("network", "metric"),
                  f"loss.gt_scale {self.gt_scale!r} is unknown", "use 'network' or 'metric'")
         _require(self.gt_depth_form in ("silog", "inv_l1"),
@@ -380,6 +404,22 @@ class TrainConfig:
         data.pop("base", None)
         data.setdefault("root", str(root))
         return _build(cls, data, "config")
+
+    @classmethod
+    def from_stored(cls, data: Mapping[str, Any], root: str | Path = ".") -> "TrainConfig":
+        """A config stored by a run (a checkpoint's, a run folder's ``config.yaml``): a key added
+        since takes its default, except where the default changed the method — a run stored before
+        ``loss.depth_flow_consistency_form`` existed trained the paper's L_c^df, and resumes so."""
+        data = copy.deepcopy(dict(data))
+        loss = dict(data.get("loss") or {})
+        for key, before in _LEGACY_LOSS.items():
+            loss.setdefault(key, before)
+        data["loss"] = loss
+        return cls.from_dict(data, root)
+
+
+#: Loss keys whose default changed the method when they were added: their value before.
+_LEGACY_LOSS = {"depth_flow_consistency_form": "paper", "depth_flow_consistency_detach": "none"}
 
 
 def load_train_config(path: str | Path) -> TrainConfig:

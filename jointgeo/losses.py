@@ -84,9 +84,32 @@ def depth_consistency_error(depth_sampled: torch.Tensor, depth_projected: torch.
     return (depth_sampled - depth_projected).abs() / (depth_sampled + depth_projected).clamp_min(1e-6)
 
 
-def depth_flow_consistency_error(flow_net: torch.Tensor, flow_rigid: torch.Tensor) -> torch.Tensor:
-    """``L_c^df = |p^f_{t+1} − p^dp_{t+1}| = |F_net − F_rig|`` (L1 over u, v), ``B×1×H×W`` px (DF-Net)."""
-    return (flow_net - flow_rigid).abs().sum(1, keepdim=True)
+def depth_flow_consistency_error(flow_net: torch.Tensor, flow_rigid: torch.Tensor, form: str = "paper",
+                                 detach: str = "none", eps: float = 0.5) -> torch.Tensor:
+    """``L_c^df = |p^f_{t+1} − p^dp_{t+1}| = |F_net − F_rig|`` (L1 over u, v), ``B×1×H×W`` (DF-Net).
+
+    * ``form="paper"``: in px, as printed. It is homogeneous of degree 1 in the motion: scaling
+      both flows by ``c`` scales it by ``c``, so any disagreement is reduced by shrinking *both*
+      (PoseNet's translation and FlowNet's flow towards zero) — zero motion satisfies it exactly.
+    * ``form="relative"``: ``|F_net − F_rig| / (‖F_net‖₁ + ‖F_rig‖₁ + eps)`` (``eps`` px), the
+      normalisation of SC-SfMLearner's depth consistency ``L_c^d``: of degree 0, the same for a slow
+      and a fast camera, so shrinking the motion no longer pays (in [0, 1]).
+
+    ``detach``: ``"flow"`` makes FlowNet's flow a fixed target for the rigid flow (only depth and
+    pose learn from the term), ``"rigid"`` the reverse, ``"none"`` (the paper) both learn.
+    """
+    if detach == "flow":
+        flow_net = flow_net.detach()
+    elif detach == "rigid":
+        flow_rigid = flow_rigid.detach()
+    elif detach != "none":
+        raise ValueError(f"unknown depth-flow consistency detach {detach!r} (use none, flow or rigid)")
+    diff = (flow_net - flow_rigid).abs().sum(1, keepdim=True)
+    if form == "paper":
+        return diff
+    if form == "relative":
+        return diff / (flow_net.abs().sum(1, keepdim=True) + flow_rigid.abs().sum(1, keepdim=True) + eps)
+    raise ValueError(f"unknown depth-flow consistency form {form!r} (use 'paper' or 'relative')")
 
 
 def flow_direction_consistency_error(flow_fwd: torch.Tensor, flow_bwd: torch.Tensor,
@@ -316,7 +339,8 @@ def total_loss(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], K: torch
             fc = flow_direction_consistency_error(flows["fwd"], flows["bwd"], config.flow_consistency_form)
             terms_s["flow_consistency"] = masked_mean(fc, static["bwd"] * static["fwd"])
         if computed["depth_flow_consistency"]:
-            dfc = {d: depth_flow_consistency_error(flows[d], rigid[d]) for d in ("bwd", "fwd")}
+            dfc = {d: depth_flow_consistency_error(flows[d], rigid[d], config.depth_flow_consistency_form,
+                                                   config.depth_flow_consistency_detach) for d in ("bwd", "fwd")}
             terms_s["depth_flow_consistency"] = both(dfc, m_cross)
         if computed["smooth_depth"]:
             terms_s["smooth_depth"] = smoothness_loss(_disparity_normalised(depth_t), tgt,
@@ -360,6 +384,10 @@ def total_loss(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], K: torch
             stats.update({f"keep_{k}": float(v.mean()) for k, v in
                           (("depth", torch.cat(list(m_depth.values()))), ("flow", torch.cat(list(m_flow.values())))) })
             stats["static"] = float(torch.cat(list(static.values())).mean())
+            # What a collapse to zero motion drives to zero (px of the finest scale, m of PoseNet's scale):
+            stats["flow_px"] = float(torch.cat([flows["bwd"], flows["fwd"]], 1).detach().norm(dim=1).mean()) / 2 ** 0.5
+            stats["rigid_px"] = float(torch.cat([rigid["bwd"], rigid["fwd"]], 1).detach().norm(dim=1).mean()) / 2 ** 0.5
+            stats["pose_t"] = float(torch.cat([pred.pose_bwd[:, :3, 3], pred.pose_fwd[:, :3, 3]]).detach().norm(dim=1).mean())
 
     terms = {name: value / n_scales for name, value in sums.items()}
     total = scaled_total / n_scales

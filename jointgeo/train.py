@@ -212,7 +212,7 @@ class Trainer:
                                  "run without --resume to start, or pass the folder of the killed run")
             ckpt = load_checkpoint(ckpt_path)
             # Through from_dict, a key added since the run started takes its default on both sides.
-            stored = TrainConfig.from_dict(ckpt["config"]).to_dict()
+            stored = TrainConfig.from_stored(ckpt["config"]).to_dict()
             if _comparable(stored) != _comparable(config.to_dict()):
                 raise InputError(f"--resume: the config differs from the one {ckpt_path} was trained with",
                                  "pass the same --config, or start a new run in another --out folder")

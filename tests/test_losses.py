@@ -258,7 +258,7 @@ GRADIENT_REACH = {  # term → networks its gradient must reach (and no others)
     "photometric_flow": {"flow"},
     "depth_consistency": {"depth", "pose"},
     "flow_consistency": {"flow"},
-    "depth_flow_consistency": {"depth", "pose", "flow"},
+    "depth_flow_consistency": {"depth", "pose"},  # the default: FlowNet's flow is its fixed target
     "smooth_depth": {"depth"},
     "smooth_flow": {"flow"},
     "epipolar": {"pose"},
@@ -280,6 +280,37 @@ def test_each_term_sends_gradient_to_the_right_networks(small_setup, term):
                if any(p.grad is not None and float(p.grad.abs().sum()) > 0
                       for p in getattr(model, name).parameters())}
     assert reached == GRADIENT_REACH[term]
+
+
+@pytest.mark.parametrize("detach, reach", [("none", {"depth", "pose", "flow"}), ("rigid", {"flow"}),
+                                           ("flow", {"depth", "pose"})])
+def test_depth_flow_consistency_detach_switch_picks_who_learns(small_setup, detach, reach):
+    t, model = small_setup
+    model.zero_grad(set_to_none=True)
+    pred = model(torch.stack(t.images, 1))
+    weights = LossWeights(**{name: (1.0 if name == "depth_flow_consistency" else 0.0) for name in TERM_NAMES})
+    out = total_loss(t.images, t.K, pred, LossConfig(depth_flow_consistency_detach=detach), weights)
+    out.total.backward()
+    reached = {name for name in ("depth", "pose", "flow")
+               if any(p.grad is not None and float(p.grad.abs().sum()) > 0 for p in getattr(model, name).parameters())}
+    assert reached == reach
+
+
+def test_paper_depth_flow_consistency_pays_for_shrinking_the_motion_and_the_relative_one_does_not(truth):
+    """The collapse of the joint stages (config.py): |F_net − F_rig| in px is of degree 1 in the
+    motion — shrinking both flows by c shrinks it by c, so zero motion wins — while the relative
+    form is of degree 0 (up to its eps) and is the same for a slow and a fast camera."""
+    mask = static_visible(truth)
+    rigid = rigid_flow(truth.depth[1] * 1.2, truth.K, truth.pose_fwd)  # a depth 20 % off: they disagree
+    flow = truth.flow_fwd
+
+    def loss(form, c):
+        return float(masked_mean(depth_flow_consistency_error(c * flow, c * rigid, form, eps=1e-6), mask))
+
+    assert loss("paper", 0.25) == pytest.approx(0.25 * loss("paper", 1.0), rel=1e-4)
+    assert loss("relative", 0.25) == pytest.approx(loss("relative", 1.0), rel=1e-3)
+    assert 0.0 < loss("relative", 1.0) < 1.0
+    assert LossConfig().depth_flow_consistency_form == "relative" and LossConfig().depth_flow_consistency_detach == "flow"
 
 
 def test_depth_terms_take_their_occlusion_mask_from_the_flow_errors(truth):

@@ -561,3 +561,60 @@ def _tiny_yaml(tmp_path) -> Path:
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(tiny_config().to_dict(), sort_keys=False))
     return path
+
+
+# --- issue 13: the joint stages' collapse, and the v1 weights -----------------------------------
+
+def _joint_from_v1(tmp_path, name, **loss) -> list[dict]:
+    """The smoke drive's joint stage for 8 iterations from the shipped v1 weights (a stage-1
+    checkpoint), λ_c^df = 1 at once; the train lines."""
+    from vo_app.frontends.network_runner import DEFAULT_WEIGHTS
+
+    cfg = deep_merge(load_train_config("smoke").to_dict(), {
+        "optim": {"depth_frozen_iterations": 0, "weight_ramp_iterations": 0}, "loss": loss,
+        "log": {"previews": False, "keep_stage_checkpoints": False}})
+    cfg["stages"] = [{"name": "independent", "iterations": 1, "loss": {"dynamic_mask": False}},
+                     {"name": "joint", "iterations": 8, "loss": {"weights": PAPER_LAMBDAS[1]}}]
+    out = tmp_path / name
+    Trainer(TrainConfig.from_dict(cfg), out, progress=False, init=DEFAULT_WEIGHTS, first_stage="joint").run()
+    return [r for r in read_metrics(out) if r["kind"] == "train"]
+
+
+@pytest.mark.slow
+def test_fixed_joint_stage_keeps_the_motion_that_the_papers_setting_collapses(tmp_path):
+    """Measured (jointgeo/config.py): the paper's L_c^df drags FlowNet's flow from 1.80 to 0.53 px and
+    PoseNet's translation from 0.0106 to 0.0058 in 8 iterations; relative + flow-as-target keeps the
+    flow (1.85 px) and most of the translation (0.0076; 0.0121 without the term) and lowers its loss."""
+    paper = _joint_from_v1(tmp_path, "paper", depth_flow_consistency_form="paper", depth_flow_consistency_detach="none")
+    fixed = _joint_from_v1(tmp_path, "fixed")  # the defaults
+    for name, run in (("paper", paper), ("fixed", fixed)):
+        print(name, [(round(r["mask_flow_px"], 2), round(r["mask_rigid_px"], 2), round(r["mask_pose_t"], 4)) for r in run])
+    assert paper[-1]["mask_flow_px"] < 0.5 * paper[0]["mask_flow_px"]  # the collapse
+    assert fixed[-1]["mask_flow_px"] > 0.8 * fixed[0]["mask_flow_px"]
+    assert fixed[-1]["mask_rigid_px"] > 0.6 * fixed[0]["mask_rigid_px"]
+    assert fixed[-1]["mask_pose_t"] > 0.6 * fixed[0]["mask_pose_t"]
+    totals = [r["total"] for r in fixed]
+    assert np.mean(totals[-3:]) < np.mean(totals[:3])
+
+
+def test_v1_weights_load_and_fine_tune_with_the_keys_added_since(tmp_path):
+    """v1 (vo_app/weights/default.pt) was stored before the warm start and the L_c^df switch: its
+    networks load, its stored config reads with the paper's L_c^df (what it was trained with), and
+    it initialises a run of this version."""
+    from jointgeo.config import TrainConfig as TC
+    from vo_app.frontends.network_runner import DEFAULT_WEIGHTS
+
+    if not DEFAULT_WEIGHTS.is_file():
+        pytest.skip("no shipped weights in this checkout")
+    depth, pose, flow, meta = load_networks(DEFAULT_WEIGHTS)
+    assert meta["architecture"]["input_size"] == [208, 64]
+    stored = load_checkpoint(DEFAULT_WEIGHTS)["config"]
+    assert "depth_flow_consistency_form" not in stored["loss"]
+    old = TC.from_stored(stored)
+    assert old.loss.depth_flow_consistency_form == "paper" and old.loss.depth_flow_consistency_detach == "none"
+    assert not any(s.supervised for s in old.stages)
+    cfg = deep_merge(tiny_config().to_dict(), {"model": {"preset": "lite"}})
+    trainer = Trainer(TC.from_dict(cfg), tmp_path / "v1", progress=False, init=DEFAULT_WEIGHTS, first_stage="joint")
+    assert trainer.init_info["iteration"] == meta["iteration"]
+    for a, b in zip(trainer.model.depth.state_dict().values(), depth.state_dict().values()):
+        assert torch.equal(a, b)

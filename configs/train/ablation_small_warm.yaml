@@ -9,8 +9,8 @@ optim:
 stages:
   - name: warm_start
     supervised: true
-    iterations: 300
+    iterations: 100
     optim: {lr: 5.0e-4}
   - name: independent
-    iterations: 400
+    iterations: 100
     loss: {dynamic_mask: false, weights: [1.0, 1.0, 0.1, 0.01, 0.0, 10.0, 0.5, 0.0]}

@@ -48,6 +48,11 @@ loss:
   dynamic_alpha2: 0.5
   flow_consistency_form: unit   # unit | paper (see jointgeo/losses.py)
   num_scales: 4
+  # L_c^df: relative (normalised by the flows' magnitudes) | paper (px, as printed), and the side
+  # that is a fixed target: flow | none (the paper) | rigid. relative + flow fixes the collapse of
+  # the joint stages to zero motion at λ_c^df = 1 (measured, jointgeo/config.py).
+  depth_flow_consistency_form: relative
+  depth_flow_consistency_detach: flow
   # Ablation switches (the paper's contributions 2-4):
   dynamic_mask: true
   flow_direction_consistency: true
