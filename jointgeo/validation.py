@@ -38,7 +38,7 @@ from .data import FrameStore, open_sources
 from .geometry.so3 import invert_pose
 
 __all__ = ["ValidationSet", "validate", "log_log_slope", "scale_invariant_log_error", "triangulated_depth",
-           "rotation_error_deg", "translation_cosine", "real_sequence_scores", "lidar_frames", "lidar_scores",
+           "rotation_error_deg", "translation_cosine", "sequence_references", "real_sequence_scores", "lidar_frames", "lidar_scores",
            "kitti_flow_scores", "load_kitti03_held_back", "real_scores", "REAL_SETS", "HELD_BACK_FRAMES"]
 
 
@@ -236,9 +236,26 @@ def translation_cosine(t_pred: np.ndarray, t_gt: np.ndarray) -> float:
     return float(t_pred @ t_gt / max(np.linalg.norm(t_pred) * np.linalg.norm(t_gt), 1e-12))
 
 
+def sequence_references(frames: list[np.ndarray], poses: np.ndarray, K: np.ndarray, gap: int = 3,
+                        max_points: int = 800) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """``(k, pixels N×2, depths N)`` of every frame ``k`` with at least 20 points triangulated against
+    ``k + gap`` from the GT poses (:func:`triangulated_depth`, depths in (1e-3, 80) m): the depth
+    reference of :func:`real_sequence_scores`, computed once for all the networks scored on it."""
+    grays = [f if f.ndim == 2 else cv2.cvtColor(f, cv2.COLOR_BGR2GRAY) for f in frames]
+    refs = []
+    for k in range(len(frames) - gap):
+        pix, z = triangulated_depth(grays[k], grays[k + gap], K, np.linalg.inv(poses[k]) @ poses[k + gap],
+                                    max_points=max_points)
+        keep = (z > 1e-3) & (z < 80.0)
+        if keep.sum() >= 20:
+            refs.append((k, pix[keep], z[keep]))
+    return refs
+
+
 @torch.no_grad()
 def real_sequence_scores(depth_net, pose_net, frames: list[np.ndarray], poses: np.ndarray, K: np.ndarray,
-                         size: tuple[int, int], device="cpu", gap: int = 3, max_points: int = 800) -> dict:
+                         size: tuple[int, int], device="cpu", gap: int = 3, max_points: int = 800,
+                         references: list | None = None) -> dict:
     """Depth and pose scores of held-back real frames with GT poses (no GT depth).
 
     Args:
@@ -258,17 +275,13 @@ def real_sequence_scores(depth_net, pose_net, frames: list[np.ndarray], poses: n
         n.eval()
     slopes, sis, n_points, rot, cos = [], [], 0, [], []
     try:
-        grays = [f if f.ndim == 2 else cv2.cvtColor(f, cv2.COLOR_BGR2GRAY) for f in frames]
-        for k in range(len(frames) - gap):
-            T_a_b = np.linalg.inv(poses[k]) @ poses[k + gap]
-            pix, z = triangulated_depth(grays[k], grays[k + gap], K, T_a_b, max_points=max_points)
-            keep = (z > 1e-3) & (z < 80.0)
-            if keep.sum() < 20:
-                continue
-            pred = _sample(_depth_full(depth_net, frames[k], size, device), pix[keep])
-            slopes.append(log_log_slope(pred, z[keep]))
-            sis.append(scale_invariant_log_error(pred, z[keep]))
-            n_points += int(keep.sum())
+        if references is None:
+            references = sequence_references(frames, poses, K, gap, max_points)
+        for k, pix, z in references:
+            pred = _sample(_depth_full(depth_net, frames[k], size, device), pix)
+            slopes.append(log_log_slope(pred, z))
+            sis.append(scale_invariant_log_error(pred, z))
+            n_points += len(z)
         for k in range(1, len(frames) - 1):
             x = [_net_input(frames[k + d], size).to(device) for d in (-1, 0, 1)]
             _, T_fwd = pose_net(*x)
@@ -350,18 +363,25 @@ def load_kitti03_held_back(data_root: str | Path, frames: int = HELD_BACK_FRAMES
     return [f.image for f in items], np.stack([f.T_world_cam for f in items]), np.asarray(src.camera.K, dtype=np.float64)
 
 
-def real_scores(checkpoint: str | Path, data_root: str | Path, device="cpu", frames: int = HELD_BACK_FRAMES) -> dict:
-    """Every real-frame score of a checkpoint (vo-train's, a stage file, or the shipped float16 export)."""
+def real_scores(checkpoint: str | Path, data_root: str | Path, device="cpu", frames: int = HELD_BACK_FRAMES,
+                cache: dict | None = None) -> dict:
+    """Every real-frame score of a checkpoint (vo-train's, a stage file, or the shipped float16 export).
+    ``cache``: a dict kept between calls, so the frames and their triangulated references are read once."""
     from eval.flow_io import read_kitti_flow_png
 
     from .checkpoint import load_networks
 
     depth, pose, _flow, meta = load_networks(checkpoint, device)
     size = tuple(meta["architecture"]["input_size"])
-    images, poses, K = load_kitti03_held_back(data_root, frames)
+    cache = {} if cache is None else cache
+    if "kitti03" not in cache:
+        images, poses, K = load_kitti03_held_back(data_root, frames)
+        cache["kitti03"] = (images, poses, K, sequence_references(images, poses, K))
+        cache["lidar"] = lidar_frames(Path(data_root) / REAL_SETS["lidar"])
+    images, poses, K, refs = cache["kitti03"]
     out = {"checkpoint": str(checkpoint), "input_size": list(size),
-           "kitti03_held_back": real_sequence_scores(depth, pose, images, poses, K, size, device),
-           "lidar": lidar_scores(depth, lidar_frames(Path(data_root) / REAL_SETS["lidar"]), size, device)}
+           "kitti03_held_back": real_sequence_scores(depth, pose, images, poses, K, size, device, references=refs),
+           "lidar": lidar_scores(depth, cache["lidar"], size, device)}
     flow_dir = Path(data_root) / REAL_SETS["kitti2015_flow"]
     gt, valid = read_kitti_flow_png(flow_dir / "flow_gt.png")
     est, _ = read_kitti_flow_png(flow_dir / "flow_est.png")
@@ -385,7 +405,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     torch.set_num_threads(max(args.threads, 1))
     try:
-        results = [real_scores(c, args.data_root, frames=args.frames) for c in args.checkpoint]
+        cache: dict = {}
+        results = [real_scores(c, args.data_root, frames=args.frames, cache=cache) for c in args.checkpoint]
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return InputError.exit_code

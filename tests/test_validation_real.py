@@ -133,3 +133,22 @@ def test_kitti2015_flow_metric_reproduces_the_devkit_on_the_sample(shared_data):
     assert s["flow_pixels"] == 111326
     perfect = kitti_flow_scores(gt, gt, valid)
     assert perfect["flow_epe"] == 0.0 and perfect["flow_fl_all"] == 0.0
+
+
+@pytest.mark.slow
+def test_real_scores_of_the_v1_weights_on_the_held_back_frames(shared_data, tmp_path):
+    """End to end on the real data (~1 min): the shipped v1 weights measured here (Theil-Sen slope
+    0.2-0.3 on KITTI 03's last 100 frames: a flattened depth; LiDAR AbsRel 0.24; rotation error 0.66°,
+    translation cos 0.99)."""
+    from jointgeo.validation import main
+    from vo_app.frontends.network_runner import DEFAULT_WEIGHTS
+
+    out = tmp_path / "real.json"
+    assert main(["--checkpoint", str(DEFAULT_WEIGHTS), "--data-root", str(shared_data), "--json", str(out)]) == 0
+    import json
+    r = json.loads(out.read_text())[0]
+    seq, lidar = r["kitti03_held_back"], r["lidar"]
+    assert seq["depth_frames"] > 80 and seq["pose_pairs"] == 98 and lidar["lidar_frames"] == 3
+    assert 0.0 < seq["depth_slope"] < 1.0 and lidar["lidar_abs_rel"] < 0.5
+    assert seq["pose_t_cos"] > 0.9 and seq["pose_rot_err_deg"] < 2.0
+    assert r["kitti2015_flow"]["devkit_estimate"]["flow_fl_all"] == pytest.approx(20.6879, abs=1e-3)
