@@ -147,8 +147,12 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
     for i, s in enumerate(stages):
         status = "done" if i < done_index else ("stopped here" if i == done_index else "not run")
         weights = (s.get("loss") or {}).get("weights")
-        lines.append(f"  - stage {i + 1} `{s.get('name')}`: {s.get('iterations')} iterations ({status}); "
-                     f"λ = {weights}")
+        what = ("supervised warm start on the synthetic world's depth, flow and pose"
+                if s.get("supervised") else f"λ = {weights}")
+        lines.append(f"  - stage {i + 1} `{s.get('name')}`: {s.get('iterations')} iterations ({status}); {what}")
+    loss = cfg.get("loss") or {}
+    lines.append(f"- Depth-flow consistency L_c^df: form `{loss.get('depth_flow_consistency_form', 'paper')}`, "
+                 f"fixed target `{loss.get('depth_flow_consistency_detach', 'none')}` (jointgeo/config.py)")
     optim = cfg.get("optim") or {}
     lines += [f"- Optimiser: Adam lr {optim.get('lr')}, batch {optim.get('batch_size')}, "
               f"DepthNet held for the first {optim.get('depth_frozen_iterations', 0)} iterations",
