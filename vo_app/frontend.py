@@ -17,6 +17,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from .frame import Frame
+from .prefetch import prefetched
 
 
 @dataclass
@@ -140,6 +141,8 @@ class FrontEnd(ABC):
     name: str = "frontend"
     #: Online front ends produce one pose per frame as it arrives.
     online: bool = True
+    #: Frames :meth:`run` reads ahead in a background thread (decode overlaps the work; 0: none).
+    prefetch: int = 2
 
     @abstractmethod
     def reset(self) -> None:
@@ -154,7 +157,7 @@ class FrontEnd(ABC):
         steps: list[StepResult] = []
         indices: list[int] = []
         t0 = time.perf_counter()
-        for frame in frames:
+        for frame in prefetched(frames, self.prefetch):
             indices.append(frame.index)
             res = self.step(frame)
             steps.append(res)
