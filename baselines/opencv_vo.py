@@ -56,7 +56,7 @@ import numpy as np
 from vo_app.errors import InputError
 from vo_app.presets import load_preset_config
 from vo_app.frame import Frame
-from vo_app.frontend import FrontEnd, RelativePoseMeasurement, StepResult
+from vo_app.frontend import FrontEnd, RelativePoseMeasurement, StepResult, TrackObservations
 from vo_app.pose import relative_pose
 
 from .two_view import (RANSAC_METHODS, depth_scale_ratio, derotated_parallax, estimate_relative_pose, median_flow_px,
@@ -367,6 +367,17 @@ def track_klt(gray_ref: np.ndarray, gray_cur: np.ndarray, pts_ref: np.ndarray, *
     return p1.astype(np.float32), ok
 
 
+def keyframe_observations(feats: Features, K: np.ndarray, struct_ids: np.ndarray,
+                          struct_depth: np.ndarray) -> TrackObservations:
+    """A keyframe's tracks for the back end: every feature it keeps (N×2 pixels, their track ids) and,
+    where the keyframe triangulated the point from its own step, its depth (trajectory units, NaN elsewhere)."""
+    depths = np.full(len(feats), np.nan)
+    if len(struct_ids):
+        _, a, b = np.intersect1d(feats.ids, struct_ids, assume_unique=True, return_indices=True)
+        depths[a] = np.asarray(struct_depth, np.float64)[b]
+    return TrackObservations(feats.ids.copy(), feats.pts.astype(np.float64), K, depths)
+
+
 # ------------------------------------------------------------------------------------------------
 # The shared keyframe pipeline
 # ------------------------------------------------------------------------------------------------
@@ -385,6 +396,10 @@ class MonoVOFrontEnd(FrontEnd):
     base_name = "monovo"
     #: What ``len(features)`` counts, for messages.
     feature_noun = "features"
+    #: True when ``Features.ids`` name one scene point for the whole run (KLT tracks): only then are
+    #: a keyframe's features reported as ``StepResult.observations`` for a bundle-adjustment back end
+    #: (ORB's ids are per-frame keypoint indices, equal ids in two keyframes are not one point).
+    persistent_track_ids = False
 
     def __init__(self, config: Any = None, gt_scale: bool = False, **overrides):
         self.config = load_config(self.config_class, config, preset_for=self.base_name, **overrides)
@@ -427,6 +442,8 @@ class MonoVOFrontEnd(FrontEnd):
         self._last_good: tuple[np.ndarray, np.ndarray] | None = None
         self._poses: list[np.ndarray] = []
         self._n_lost = 0
+        #: The newest keyframe's observations, handed out with its StepResult by :meth:`_finish`.
+        self._pending_observations: TrackObservations | None = None
 
     # --- the step ----------------------------------------------------------------------------
     def step(self, frame: Frame) -> StepResult:
@@ -595,6 +612,9 @@ class MonoVOFrontEnd(FrontEnd):
                              np.asarray(struct_pts, np.float64).reshape(-1, 2), np.asarray(struct_depth, np.float64),
                              speed, frame.T_world_cam)
         self._last_good = (feats.ids, feats.pts)
+        if self.persistent_track_ids:
+            self._pending_observations = keyframe_observations(feats, frame.camera.K, self._kf.struct_ids,
+                                                               self._kf.struct_depth)
 
     def _lost(self, frame: Frame, feats: Features, T: np.ndarray | None, reason: str, diag: dict,
               t0: float, allow_reanchor: bool = True) -> StepResult:
@@ -624,8 +644,10 @@ class MonoVOFrontEnd(FrontEnd):
         self._poses = (self._poses + [T])[-2:]
         if self.gt_scale:
             diag["scale_source"] = "ground_truth"
+        keyframe = bool(diag.get("keyframe"))
+        observations, self._pending_observations = (self._pending_observations if keyframe else None), None
         diag["time_s"] = time.perf_counter() - t0
-        return StepResult(frame.index, frame.timestamp, T, measurements, lost, diag)
+        return StepResult(frame.index, frame.timestamp, T, measurements, lost, diag, keyframe, observations)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -700,6 +722,8 @@ class KltFrontEnd(MonoVOFrontEnd):
     config_class = KltConfig
     base_name = "klt"
     feature_noun = "tracked features"
+    #: A track keeps its id while Lucas-Kanade follows it; a re-detected corner gets a new one.
+    persistent_track_ids = True
 
     def reset(self) -> None:
         super().reset()
