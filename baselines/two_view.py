@@ -307,28 +307,29 @@ def fit_ground_plane(X: np.ndarray, *, down: np.ndarray = np.array([0.0, 1.0, 0.
         return None
     rng = np.random.default_rng(seed)
     cos_max = np.cos(np.radians(max_tilt_deg))
-    best, best_count = None, 0
-    for _ in range(iterations):
-        a, b, c = X[rng.choice(len(X), 3, replace=False)]
-        n = np.cross(b - a, c - a)
-        norm = np.linalg.norm(n)
-        if norm < 1e-12:
-            continue
-        n /= norm
-        if n @ down < 0:
-            n = -n
-        h = float(n @ a)
-        if n @ down < cos_max or h <= 0:
-            continue
-        count = int((np.abs(X @ n - h) < threshold_rel * h).sum())
-        if count > best_count:
-            best, best_count = (n, h), count
-    if best is None or best_count < min_inliers:
+    # The hypotheses are drawn one by one (the same random stream as ever, so the same planes), then
+    # scored all at once: the per-hypothesis Python loop cost ~10 ms per hybrid keyframe.
+    a, b, c = (X[i] for i in np.array([rng.choice(len(X), 3, replace=False) for _ in range(iterations)]).T)
+    normals = np.cross(b - a, c - a)
+    norms = np.linalg.norm(normals, axis=1)
+    valid = norms >= 1e-12
+    normals = normals / np.where(valid, norms, 1.0)[:, None]
+    normals *= np.where(normals @ down < 0, -1.0, 1.0)[:, None]
+    heights = np.einsum("ij,ij->i", normals, a)
+    valid &= (normals @ down >= cos_max) & (heights > 0)
+    if not valid.any():
+        return None
+    counts = np.where(valid, (np.abs(X @ normals.T - heights) < threshold_rel * heights).sum(axis=0), -1)
+    k = int(np.argmax(counts))  # the first best, as the sequential search kept it
+    best, best_count = (normals[k], float(heights[k])), int(counts[k])
+    if best_count < min_inliers:
         return None
     n, h = best
     inl = np.abs(X @ n - h) < threshold_rel * h
     centre = X[inl].mean(axis=0)
-    _, _, vt = np.linalg.svd(X[inl] - centre)
+    # Reduced SVD: the full one builds an N×N U, which was 98 % of this function's time (90 ms at
+    # 300 points on a loaded 2-core machine, 2 ms reduced; the plane is the same).
+    _, _, vt = np.linalg.svd(X[inl] - centre, full_matrices=False)
     n = vt[-1] if vt[-1] @ down >= 0 else -vt[-1]
     h = float(n @ centre)
     if h <= 0 or n @ down < cos_max:
