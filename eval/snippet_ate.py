@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SnippetATE", "window_ate", "snippet_ate", "snippet_ate_from_windows", "window_starts"]
+__all__ = ["SnippetATE", "window_ate", "window_ates", "snippet_ate", "snippet_ate_from_windows", "window_starts"]
 
 
 @dataclass(frozen=True)
@@ -46,6 +46,17 @@ def window_ate(gt_window: np.ndarray, est_window: np.ndarray) -> float:
     # A window the estimate did not move in gets s = 0 (ATE = ‖p_gt‖/N), not a division by zero.
     s = float(np.sum(p_gt * p_est)) / den if den > 0.0 else 0.0
     return float(np.sqrt(np.sum((p_gt - s * p_est) ** 2)) / len(p_gt))
+
+
+def window_ates(gt_windows: np.ndarray, est_windows: np.ndarray) -> np.ndarray:
+    """(W,) :func:`window_ate` of W windows, W×N×4×4 each, in one batch."""
+    def rebased(w):
+        return (np.linalg.inv(w[:, :1]) @ w)[..., :3, 3]  # W×N×3
+
+    p_gt, p_est = rebased(gt_windows), rebased(est_windows)
+    den = np.sum(p_est * p_est, axis=(1, 2))
+    s = np.divide(np.sum(p_gt * p_est, axis=(1, 2)), den, out=np.zeros_like(den), where=den > 0.0)
+    return np.sqrt(np.sum((p_gt - s[:, None, None] * p_est) ** 2, axis=(1, 2))) / p_gt.shape[1]
 
 
 def window_starts(frame_index: np.ndarray, n: int) -> np.ndarray:
@@ -77,7 +88,10 @@ def snippet_ate(gt_poses: np.ndarray, est_poses: np.ndarray, n: int,
     gt = np.asarray(gt_poses, dtype=np.float64)
     est = np.asarray(est_poses, dtype=np.float64)
     starts = window_starts(np.arange(len(gt)) if frame_index is None else frame_index, n)
-    return _summary([window_ate(gt[k:k + n], est[k:k + n]) for k in starts], n)
+    if len(starts) == 0:
+        return None
+    rows = starts[:, None] + np.arange(n)[None]  # W×n, all windows at once (1591 frames: 0.29 s one by one)
+    return _summary(list(window_ates(gt[rows], est[rows])), n)
 
 
 def snippet_ate_from_windows(gt_windows: np.ndarray, est_windows: np.ndarray) -> SnippetATE | None:
@@ -90,4 +104,4 @@ def snippet_ate_from_windows(gt_windows: np.ndarray, est_windows: np.ndarray) ->
         raise ValueError(f"windows must be W×N×4×4 of one shape, got {gt_w.shape} and {est_w.shape}")
     if len(gt_w) == 0:
         return None
-    return _summary([window_ate(g, e) for g, e in zip(gt_w, est_w)], gt_w.shape[1])
+    return _summary(list(window_ates(gt_w, est_w)), gt_w.shape[1])

@@ -13,7 +13,7 @@ headline; here pairs are consecutive *frame indices* (a pair across a missing fr
 a gap never counts as one large step) and the headline is the mean; inverses are general
 (``np.linalg.inv``, as kitti-odom-eval) rather than evo's rigid ``se3_inverse``, which on the
 non-orthonormal rotations of real files moves ``‖E_t‖`` by up to ~3e-7 relative. The rotation angle is the norm
-of the rotation vector of the SVD-projected rotation (:func:`vo_app.pose.rotation_angle_deg`) rather
+of the rotation vector of the SVD-projected rotation (:func:`vo_app.pose.rotation_angles_deg`) rather
 than evo's ``so3_log`` (which raises on the slightly non-orthonormal rotations of real files) or
 kitti-odom-eval's ``arccos`` of the trace (which loses precision for small angles); for proper
 rotations the three agree.
@@ -27,7 +27,7 @@ import numpy as np
 from evo.core import metrics
 from evo.core.trajectory import PosePath3D
 
-from vo_app.pose import rotation_angle_deg
+from vo_app.pose import rotation_angles_deg
 
 __all__ = ["RPEResult", "ate_rmse", "consecutive_pairs", "rpe"]
 
@@ -72,5 +72,5 @@ def rpe(gt_poses: np.ndarray, est_poses: np.ndarray, frame_index: np.ndarray | N
     i, j = pairs[:, 0], pairs[:, 1]
     E = np.linalg.inv(np.linalg.inv(gt[i]) @ gt[j]) @ (np.linalg.inv(est[i]) @ est[j])
     trans = np.linalg.norm(E[:, :3, 3], axis=1)
-    rot = np.array([rotation_angle_deg(e[:3, :3]) for e in E])
+    rot = rotation_angles_deg(E[:, :3, :3])
     return RPEResult(float(np.mean(trans)), float(np.mean(rot)), len(pairs))

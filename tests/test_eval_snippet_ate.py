@@ -79,3 +79,17 @@ def test_per_window_predictions_equal_trajectory_windows():
     assert a.mean == pytest.approx(b.mean, rel=1e-12) and a.std == pytest.approx(b.std, rel=1e-10)
     with pytest.raises(ValueError):
         snippet_ate_from_windows(gt_w, windows[:, :3])
+
+
+def test_batched_window_ates_equal_the_one_by_one_window_ate():
+    from eval.snippet_ate import window_ate, window_ates
+    from vo_app.pose import make_pose, so3_exp
+
+    rng = np.random.default_rng(5)
+    gt = np.stack([make_pose(so3_exp(rng.normal(scale=0.3, size=3)), rng.normal(size=3)) for _ in range(40)])
+    est = gt.copy()
+    est[:, :3, 3] = 0.7 * est[:, :3, 3] + rng.normal(scale=0.05, size=(40, 3))
+    est[10:15, :3, 3] = est[10, :3, 3]  # a window the estimate did not move in (scale 0)
+    windows = np.stack([np.arange(k, k + 5) for k in range(36)])
+    assert np.allclose(window_ates(gt[windows], est[windows]),
+                       [window_ate(gt[w], est[w]) for w in windows], rtol=1e-12, atol=1e-15)

@@ -415,3 +415,18 @@ def test_synthetic_relative_pose_round_trips_through_log_and_exp(synthetic_pair)
     np.testing.assert_allclose(v[0].numpy(), P.pose_to_vector(T[0].numpy()), atol=1e-12)
     np.testing.assert_allclose(G.pose_vec_to_mat(v).numpy(), T.numpy(), atol=1e-12)
     assert 0.8 < T[0, :3, 3].norm().item() < 1.2   # ~1 m per frame along the road
+
+
+def test_batched_rotation_angles_equal_the_one_by_one_angle():
+    from vo_app.pose import rotation_angle_deg, rotation_angles_deg, so3_exp
+
+    rng = np.random.default_rng(3)
+    axes = rng.normal(size=(60, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.r_[0.0, 1e-9, 1e-7, 1e-5, rng.uniform(0, np.pi, 50), np.pi - 1e-5, np.pi - 1e-9, np.pi, np.pi, 1e-3, 0.5]
+    R = np.stack([so3_exp(a * w) for a, w in zip(angles, axes)])
+    R[5] += 1e-4 * rng.normal(size=(3, 3))  # slightly non-orthonormal, as real pose files are
+    batched = rotation_angles_deg(R)
+    assert batched.shape == (60,)
+    assert np.allclose(batched, [rotation_angle_deg(r) for r in R], atol=1e-9)
+    assert np.allclose(batched[6:54], np.degrees(angles[6:54]), atol=1e-6)

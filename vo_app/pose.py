@@ -116,6 +116,21 @@ def rotation_angle_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.linalg.norm(so3_log(R))))
 
 
+def rotation_angles_deg(R: np.ndarray) -> np.ndarray:
+    """(M,) rotation angles in degrees of M×3×3 rotations: :func:`rotation_angle_deg` of each, in
+    one batch (a 1591-pair RPE took 0.37 s one matrix at a time)."""
+    R = np.asarray(R, dtype=np.float64).reshape(-1, 3, 3)
+    U, _, Vt = np.linalg.svd(R)
+    flip = np.sign(np.linalg.det(U @ Vt))
+    U = U.copy()
+    U[:, :, 2] *= flip[:, None]  # U @ diag(1, 1, det) @ Vt, the nearest rotation
+    R = U @ Vt
+    theta = np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    vee = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    # As so3_log: below 1e-6 rad the angle is read from the antisymmetric part (arccos is coarse there).
+    return np.degrees(np.where(theta < 1e-6, 0.5 * np.linalg.norm(vee, axis=1), theta))
+
+
 def pose_from_vector(v: np.ndarray) -> np.ndarray:
     """6-vector ``[tx, ty, tz, wx, wy, wz]`` (translation, axis-angle) → 4×4 pose."""
     v = np.asarray(v, dtype=np.float64).reshape(6)
