@@ -1,0 +1,226 @@
+"""Sliding-window bundle adjustment (``--backend gtsam-ba``) on simulated tracks with known ground truth.
+
+The drive is :func:`winding_trajectory` (~1 m a frame, turns both ways) seen by a KITTI-like camera
+(1241×376, focal 718 px); :func:`simulate_track_steps` gives exact tracks of street points (facades
+and road, 5-40 m ahead) cut into 10-frame tracks, plus Gaussian pixel noise, and odometry with
+0.004 rad / 5 cm noise per frame (the raw chain drifts). Every frame is a keyframe with observations,
+so these tests set ``keyframe_every=1``. ATE = RMSE of camera positions after Sim(3) Umeyama
+alignment (``eval.alignment`` 7dof), as everywhere in monovo.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from eval.alignment import fit_alignment
+from eval.trajectory_metrics import ate_rmse
+from vo_app.backend import (DEFAULT_BA_YAML, GtsamBABackend, GtsamBAConfig, build_backend, load_ba_config,
+                            refine_run_ba)
+from vo_app.backend.simulated_odometry import simulate_steps, winding_trajectory
+from vo_app.backend.simulated_tracks import simulate_track_steps
+from vo_app.errors import InputError
+from vo_app.frontend import RunResult
+
+SIGMAS = np.array([0.004, 0.004, 0.004, 0.05, 0.05, 0.05])
+#: Fast settings for the simulated drive (every frame a keyframe; fewer landmarks than the preset).
+FAST = dict(keyframe_every=1, max_landmarks=200)
+#: Street points scattered per frame (~400 observations a frame: the tests stay a few seconds).
+POINTS = 10
+
+
+def ate(poses: np.ndarray, gt: np.ndarray) -> float:
+    alignment = fit_alignment(gt[:, :3, 3], poses[:, :3, 3], "7dof")
+    return ate_rmse(gt, alignment.apply(poses))
+
+
+def raw_of(steps) -> np.ndarray:
+    return np.stack([s.T_world_cam for s in steps])
+
+
+def run_online(steps, **options):
+    backend = GtsamBABackend(None, **{**FAST, **options})
+    returned = np.stack([backend.add(s) for s in steps])
+    return backend.finish(), returned
+
+
+@pytest.fixture(scope="module")
+def gt():
+    return winding_trajectory(50)
+
+
+@pytest.fixture(scope="module")
+def clean_steps(gt):
+    return simulate_track_steps(gt, SIGMAS, pixel_noise_px=0.5, seed=3, points_per_frame=POINTS)
+
+
+@pytest.fixture(scope="module")
+def clean_run(clean_steps):
+    return run_online(clean_steps)
+
+
+# ---------------------------------------------------------------------------------------------
+# Accuracy
+# ---------------------------------------------------------------------------------------------
+def test_bundle_adjustment_beats_the_noisy_odometry_by_a_large_factor(gt, clean_steps, clean_run):
+    result, returned = clean_run
+    raw_ate, ba_ate = ate(raw_of(clean_steps), gt), ate(result.poses, gt)
+    # A no-op back end returns the raw chain (ratio 1). Measured: raw 0.18 m, BA 0.058 m (the
+    # preset's 10 % odometry prior still lends the noisy chain a vote; without it 0.03 m).
+    assert ba_ate < 0.4 * raw_ate, (raw_ate, ba_ate)
+    # What an online consumer saw, frame by frame, is nearly as good.
+    assert ate(returned, gt) < 0.4 * raw_ate
+    np.testing.assert_array_equal(result.raw_poses, raw_of(clean_steps))
+    assert result.frame_indices == list(range(len(gt)))
+    assert result.diagnostics["keyframes"] == len(gt) and result.diagnostics["landmarks_per_solve"] > 50
+
+
+def test_gauge_and_first_baseline_scale_are_held(clean_steps, clean_run):
+    result, _ = clean_run
+    # Gauge: the first keyframe stays where the front end put it (the identity), to the digit.
+    np.testing.assert_allclose(result.poses[0], clean_steps[0].T_world_cam, atol=1e-6)
+    # Scale: the first baseline keeps the front end's length (0.1 % range sigma), so the unit is fixed.
+    raw_len = np.linalg.norm(clean_steps[1].T_world_cam[:3, 3])
+    assert abs(np.linalg.norm(result.poses[1][:3, 3]) - raw_len) < 0.01 * raw_len
+
+
+def test_no_gauge_drift_without_pixel_noise(gt):
+    """Exact tracks: the refined drive is the ground truth up to the first baseline's scale error
+    (the odometry prior made negligible: its noise is not the gauge's)."""
+    steps = simulate_track_steps(gt[:30], SIGMAS, pixel_noise_px=0.0, seed=4, points_per_frame=POINTS)
+    result, _ = run_online(steps, max_iterations=10, odometry_sigma_rot=1.0, odometry_sigma_trans_rel=10.0)
+    scale = np.linalg.norm(result.poses[1][:3, 3]) / np.linalg.norm(gt[1][:3, 3])
+    positions = result.poses[:, :3, 3] / scale
+    assert np.max(np.linalg.norm(positions - gt[:30, :3, 3], axis=1)) < 0.02
+    rot_err = [np.arccos(np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1) / 2, -1, 1)) for a, b in zip(result.poses, gt)]
+    assert np.degrees(max(rot_err)) < 0.01
+
+
+def test_robust_kernel_keeps_the_result_with_outlier_tracks(gt, clean_run):
+    # 10 % of the tracks slide 25 px onto another corner from some frame on.
+    steps = simulate_track_steps(gt, SIGMAS, pixel_noise_px=0.5, seed=3, outlier_fraction=0.1, points_per_frame=POINTS)
+    huber, _ = run_online(steps)
+    plain, _ = run_online(steps, kernel="none", outlier_px=1e6)
+    clean_ate, huber_ate, plain_ate = ate(clean_run[0].poses, gt), ate(huber.poses, gt), ate(plain.poses, gt)
+    assert huber_ate < 2.0 * clean_ate + 0.02, (clean_ate, huber_ate)
+    assert plain_ate > 1.5 * huber_ate, (huber_ate, plain_ate)
+    assert huber.diagnostics["counts"]["outlier_observations"] > 100
+
+
+def test_memory_stays_flat_on_a_long_drive():
+    gt = winding_trajectory(160)
+    steps = simulate_track_steps(gt, SIGMAS, pixel_noise_px=0.5, seed=5, points_per_frame=5)
+    backend = GtsamBABackend(None, **{**FAST, "max_landmarks": 60})
+    sizes = []
+    for k, s in enumerate(steps):
+        backend.add(s)
+        if k in (60, 159):
+            sizes.append(len(backend._table))
+    assert sizes[1] < 1.3 * sizes[0], sizes
+
+
+# ---------------------------------------------------------------------------------------------
+# Configuration and bad input
+# ---------------------------------------------------------------------------------------------
+def test_preset_mirrors_the_config_dataclass():
+    data = yaml.safe_load(DEFAULT_BA_YAML.read_text())
+    assert data["backend"] == "gtsam-ba"
+    assert load_ba_config(DEFAULT_BA_YAML) == GtsamBAConfig()
+    assert set(data["options"]) == set(GtsamBAConfig.__dataclass_fields__)
+    assert isinstance(build_backend(None, kind="gtsam-ba"), GtsamBABackend)
+
+
+@pytest.mark.parametrize("options", [dict(kernel="tukey"), dict(window_keyframes=2, fixed_keyframes=2),
+                                     dict(pixel_sigma=0.0), dict(min_observations=1)])
+def test_bad_options_are_input_errors(options):
+    with pytest.raises(InputError):
+        GtsamBABackend(None, **options)
+
+
+def test_a_front_end_without_tracks_is_a_one_line_error(gt):
+    steps = simulate_steps(gt, SIGMAS)  # relative poses only, no observations
+    backend = GtsamBABackend(None, frontend="learned")
+    with pytest.raises(InputError, match="learned reports no feature tracks"):
+        for s in steps:
+            backend.add(s)
+    run = RunResult("learned", steps, 1.0, [s.index for s in steps])
+    with pytest.raises(InputError, match="no feature tracks"):
+        refine_run_ba(run)
+
+
+def test_refine_run_names_the_refined_run(clean_steps):
+    run = RunResult("sim", clean_steps[:20], 1.0, list(range(20)))
+    refined, result = refine_run_ba(run, FAST)
+    assert refined.frontend == "sim+gtsam-ba" and len(refined.steps) == 20
+    assert refined.notes["backend"]["backend"] == "gtsam-ba"
+    np.testing.assert_allclose(refined.poses, result.poses)
+
+
+# ---------------------------------------------------------------------------------------------
+# Front ends with tracks, and vo-run
+# ---------------------------------------------------------------------------------------------
+def test_klt_keyframes_carry_persistent_tracks(shared_data):
+    from baselines.opencv_vo import KltFrontEnd, OrbFrontEnd
+    from vo_app.sources.base import SourceOptions
+    from vo_app.sources.images import ImageFolderSource
+
+    frames = list(ImageFolderSource(shared_data / "kitti00_f000-150_gray", options=SourceOptions(max_frames=6)))
+    steps = KltFrontEnd().run(frames).steps
+    keyframes = [s for s in steps if s.keyframe]
+    assert len(keyframes) >= 3 and all(s.observations is not None for s in keyframes)
+    assert all(s.observations is None for s in steps if not s.keyframe)
+    a, b = keyframes[-2].observations, keyframes[-1].observations
+    assert len(np.unique(b.track_ids)) == len(b.track_ids)
+    # Most tracks of one keyframe live on into the next under the same id (a re-detected corner is new).
+    assert len(np.intersect1d(a.track_ids, b.track_ids)) > 0.5 * len(a.track_ids)
+    np.testing.assert_allclose(b.K, frames[0].camera.K)
+    assert np.isfinite(b.depths).sum() > 100 and np.all(b.depths[np.isfinite(b.depths)] > 0)
+    assert all(s.observations is None for s in OrbFrontEnd().run(frames[:3]).steps)
+
+
+def test_vo_run_writes_raw_and_bundle_adjusted(tmp_path, capsys):
+    import json
+
+    from vo_app import trajectory as tr
+    from vo_app.cli import main
+
+    out = tmp_path / "ba"
+    code = main(["--max-frames", "20", "--frontend", "klt", "--backend", "gtsam-ba", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert tr.read_kitti(out / "trajectory_raw.kitti").num_poses == tr.read_kitti(out / "trajectory.kitti").num_poses == 20
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["backend"] == "gtsam-ba" and set(summary["metrics"]) == {"klt (raw)", "klt+gtsam-ba"}
+    assert summary["backend_diagnostics"]["backend"] == "gtsam-ba"
+    assert summary["ate_rmse_m"] == summary["metrics"]["klt+gtsam-ba"]["ate_rmse_m"]
+
+
+def test_vo_run_refuses_an_offline_front_end_in_one_line(tmp_path, capsys):
+    """(A front end without tracks is refused by the back end itself, see
+    test_a_front_end_without_tracks_is_a_one_line_error; vo-run prints any InputError as one line.)"""
+    from vo_app.cli import main
+
+    out = tmp_path / "colmap"
+    words = ("offline", "klt or hybrid")
+    code = main(["--max-frames", "15", "--frontend", "colmap", "--backend", "gtsam-ba", "--out", str(out)])
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.strip().splitlines() if ln.startswith("vo-run: error:")]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
+    assert all(w in lines[0] for w in words), lines[0]
+    assert not (out / "summary.json").exists()
+
+
+@pytest.mark.slow
+def test_klt_plus_bundle_adjustment_beats_klt_on_the_synthetic_drive():
+    pytest.importorskip("vo_app.sources.synthetic")
+    from baselines.opencv_vo import KltFrontEnd
+    from vo_app.sources.synthetic import SyntheticSource
+    from vo_app.synthetic import SyntheticConfig
+
+    frames = list(SyntheticSource(SyntheticConfig(num_frames=100), with_flow=False))
+    gt = np.stack([f.T_world_cam for f in frames])
+    run = KltFrontEnd().run(frames)
+    refined, _ = refine_run_ba(run)
+    klt_ate, ba_ate = ate(run.poses, gt), ate(refined.poses, gt)
+    assert ba_ate < klt_ate, (klt_ate, ba_ate)

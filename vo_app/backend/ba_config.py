@@ -1,0 +1,89 @@
+"""Typed parameters of the sliding-window bundle-adjustment back end, mirroring
+``configs/backend/gtsam_ba.yaml`` (``vo-run --backend gtsam-ba``).
+
+``load_ba_config(config)`` takes None (the defaults below), a :class:`GtsamBAConfig`, a mapping of
+option names or the path of a YAML preset laid out like ``configs/backend/gtsam_ba.yaml``
+(``backend: gtsam-ba`` and an ``options:`` mapping; a partial mapping overrides only what it names).
+Unknown names and values of the wrong type raise :class:`~vo_app.errors.InputError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from ..configs import config_path
+from ..errors import InputError
+from ..presets import load_preset_config
+
+__all__ = ["GtsamBAConfig", "BA_KERNELS", "DEFAULT_BA_YAML", "load_ba_config"]
+
+DEFAULT_BA_YAML = config_path("backend", "gtsam_ba.yaml")
+
+#: Robust kernels on the whitened reprojection error (pixels / ``pixel_sigma``).
+BA_KERNELS = ("huber", "cauchy", "none")
+
+
+@dataclass(frozen=True)
+class GtsamBAConfig:
+    """Parameters of :class:`~vo_app.backend.bundle_adjustment.GtsamBABackend` (why: the YAML preset)."""
+
+    #: A front-end keyframe becomes a back-end keyframe only this many source frames after the last.
+    keyframe_every: int = 3
+    #: Keyframes in each windowed solve (the newest ones); older keyframes are frozen.
+    window_keyframes: int = 8
+    #: The oldest keyframes of the window are held at their estimate: gauge (6 DoF) and the
+    #: monocular scale (the distance between them), so the first baseline fixes the unit.
+    fixed_keyframes: int = 2
+    #: Frozen keyframes before the window whose views of the window's landmarks join each solve
+    #: at their fixed poses (0: the window's views only).
+    frozen_keyframes: int = 10
+    #: Levenberg-Marquardt iterations per keyframe (a warm start needs few).
+    max_iterations: int = 5
+    #: Landmarks of one solve, those with the most observations in the window first (cost cap).
+    max_landmarks: int = 300
+    #: A track becomes a landmark once this many window keyframes saw it.
+    min_observations: int = 2
+    #: Smallest ray angle (deg) between a landmark's two most distant views to triangulate it.
+    min_parallax_deg: float = 0.5
+    #: Use the front end's depth (``TrackObservations.depths``) for a track whose views have too
+    #: little parallax to triangulate.
+    depth_init: bool = True
+    #: Standard deviation of a tracked pixel (px) and the robust kernel on the whitened error.
+    pixel_sigma: float = 1.0
+    kernel: str = "huber"
+    kernel_param: float = 1.5
+    #: After each solve observations reprojecting farther than this (px) are dropped for good.
+    outlier_px: float = 4.0
+    #: Landmarks nearer than this multiple of the window's mean keyframe baseline are dropped
+    #: (a point at or behind the camera after a bad triangulation).
+    min_depth_baselines: float = 0.5
+    #: The front end's relative pose between consecutive keyframes (its chain, rescaled) as a
+    #: between factor with these sigmas (rad, and relative to the step's length).
+    odometry_sigma_rot: float = 0.01
+    odometry_sigma_trans_rel: float = 0.1
+    #: Keyframe steps whose length ratio (BA / front end) gives the front end's current scale in
+    #: the back end's unit (median over that many recent steps).
+    scale_ratio_steps: int = 0
+
+    def __post_init__(self):
+        if self.kernel not in BA_KERNELS:
+            raise InputError(f"unknown robust kernel {self.kernel!r}", f"choose one of: {', '.join(BA_KERNELS)}")
+        if self.fixed_keyframes < 1 or self.window_keyframes < self.fixed_keyframes + 1:
+            raise InputError(f"need window_keyframes > fixed_keyframes >= 1, got {self.window_keyframes} and "
+                             f"{self.fixed_keyframes}", "fix options in the --backend-config YAML")
+        ints = ("keyframe_every", "max_iterations", "max_landmarks")
+        if any(getattr(self, n) < 1 for n in ints) or self.min_observations < 2 or min(self.frozen_keyframes, self.scale_ratio_steps) < 0:
+            raise InputError(f"{', '.join(ints)} must be >= 1 and min_observations >= 2",
+                             "fix options in the --backend-config YAML")
+        positive = ("min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px", "min_depth_baselines",
+                    "odometry_sigma_rot", "odometry_sigma_trans_rel")
+        bad = [n for n in positive if not getattr(self, n) > 0]
+        if bad:
+            raise InputError(f"back-end options {', '.join(bad)} must be positive", "fix the --backend-config YAML")
+
+
+def load_ba_config(config: Any = None, **overrides) -> GtsamBAConfig:
+    """Defaults, then a preset (path, mapping or instance), then keyword overrides."""
+    return load_preset_config(GtsamBAConfig, config, kind_key="backend", kind="gtsam-ba",
+                              flag="--backend-config", **overrides)

@@ -1,0 +1,420 @@
+"""The sliding-window bundle-adjustment back end (``vo-run --backend gtsam-ba``).
+
+Driven frame by frame like the pose graph (:class:`~vo_app.backend.GtsamBackend`)::
+
+    backend = GtsamBABackend(config)
+    for step in steps:                   # StepResult of an online front end with feature tracks
+        T_world_cam = backend.add(step)     # refined pose of the current frame, 4×4
+    result = backend.finish()            # BackendResult: refined N×4×4 poses + diagnostics
+
+What a keyframe step (``step.keyframe`` with ``step.observations``) does:
+
+1. its pose is initialised from the previous keyframe's refined pose composed with the front end's
+   own relative motion, the translation rescaled by the front end's current scale in the back end's
+   unit (the median length ratio of recent keyframe steps: the front end's scale chain drifts, the
+   back end's does not follow it);
+2. its tracks join the landmark table (:mod:`vo_app.backend.landmarks`); tracks seen by at least
+   two window keyframes are triangulated (midpoint, from the refined poses) or, with too little
+   parallax, placed at the front end's depth;
+3. a windowed batch Levenberg-Marquardt solve over the newest ``window_keyframes`` keyframes:
+   ``GenericProjectionFactorCal3_S2`` per observation (robust kernel), the front end's relative
+   poses between window keyframes as ``BetweenFactorPose3`` priors, the oldest ``fixed_keyframes``
+   held at their estimates (gauge and monocular scale: the first baseline sets the unit). Older
+   keyframes are frozen (the "fixed old poses" marginalisation; measured against ISAM2 in the
+   benchmark's notes), and landmarks only they saw are forgotten, so memory and time stay flat;
+4. observations reprojecting beyond ``outlier_px`` are dropped for good.
+
+Every other frame is posed relative to its keyframe: the front end's relative pose (rescaled as in 1)
+composed onto the keyframe's refined pose, so poses come out frame by frame online.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import Counter, deque
+from dataclasses import replace
+
+import gtsam
+import numpy as np
+
+from ..errors import InputError
+from ..frontend import RunResult, StepResult
+from ..pose import invert
+from .ba_config import GtsamBAConfig, load_ba_config
+from .landmarks import LandmarkTable, project, triangulate_midpoint
+from .smoother import BackendResult
+
+__all__ = ["GtsamBABackend", "refine_run_ba", "no_tracks_error"]
+
+#: Steps without any keyframe observations after which the front end is judged to have no tracks.
+_NO_TRACKS_AFTER = 10
+
+
+def no_tracks_error(frontend: str) -> InputError:
+    return InputError(f"front end {frontend} reports no feature tracks (StepResult.observations), which the "
+                      "bundle-adjustment back end needs",
+                      "use --frontend klt or hybrid with --backend gtsam-ba, or --backend gtsam (pose graph)")
+
+
+def _X(position: int) -> int:
+    return gtsam.symbol("x", position)
+
+
+def _L(track_id: int) -> int:
+    return gtsam.symbol("l", track_id)
+
+
+def _scaled(T: np.ndarray, ratio: float) -> np.ndarray:
+    out = np.array(T, dtype=np.float64)
+    out[:3, 3] *= ratio
+    return out
+
+
+class GtsamBABackend:
+    """Online sliding-window bundle adjustment over a front end's keyframe tracks.
+
+    Args:
+        config: None (defaults), a :class:`GtsamBAConfig`, a mapping or a YAML preset path.
+        frontend: the front end's name, for messages.
+        **overrides: any field of :class:`GtsamBAConfig` (e.g. ``kernel="cauchy"``).
+    """
+
+    name = "gtsam-ba"
+
+    def __init__(self, config=None, frontend: str = "the front end", **overrides):
+        self.config: GtsamBAConfig = load_ba_config(config, **overrides)
+        self.frontend = frontend
+        self.reset()
+
+    def reset(self) -> None:
+        cfg = self.config
+        self._table = LandmarkTable()
+        self._K: np.ndarray | None = None
+        self._cal: gtsam.Cal3_S2 | None = None
+        # Keyframes, by position: source index, the front end's pose, the refined pose (4×4 each).
+        self._kf_index: list[int] = []
+        self._kf_raw: list[np.ndarray] = []
+        self._kf_est: list[np.ndarray] = []
+        self._kf_pos_of: dict[int, int] = {}
+        self._ratios: deque = deque(maxlen=max(cfg.scale_ratio_steps, 1))
+        # Every frame: source index, its reference keyframe position (None before the first) and its
+        # pose relative to that keyframe in the back end's unit.
+        self._frames: list[int] = []
+        self._ref: list[int | None] = []
+        self._rel: list[np.ndarray] = []
+        self._raw: list[np.ndarray] = []
+        self._online: list[np.ndarray] = []
+        self._seconds: list[float] = []
+        self._solve_ms: list[float] = []
+        self._n_landmarks: list[int] = []
+        self._counts: Counter = Counter()
+        self._noise_px = self._pixel_noise()
+
+    def _pixel_noise(self):
+        cfg = self.config
+        base = gtsam.noiseModel.Isotropic.Sigma(2, cfg.pixel_sigma)
+        if cfg.kernel == "huber":
+            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(cfg.kernel_param), base)
+        if cfg.kernel == "cauchy":
+            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(cfg.kernel_param), base)
+        return base
+
+    @property
+    def ratio(self) -> float:
+        """The front end's current length unit in the back end's unit (1 until measured)."""
+        return float(np.median(self._ratios)) if self._ratios else 1.0
+
+    # --------------------------------------------------------------------------------------------
+    def add(self, step: StepResult) -> np.ndarray:
+        """Add one frame; returns its refined ``T_world_cam`` (4×4)."""
+        t0 = time.perf_counter()
+        raw = np.asarray(step.T_world_cam, dtype=np.float64)
+        self._frames.append(step.index)
+        self._raw.append(raw)
+        if step.keyframe and step.observations is not None and self._takes_keyframe(step):
+            T = self._add_keyframe(step, raw)
+            self._ref.append(len(self._kf_est) - 1)
+            self._rel.append(np.eye(4))
+        elif self._kf_est:
+            ref = len(self._kf_est) - 1
+            rel = _scaled(invert(self._kf_raw[ref]) @ raw, self.ratio)
+            self._ref.append(ref)
+            self._rel.append(rel)
+            T = self._kf_est[ref] @ rel
+        else:  # before the first keyframe: nothing to refine against
+            self._ref.append(None)
+            self._rel.append(raw)
+            T = raw.copy()
+        if not self._kf_est and len(self._frames) >= _NO_TRACKS_AFTER:
+            raise no_tracks_error(self.frontend)
+        self._online.append(T)
+        self._seconds.append(time.perf_counter() - t0)
+        return T
+
+    def _takes_keyframe(self, step: StepResult) -> bool:
+        """Whether a front-end keyframe becomes a back-end keyframe: one every ``keyframe_every``
+        source frames at most (KLT makes nearly every KITTI frame a keyframe; triangulating over
+        such short baselines lets the scale drift, and each solve costs)."""
+        if not self._kf_index:
+            return True
+        return step.index - self._kf_index[-1] >= self.config.keyframe_every
+
+    def _add_keyframe(self, step: StepResult, raw: np.ndarray) -> np.ndarray:
+        cfg = self.config
+        obs = step.observations
+        if self._K is None:
+            self._K = obs.K.copy()
+            k = obs.K
+            self._cal = gtsam.Cal3_S2(k[0, 0], k[1, 1], k[0, 1], k[0, 2], k[1, 2])
+        pos = len(self._kf_est)
+        if pos == 0:
+            init = raw.copy()
+        else:
+            init = self._kf_est[pos - 1] @ _scaled(invert(self._kf_raw[pos - 1]) @ raw, self.ratio)
+        self._kf_index.append(step.index)
+        self._kf_raw.append(raw)
+        self._kf_est.append(init)
+        self._kf_pos_of[step.index] = pos
+        self._table.add_keyframe(pos, obs.track_ids, obs.pixels_uv, obs.depths)
+        self._counts["keyframes"] += 1
+        self._counts["observations"] += len(obs.track_ids)
+        if pos >= 1:
+            t0 = time.perf_counter()
+            self._solve(pos)
+            self._solve_ms.append(1e3 * (time.perf_counter() - t0))
+        if pos >= 1:
+            raw_len = np.linalg.norm((invert(self._kf_raw[pos - 1]) @ raw)[:3, 3])
+            est_len = np.linalg.norm((invert(self._kf_est[pos - 1]) @ self._kf_est[pos])[:3, 3])
+            if raw_len > 1e-9 and est_len > 1e-9 and cfg.scale_ratio_steps > 0:
+                self._ratios.append(est_len / raw_len)
+        self._table.forget_before(pos + 2 - cfg.window_keyframes - cfg.frozen_keyframes)
+        return self._kf_est[pos].copy()
+
+    # --------------------------------------------------------------------------------------------
+    def _solve(self, newest: int) -> None:
+        """One windowed Levenberg-Marquardt solve ending at keyframe position ``newest``."""
+        cfg = self.config
+        first = max(0, newest - cfg.window_keyframes + 1)
+        # Frozen keyframes before the window still see some of its landmarks: their views join the
+        # solve at their fixed poses (as ORB-SLAM's local BA keeps covisible keyframes fixed), which
+        # anchors the landmarks' depths over a longer baseline than the window's own.
+        lo = max(0, first - cfg.frozen_keyframes)
+        window = range(lo, newest + 1)
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        hold = gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)
+        if first == 0:
+            # Gauge and scale of the whole run: the first keyframe held where the front end put it,
+            # the first baseline's length held at the front end's (its rotation and direction are
+            # refined: fixing the whole second pose would freeze its odometry error forever).
+            fixed = {0}
+            baseline = float(np.linalg.norm(self._kf_raw[1][:3, 3] - self._kf_raw[0][:3, 3]))
+            # 0.1 % of the length: a 1e-6 sigma makes the (nonlinear) range a wall that Levenberg-
+            # Marquardt's linear step cannot follow, and it stopped without iterating.
+            graph.add(gtsam.RangeFactorPose3(_X(0), _X(1), baseline,
+                                             gtsam.noiseModel.Isotropic.Sigma(1, 1e-3 * max(baseline, 1e-6))))
+        else:  # the oldest keyframes of a full window are frozen: gauge and scale carry over
+            fixed = set(range(lo, first + cfg.fixed_keyframes))
+        for p in window:
+            values.insert(_X(p), gtsam.Pose3(self._kf_est[p]))
+        for p in fixed:
+            graph.add(gtsam.PriorFactorPose3(_X(p), gtsam.Pose3(self._kf_est[p]), hold))
+        for p in window:
+            if p not in fixed:
+                self._add_odometry(graph, p)
+        landmarks = self._select_landmarks(first, newest, fixed)
+        first = lo  # the landmarks' observations from the frozen keyframes count from here on
+        self._n_landmarks.append(len(landmarks))
+        for lm in landmarks:
+            values.insert(_L(lm.track_id), lm.point)
+            for p in lm.obs:
+                if p < first:
+                    continue
+                factor = lm.factors.get(p)
+                if factor is None:
+                    factor = lm.factors[p] = gtsam.GenericProjectionFactorCal3_S2(
+                        np.asarray(lm.obs[p], np.float64), self._noise_px, _X(p), _L(lm.track_id), self._cal)
+                graph.add(factor)
+        params = gtsam.LevenbergMarquardtParams()
+        params.setMaxIterations(cfg.max_iterations)
+        result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
+        for p in window:
+            if p not in fixed:
+                self._kf_est[p] = result.atPose3(_X(p)).matrix()
+        for lm in landmarks:
+            lm.point = np.asarray(result.atPoint3(_L(lm.track_id)), np.float64)
+        self._gate(landmarks, first)
+
+    def _add_odometry(self, graph: gtsam.NonlinearFactorGraph, p: int) -> None:
+        """The front end's relative pose from keyframe ``p − 1`` to ``p`` (its chained measurements,
+        rescaled to the back end's unit) as a between factor: a weak prior that holds the window
+        where tracks are few; the reprojections decide where they are many."""
+        cfg = self.config
+        T = _scaled(invert(self._kf_raw[p - 1]) @ self._kf_raw[p], self.ratio)
+        length = max(float(np.linalg.norm(T[:3, 3])), 1e-6)
+        sig = np.array([cfg.odometry_sigma_rot] * 3 + [cfg.odometry_sigma_trans_rel * length] * 3)
+        noise = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(3.0),
+                                               gtsam.noiseModel.Diagonal.Sigmas(sig))
+        graph.add(gtsam.BetweenFactorPose3(_X(p - 1), _X(p), gtsam.Pose3(T), noise))
+        self._counts["odometry_factors"] += 1
+
+    def _select_landmarks(self, first: int, newest: int, fixed: set[int]) -> list:
+        """Landmarks of this solve, about ``max_landmarks``: tracks seen by ≥ ``min_observations``
+        window keyframes (one of them free), an equal share for every window keyframe (newest
+        first), the longest tracks first; new ones are initialised on the way.
+
+        The share matters: ranking the whole window by one score gave the newest keyframe all the
+        landmarks, and older free keyframes that no chosen track reached were held by the weak
+        odometry factor alone: a block of the window with its own gauge, whose drift the solve cannot see.
+        """
+        cfg = self.config
+        seen = self._table.seen
+        window = [p for p in range(first, newest + 1) if p in seen]
+        tids, counts = np.unique(np.concatenate([seen[p] for p in window]), return_counts=True)
+        keep = counts >= cfg.min_observations
+        keep &= np.isin(tids, np.concatenate([seen[p] for p in window if p not in fixed]))
+        tids, counts = tids[keep], counts[keep]
+        count_of = dict(zip(tids.tolist(), counts.tolist()))
+        table = self._table.landmarks
+        chosen: dict[int, object] = {}
+        rejected: set[int] = set()
+        # Every window keyframe gets its share first (newest first), then the rest of the budget
+        # goes to the window's longest tracks, those the newest keyframe sees first.
+        share = max(cfg.max_landmarks // (2 * len(window)), 1)
+        in_newest = np.isin(tids, seen[newest])
+        by_rank = tids[np.lexsort((-counts, ~in_newest))]
+        rounds = [(p, share, np.intersect1d(seen[p], tids, assume_unique=True)) for p in reversed(window)]
+        rounds.append((None, cfg.max_landmarks, by_rank))
+        for p, quota, mine in rounds:
+            have = sum(1 for t in mine.tolist() if t in chosen) if p is not None else len(chosen)
+            todo = [t for t in mine.tolist() if t not in chosen and t not in rejected]
+            if p is not None:
+                todo.sort(key=lambda t: -count_of[t])
+            start = 0
+            while have < quota and start < len(todo):
+                batch = todo[start:start + quota - have]
+                start += len(batch)
+                fresh = []
+                for tid in batch:
+                    lm = table.get(tid)
+                    if lm is None or sum(1 for q in lm.obs if q >= first) < cfg.min_observations:
+                        rejected.add(tid)
+                    elif lm.point is not None:
+                        chosen[tid] = lm
+                        have += 1
+                    else:
+                        fresh.append(lm)
+                made = self._initialise(fresh, first)
+                for lm in made:
+                    chosen[lm.track_id] = lm
+                have += len(made)
+                rejected.update(lm.track_id for lm in fresh if lm.point is None)
+        return list(chosen.values())
+
+    def _initialise(self, fresh: list, first: int) -> list:
+        """Triangulate new landmarks from their two most distant window views (midpoint), or place
+        them at the front end's depth when the parallax is too small; returns those initialised."""
+        if not fresh:
+            return []
+        cfg = self.config
+        K = self._K
+        views = [sorted(p for p in lm.obs if p >= first) for lm in fresh]
+        pa, pb = [v[0] for v in views], [v[-1] for v in views]
+        est = np.stack(self._kf_est[first:])
+        uv_a = np.stack([lm.obs[p] for lm, p in zip(fresh, pa)])
+        uv_b = np.stack([lm.obs[p] for lm, p in zip(fresh, pb)])
+        ia, ib = np.array(pa) - first, np.array(pb) - first
+        X, parallax, ok = triangulate_midpoint(est[ia], uv_a, est[ib], uv_b, K)
+        good = ok & (parallax >= cfg.min_parallax_deg)
+        out = []
+        Kinv = np.linalg.inv(K)
+        for k, lm in enumerate(fresh):
+            if good[k]:
+                lm.point = X[k]
+                self._counts["triangulated"] += 1
+            elif cfg.depth_init and lm.depth_hint is not None and lm.depth_hint[0] in lm.obs and lm.depth_hint[0] >= first:
+                p, depth = lm.depth_hint
+                ray = Kinv @ np.array([*lm.obs[p], 1.0])
+                lm.point = (self._kf_est[p] @ np.array([*(ray * depth * self.ratio), 1.0]))[:3]
+                self._counts["initialised_from_depth"] += 1
+            else:
+                continue
+            out.append(lm)
+        return out
+
+    def _gate(self, landmarks: list, first: int) -> None:
+        """Drop observations the solve leaves beyond ``outlier_px``, and points too near or behind."""
+        cfg = self.config
+        if not landmarks:
+            return
+        est = np.stack(self._kf_est)
+        rows = [(lm, p) for lm in landmarks for p in lm.obs if p >= first]
+        ps = np.array([p for _, p in rows])
+        X = np.stack([lm.point for lm, _ in rows])
+        uv = np.stack([lm.obs[p] for lm, p in rows])
+        pred, z = project(est[ps], X, self._K)
+        err = np.linalg.norm(pred - uv, axis=1)
+        centres = est[first:, :3, 3]
+        baseline = float(np.mean(np.linalg.norm(np.diff(centres, axis=0), axis=1))) if len(centres) > 1 else 0.0
+        too_near = z < cfg.min_depth_baselines * baseline
+        for k in np.flatnonzero((err > cfg.outlier_px) | too_near | ~np.isfinite(err)):
+            lm, p = rows[k]
+            lm.drop(p)
+            self._counts["outlier_observations"] += 1
+        for lm in landmarks:
+            if sum(1 for p in lm.obs if p >= first) < cfg.min_observations:
+                lm.point = None  # re-triangulated when seen again
+
+    # --------------------------------------------------------------------------------------------
+    def finish(self) -> BackendResult:
+        """Refined poses of every added frame (each frame composed onto its keyframe's final
+        estimate), the online ones, the front end's, and diagnostics."""
+        if not self._frames:
+            raise InputError("the back end got no frames", "run a front end that poses at least one frame")
+        if not self._kf_est:
+            raise no_tracks_error(self.frontend)
+        poses = np.stack([rel if ref is None else self._kf_est[ref] @ rel for ref, rel in zip(self._ref, self._rel)])
+        ms = 1e3 * np.asarray(self._seconds)
+        solve = np.asarray(self._solve_ms) if self._solve_ms else np.zeros(1)
+        diagnostics = {
+            "backend": "gtsam-ba",
+            "solver": "windowed_batch_lm",
+            "frames": len(self._frames),
+            "keyframes": len(self._kf_est),
+            "window_keyframes": self.config.window_keyframes,
+            "fixed_keyframes": self.config.fixed_keyframes,
+            "kernel": self.config.kernel,
+            "kernel_param": self.config.kernel_param,
+            "counts": dict(self._counts),
+            "landmarks_per_solve": float(np.mean(self._n_landmarks)) if self._n_landmarks else 0.0,
+            "landmarks_in_memory": len(self._table),
+            "scale_ratio_last": self.ratio,
+            "ms_per_frame": {"mean": float(ms.mean()), "max": float(ms.max())},
+            "ms_per_solve": {"mean": float(solve.mean()), "max": float(solve.max())},
+            "warnings": [],
+        }
+        return BackendResult(list(self._frames), poses, np.stack(self._online), np.stack(self._raw),
+                             np.ones(len(self._frames)), diagnostics)
+
+
+def refine_run_ba(run: RunResult, config=None, progress: bool = False) -> tuple[RunResult, BackendResult]:
+    """Refine a finished online run by bundle adjustment; returns
+    ``(RunResult named '<frontend>+gtsam-ba', BackendResult)`` (like :func:`~vo_app.backend.refine_run`)."""
+    if not run.steps:
+        raise InputError(f"{run.frontend} posed no frame, there is nothing to refine", "check the input")
+    if not any(s.observations is not None for s in run.steps):
+        raise no_tracks_error(run.frontend)
+    backend = GtsamBABackend(config, frontend=run.frontend)
+    steps = run.steps
+    if progress:
+        from tqdm import tqdm
+        steps = tqdm(steps, desc="gtsam-ba", unit="frame", file=sys.stderr)
+    t0 = time.perf_counter()
+    for step in steps:
+        backend.add(step)
+    result = backend.finish()
+    seconds = time.perf_counter() - t0
+    refined = [replace(s, T_world_cam=T) for s, T in zip(run.steps, result.poses)]
+    notes = {**run.notes, "backend": result.diagnostics}
+    return RunResult(f"{run.frontend}+gtsam-ba", refined, run.seconds + seconds, list(run.frame_indices),
+                     notes), result

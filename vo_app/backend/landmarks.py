@@ -1,0 +1,118 @@
+"""Landmarks of the bundle-adjustment back end: the front end's tracks gathered per scene point.
+
+No GTSAM here: the bookkeeping (which keyframe saw which track where), the batch triangulation of
+new landmarks from the refined keyframe poses and the vectorised reprojection used to gate
+outliers. Poses follow :mod:`vo_app.pose` (``T_world_cam``: camera → world, x right, y down, z
+forward); pixels are N×2 (u right, v down).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Landmark", "LandmarkTable", "project", "triangulate_midpoint", "bearings_world"]
+
+
+@dataclass
+class Landmark:
+    """One scene point: its track id, where keyframes saw it and (once triangulated) where it is.
+
+    Attributes:
+        track_id: the front end's id (``TrackObservations.track_ids``).
+        obs: keyframe position (0, 1, ... in the back end's keyframe list) → pixel (2,).
+        depth_hint: ``(keyframe position, depth)``: the front end's depth in that keyframe's camera
+            (its units), the first one it reported; None when it reported none.
+        point: (3,) world position once initialised, else None.
+        factors: keyframe position → the back end's cached factor of that observation (opaque here).
+    """
+
+    track_id: int
+    obs: dict = field(default_factory=dict)
+    depth_hint: tuple | None = None
+    point: np.ndarray | None = None
+    factors: dict = field(default_factory=dict)
+
+    def drop(self, position: int) -> None:
+        """Forget the observation from keyframe ``position`` (an outlier)."""
+        self.obs.pop(position, None)
+        self.factors.pop(position, None)
+
+
+class LandmarkTable:
+    """Track id → :class:`Landmark`, plus which track ids each keyframe saw.
+
+    Memory stays bounded on long runs: :meth:`forget_before` removes landmarks no keyframe of the
+    window sees any more (a KLT id never comes back once its track is lost).
+    """
+
+    def __init__(self):
+        self.landmarks: dict[int, Landmark] = {}
+        self.seen: dict[int, np.ndarray] = {}  # keyframe position → (N,) track ids it observed
+
+    def __len__(self) -> int:
+        return len(self.landmarks)
+
+    def add_keyframe(self, position: int, track_ids: np.ndarray, pixels_uv: np.ndarray,
+                     depths: np.ndarray | None) -> None:
+        """Record a keyframe's N observations (``track_ids`` (N,), ``pixels_uv`` N×2, ``depths`` (N,) or None)."""
+        self.seen[position] = np.asarray(track_ids, np.int64)
+        get = self.landmarks.get
+        for k, tid in enumerate(track_ids.tolist()):
+            lm = get(tid)
+            if lm is None:
+                lm = self.landmarks[tid] = Landmark(tid)
+            lm.obs[position] = pixels_uv[k]
+            if depths is not None and lm.depth_hint is None and np.isfinite(depths[k]) and depths[k] > 0:
+                lm.depth_hint = (position, float(depths[k]))
+
+    def forget_before(self, position: int) -> None:
+        """Remove keyframes older than ``position`` from :attr:`seen` and landmarks only they saw."""
+        for p in [p for p in self.seen if p < position]:
+            for tid in self.seen.pop(p).tolist():
+                lm = self.landmarks.get(tid)
+                if lm is not None and (not lm.obs or max(lm.obs) < position):
+                    del self.landmarks[tid]
+
+
+def bearings_world(T_world_cam: np.ndarray, pixels_uv: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """N×3 unit rays in the world frame of N pixels seen from N cameras (``T_world_cam`` N×4×4)."""
+    rays = np.linalg.solve(K, np.column_stack([pixels_uv, np.ones(len(pixels_uv))]).T).T
+    rays = np.einsum("nij,nj->ni", T_world_cam[:, :3, :3], rays)
+    return rays / np.linalg.norm(rays, axis=1, keepdims=True)
+
+
+def triangulate_midpoint(T_a: np.ndarray, uv_a: np.ndarray, T_b: np.ndarray, uv_b: np.ndarray,
+                         K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Midpoint triangulation of N points seen in two views each.
+
+    Args:
+        T_a, T_b: N×4×4 ``T_world_cam`` of the two views; uv_a, uv_b: N×2 pixels; K: 3×3.
+
+    Returns:
+        ``(X N×3 world points, parallax_deg (N,), ok (N,))``; ok when both ray parameters are
+        positive (the point lies in front of both cameras) and the rays are not parallel.
+    """
+    da, db = bearings_world(T_a, uv_a, K), bearings_world(T_b, uv_b, K)
+    ca, cb = T_a[:, :3, 3], T_b[:, :3, 3]
+    b = np.sum(da * db, axis=1)
+    w0 = ca - cb
+    d, e = np.sum(da * w0, axis=1), np.sum(db * w0, axis=1)
+    denom = 1.0 - b * b
+    safe = np.where(denom > 1e-12, denom, 1.0)
+    s = (b * e - d) / safe
+    t = (e - b * d) / safe
+    X = 0.5 * (ca + s[:, None] * da + cb + t[:, None] * db)
+    parallax = np.degrees(np.arccos(np.clip(b, -1.0, 1.0)))
+    return X, parallax, (denom > 1e-12) & (s > 0) & (t > 0)
+
+
+def project(T_world_cam: np.ndarray, X: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels N×2 and depths (N,) of N world points ``X`` (N×3) in N cameras (N×4×4 ``T_world_cam``)."""
+    R, c = T_world_cam[:, :3, :3], T_world_cam[:, :3, 3]
+    Xc = np.einsum("nji,nj->ni", R, X - c)  # R^T (X − c): the point in camera coordinates
+    z = Xc[:, 2]
+    zs = np.where(np.abs(z) > 1e-9, z, 1e-9)
+    uv = np.column_stack([K[0, 0] * Xc[:, 0] / zs + K[0, 1] * Xc[:, 1] / zs + K[0, 2], K[1, 1] * Xc[:, 1] / zs + K[1, 2]])
+    return uv, z
