@@ -25,7 +25,7 @@ def runners(tmp_path_factory):
     """The shipped weights in both engines; the ONNX graphs cached in a fresh folder."""
     mp = pytest.MonkeyPatch()
     mp.setenv("MONOVO_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-    yield NetworkRunner.from_checkpoint(), NetworkRunner.from_checkpoint(engine="onnx")
+    yield NetworkRunner.from_checkpoint(engine="torch"), NetworkRunner.from_checkpoint()
     mp.undo()
 
 
@@ -42,7 +42,7 @@ def test_onnx_outputs_equal_torch_on_real_frames(kitti_frames, runners):
     # Distinct pairs give distinct motions: the exported graph reads both of its inputs.
     assert not np.allclose(onnx_runner.pose_pair(kitti_frames[0], kitti_frames[1]),
                            onnx_runner.pose_pair(kitti_frames[0], kitti_frames[6]), atol=1e-4)
-    assert onnx_runner.describe()["engine"] == "onnx"
+    assert onnx_runner.describe()["engine"] == "onnx"  # what ``auto`` stands for on a CPU in fp32
 
 
 def test_onnx_graphs_are_cached_and_reused(runners):
@@ -65,3 +65,11 @@ def test_onnx_engine_refuses_what_it_cannot_run():
         LearnedFrontEnd(engine="tensorrt")
     with pytest.raises(InputError, match="CPU in fp32"):
         NetworkRunner.from_checkpoint(engine="onnx", precision="bf16")
+
+
+def test_auto_engine_is_torch_where_onnx_cannot_serve(runners):
+    import jointgeo
+
+    assert NetworkRunner.from_checkpoint(precision="bf16").engine == "torch"
+    nets = jointgeo.build_networks("lite")  # in memory: no checkpoint file to key an ONNX cache
+    assert NetworkRunner(nets["depth"], nets["pose"], nets["flow"], input_size=(208, 64), engine="auto").engine == "torch"

@@ -5,7 +5,7 @@ frontend: hybrid
 options:
   # --- networks ---
   precision: fp32                 # fp32, or bf16 autocast (speed option; see benchmarks/bench_learned.py)
-  engine: torch                   # torch, or onnx: ONNX Runtime for DepthNet/PoseNet (faster on a CPU; vo_app/frontends/onnx_engine.py)
+  engine: auto                    # auto: ONNX Runtime for DepthNet/PoseNet on a CPU (faster), else torch; or torch / onnx
   torch_threads: 0                # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
   # --- correspondences: FlowNet's flow as the initial guess, Lucas-Kanade refinement ---
   refine: true                    # false: the network flow alone (upsampled), checked by flow_fb_threshold_px

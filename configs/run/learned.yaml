@@ -7,7 +7,7 @@ options:
   skip_measurements: true     # offer (t-1, t+1) to the back end instead of (t, t-1) (never both)
   depth_every: 1              # DepthNet on every n-th frame only (speed); frames between keep the factor
   precision: fp32             # fp32, or bf16 autocast (speed option; see benchmarks/bench_learned.py)
-  engine: torch               # torch, or onnx: ONNX Runtime for DepthNet/PoseNet (faster on a CPU; vo_app/frontends/onnx_engine.py)
+  engine: auto                # auto: ONNX Runtime for DepthNet/PoseNet on a CPU (faster), else torch; or torch / onnx
   torch_threads: 0            # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
   # Depth-scale chain (vo_app/frontends/depth_scale.py). Untuned until shipped weights exist.
   scale_anchor: 0.1           # pull of each frame's log depth factor back to the network's scale

@@ -38,9 +38,9 @@ class NetworkFrontEndConfig:
 
     #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
     precision: str = "fp32"
-    #: Inference engine: ``torch``, or ``onnx`` (ONNX Runtime for DepthNet and PoseNet, faster on
-    #: the CPU; :mod:`vo_app.frontends.onnx_engine`).
-    engine: str = "torch"
+    #: Inference engine: ``auto`` (ONNX Runtime where it can run, else torch), ``torch`` or ``onnx``
+    #: (ONNX Runtime for DepthNet and PoseNet, faster on the CPU; :mod:`vo_app.frontends.onnx_engine`).
+    engine: str = "auto"
     #: torch intra-op threads, process-wide (0: leave the process's setting, which the CLIs choose
     #: once with ``--threads``, see :mod:`vo_app.threads`).
     torch_threads: int = 0
@@ -105,7 +105,7 @@ def posenet_sigmas(T_i_j: np.ndarray, sigma_rot_rad: float, sigma_trans_rel: flo
 
 def open_provider(frontend: str, needs: tuple[str, ...], weights=None, device: str = "cpu",
                   provider: GeometryProvider | None = None, precision: str = "fp32",
-                  torch_threads: int = 0, engine: str = "torch") -> GeometryProvider:
+                  torch_threads: int = 0, engine: str = "auto") -> GeometryProvider:
     """The given provider, or the networks of ``weights`` (default: the shipped checkpoint).
 
     ``torch_threads`` 0 leaves the process's thread count as it is (the CLIs set it once,

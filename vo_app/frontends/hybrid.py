@@ -73,9 +73,9 @@ class HybridConfig(KltConfig):
     lk_levels: int = 2
     #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
     precision: str = "fp32"
-    #: Inference engine: ``torch``, or ``onnx`` (ONNX Runtime for DepthNet and PoseNet; FlowNet stays
-    #: in torch, :mod:`vo_app.frontends.onnx_engine`).
-    engine: str = "torch"
+    #: Inference engine: ``auto`` (ONNX Runtime where it can run, else torch), ``torch`` or ``onnx``
+    #: (DepthNet and PoseNet in ONNX Runtime; FlowNet stays in torch, :mod:`vo_app.frontends.onnx_engine`).
+    engine: str = "auto"
     #: torch threads (0: keep the process's setting, see :mod:`vo_app.threads`).
     torch_threads: int = 0
     #: Refine FlowNet's matches with Lucas-Kanade at the input resolution (off: the network flow alone).

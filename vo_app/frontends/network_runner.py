@@ -33,9 +33,21 @@ from ..frame import Frame
 __all__ = ["DEFAULT_WEIGHTS", "ENGINES", "GeometryProvider", "NetworkRunner", "resolve_device", "image_to_tensor"]
 
 PRECISIONS = ("fp32", "bf16")
-#: Inference engines: ``torch`` (eager, channels-last) or ``onnx`` (ONNX Runtime for DepthNet and
-#: PoseNet, FlowNet stays in torch; :mod:`vo_app.frontends.onnx_engine` says why and what it buys).
-ENGINES = ("torch", "onnx")
+#: Inference engines: ``torch`` (eager, channels-last), ``onnx`` (ONNX Runtime for DepthNet and
+#: PoseNet, FlowNet stays in torch; :mod:`vo_app.frontends.onnx_engine` says why and what it buys) or
+#: ``auto``: ``onnx`` where it can run (CPU, fp32, onnxruntime installed, a checkpoint file to key its
+#: cache), else ``torch``.
+ENGINES = ("auto", "torch", "onnx")
+
+
+def resolve_engine(engine: str, device: torch.device, precision: str, cacheable: bool) -> str:
+    """The engine ``auto`` stands for here (other names unchanged, checked by the runner)."""
+    if engine != "auto":
+        return engine
+    from .onnx_engine import onnx_available
+
+    fits = device.type == "cpu" and precision == "fp32" and cacheable
+    return "onnx" if fits and onnx_available() else "torch"
 
 #: The checkpoint shipped with monovo (``vo-run --frontend learned|hybrid`` without ``--weights``).
 DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "default.pt"
@@ -131,7 +143,8 @@ class NetworkRunner(GeometryProvider):
             threads that wait for each other.
         cache_frames: how many recent frames keep their input tensor, depth and flow features
             (a triplet needs 3; the depth of a frame is never computed twice while cached).
-        engine: ``"torch"`` or ``"onnx"`` (:data:`ENGINES`); ``onnx`` runs on the CPU in fp32 only.
+        engine: ``"torch"``, ``"onnx"`` or ``"auto"`` (:data:`ENGINES`, :func:`resolve_engine`); ``onnx``
+            runs on the CPU in fp32 only.
         engine_key: names the weights in the ONNX cache (the checkpoint's sha256); None exports in
             memory on every construction.
     """
@@ -155,10 +168,11 @@ class NetworkRunner(GeometryProvider):
             None if net is None else net.to(self.device, memory_format=torch.channels_last).eval()
             for net in (depth_net, pose_net, flow_net))
         self.metadata = dict(metadata or {})
-        self.engine = engine
-        self._onnx = None
         if engine not in ENGINES:
             raise InputError(f"unknown engine {engine!r}", f"choose one of: {', '.join(ENGINES)}")
+        engine = resolve_engine(engine, self.device, precision, cacheable=engine_key is not None)
+        self.engine = engine
+        self._onnx = None
         if engine == "onnx":
             if self.device.type != "cpu" or precision != "fp32":
                 raise InputError(f"engine onnx runs on the CPU in fp32 (asked: {self.device}, {precision})",
@@ -171,7 +185,7 @@ class NetworkRunner(GeometryProvider):
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, device: str = "cpu",
-                        precision: str = "fp32", threads: int | None = None, engine: str = "torch") -> "NetworkRunner":
+                        precision: str = "fp32", threads: int | None = None, engine: str = "auto") -> "NetworkRunner":
         """Load a ``vo-train`` checkpoint (default :data:`DEFAULT_WEIGHTS`); errors are one-line InputErrors."""
         path = Path(path) if path is not None else DEFAULT_WEIGHTS
         if not path.is_file():
@@ -184,7 +198,7 @@ class NetworkRunner(GeometryProvider):
 
         depth_net, pose_net, flow_net, metadata = load_networks(path, dev)
         key = None
-        if engine == "onnx":
+        if resolve_engine(engine, dev, precision, cacheable=True) == "onnx":
             from .onnx_engine import file_sha256
             key = file_sha256(path)
         return cls(depth_net, pose_net, flow_net, checkpoint_input_size(metadata, path), dev,

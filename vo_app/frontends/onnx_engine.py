@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import sys
 import warnings
 from pathlib import Path
 
@@ -145,6 +146,9 @@ class OnnxNetworks:
         else:
             path = cache_dir() / f"{key[:16]}-{W}x{H}-{net}-opset{OPSET}-torch{torch.__version__}-v3.onnx"
             if not path.is_file():
+                # Library code, but a silent 10-20 s pause on a first run would look like a hang.
+                print(f"monovo: exporting {net} to ONNX once for these weights (cached in {path.parent})",
+                      file=sys.stderr, flush=True)
                 _export_to(module, tuple(inputs), path)
             source = str(path)
         options = self._ort.SessionOptions()
