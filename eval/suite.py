@@ -2,10 +2,11 @@
 
 A suite is a list of :class:`SuiteSequence` (a frame source with ground truth, or a ground-truth file
 for already-computed trajectories) and a list of :class:`MethodSpec` (front-end name from
-:mod:`vo_app.registry`, back end ``none`` or ``gtsam``). :func:`run_suite` runs each method on each
-source and evaluates it with :func:`~eval.evaluate.evaluate_trajectory`; :func:`evaluate_traj_dir`
-evaluates existing results laid out as ``DIR/<method>/<seq>.txt`` (KITTI 12- or 13-column files, the
-layout ``run_suite`` itself writes, so a suite can be re-scored without re-running it).
+:mod:`vo_app.registry`, back end ``none``, ``gtsam`` (pose graph) or ``gtsam-ba`` (bundle
+adjustment over the front end's tracks)). :func:`run_suite` runs each method on each source and
+evaluates it with :func:`~eval.evaluate.evaluate_trajectory`; :func:`evaluate_traj_dir` evaluates
+existing results laid out as ``DIR/<method>/<seq>.txt`` (KITTI 12- or 13-column files, the layout
+``run_suite`` itself writes, so a suite can be re-scored without re-running it).
 
 Methods whose front end (or back end) does not import in this build are rows with status
 ``unavailable``; a method that fails on a sequence with an :class:`InputError` is a ``failed`` row
@@ -39,7 +40,7 @@ from .trajectory_files import match_files, read_for_eval
 __all__ = ["MethodSpec", "SuiteSequence", "SuiteRow", "parse_methods", "unavailable_reason", "run_method",
            "evaluate_run", "run_suite", "evaluate_traj_dir", "BACKENDS"]
 
-BACKENDS = ("none", "gtsam")
+BACKENDS = ("none", "gtsam", "gtsam-ba")
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,10 @@ def unavailable_reason(method: MethodSpec) -> str | None:
         return str(err).split(" — ")[0]  # the registry's fix ("choose another --frontend") is vo-run's
     if method.backend != "none" and not cls.online:
         return f"{method.frontend} is offline (whole-sequence SfM); an online back end does not apply"
+    if method.backend == "gtsam-ba" and getattr(cls, "persistent_track_ids", None) is False:
+        # Known before running (orb's keypoint ids are per frame); a front end that does not say is
+        # run, and the back end's InputError names what is missing.
+        return f"{method.frontend} reports no feature tracks; bundle adjustment does not apply"
     if method.backend != "none":
         try:
             from vo_app.backend import build_backend  # noqa: F401
@@ -142,7 +147,7 @@ def run_method(method: MethodSpec, source, progress_bar: bool = True):
         if not frontend.online:
             raise InputError(f"--backend {method.backend} needs an online front end; {method.frontend} is offline",
                              "drop the back end for this method")
-        backend = build_backend(None)
+        backend = build_backend(None, kind=method.backend, frontend=method.frontend)
     bar = tqdm(total=len(source), unit="frame", desc=f"{method.label}", file=sys.stderr, leave=False,
                disable=not progress_bar, dynamic_ncols=True)
 

@@ -189,7 +189,8 @@ def test_vo_run_writes_raw_and_bundle_adjusted(tmp_path, capsys):
     code = main(["--max-frames", "20", "--frontend", "klt", "--backend", "gtsam-ba", "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 0, err
-    assert tr.read_kitti(out / "trajectory_raw.kitti").num_poses == tr.read_kitti(out / "trajectory.kitti").num_poses == 20
+    raw, refined = tr.read_kitti(out / "trajectory_raw.kitti"), tr.read_kitti(out / "trajectory.kitti")
+    assert raw.num_poses == refined.num_poses == 20
     summary = json.loads((out / "summary.json").read_text())
     assert summary["backend"] == "gtsam-ba" and set(summary["metrics"]) == {"klt (raw)", "klt+gtsam-ba"}
     assert summary["backend_diagnostics"]["backend"] == "gtsam-ba"

@@ -1,4 +1,4 @@
-"""``vo-run``: run a front end (and optionally the GTSAM back end) on a frame source.
+"""``vo-run``: run a front end (and optionally a GTSAM back end) on a frame source.
 
 Thin: parse, build the source and the front end from the registry, drive the frames with a
 progress bar, write the outputs (:mod:`vo_app.run_outputs`). Nothing imports this module.
@@ -28,8 +28,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_source_arguments(p, with_gt=True)
     p.add_argument("--frontend", default="orb", help=f"front end: {', '.join(FRONTENDS)} (default orb)")
     p.add_argument("--config", type=Path, help="YAML overriding the front end's defaults")
-    p.add_argument("--backend", default="none", choices=["none", "gtsam"], help="pose-graph back end")
-    p.add_argument("--backend-config", type=Path, help="YAML for the back end (default configs/backend/gtsam.yaml)")
+    p.add_argument("--backend", default="none", choices=["none", "gtsam", "gtsam-ba"],
+                   help="back end: gtsam (pose graph over the front end's relative poses) or gtsam-ba "
+                        "(sliding-window bundle adjustment over its feature tracks: klt, hybrid)")
+    p.add_argument("--backend-config", type=Path,
+                   help="YAML for the back end (default configs/backend/gtsam.yaml or gtsam_ba.yaml)")
     p.add_argument("--weights", type=Path, help="checkpoint for learned/hybrid (default: the shipped one)")
     p.add_argument("--device", default="cpu", help="torch device for learned/hybrid (cpu, cuda, cuda:1)")
     p.add_argument("--gt-scale", action="store_true",
@@ -173,12 +176,13 @@ def run(args) -> int:
         gt_poses = tr.poses_of(tr.rebase_to_first(tr.from_poses(gt_all[source.indices])))
 
     backend = None
-    if args.backend == "gtsam":
+    if args.backend != "none":
         if not frontend.online:
-            raise InputError(f"--backend gtsam needs an online front end; {name} is offline",
-                             "drop --backend or choose orb, klt, learned or hybrid")
+            fix = "klt or hybrid" if args.backend == "gtsam-ba" else "orb, klt, learned or hybrid"
+            raise InputError(f"--backend {args.backend} needs an online front end; {name} is offline",
+                             f"drop --backend or choose {fix}")
         from .backend import build_backend
-        backend = build_backend(args.backend_config)
+        backend = build_backend(args.backend_config, kind=args.backend, frontend=frontend.name)
 
     n = len(source)
     if n < 2:
@@ -186,7 +190,7 @@ def run(args) -> int:
                          "check --max-frames/--stride or the input")
     counted = " (the container's count; checked while decoding)" if getattr(source, "container_frames", None) else ""
     print(f"vo-run: {source.name}, {n} frames{counted}, {source.camera.width}x{source.camera.height}, "
-          f"front end {frontend.name}" + (" + gtsam" if backend else ""), file=sys.stderr)
+          f"front end {frontend.name}" + (f" + {args.backend}" if backend else ""), file=sys.stderr)
     bar = tqdm(total=n, unit="frame", desc=frontend.name, file=sys.stderr, dynamic_ncols=True)
     lost = 0
 
@@ -240,7 +244,7 @@ def run(args) -> int:
     trajs = {f"{frontend.name} (raw)" if refined is not None else frontend.name: raw}
     final = raw
     if refined is not None:
-        final = tr.from_poses(refined.poses, result.timestamps, result.posed_indices, f"{frontend.name}+gtsam")
+        final = tr.from_poses(refined.poses, result.timestamps, result.posed_indices, f"{frontend.name}+{args.backend}")
         trajs[final.name] = final
         summary["backend_diagnostics"] = refined.diagnostics
 
@@ -253,7 +257,7 @@ def run(args) -> int:
     for w in warnings:
         print(f"vo-run: warning: {w}", file=sys.stderr)
 
-    title = f"{source.name} — {frontend.name}" + (" + gtsam" if refined is not None else "")
+    title = f"{source.name} — {frontend.name}" + (f" + {args.backend}" if refined is not None else "")
     staged = ro.StagedOutputs(out_dir)
     try:
         with staged as stage:

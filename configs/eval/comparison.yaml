@@ -1,4 +1,4 @@
-# The end-to-end comparison of the README: every method, with and without the GTSAM back end, on the
+# The end-to-end comparison of the README: every method, with and without the GTSAM back ends, on the
 # real KITTI 00 and 01 frames and the KITTI 03 video (358 m) of ../shared/data, and on a held-back
 # synthetic drive (a seed used neither for training nor for validation of the shipped weights).
 #   vo-eval --suite configs/eval/comparison.yaml --out runs/comparison
@@ -6,7 +6,7 @@
 name: comparison
 data_root: ../../../shared/data
 methods: [orb, klt, colmap, learned, hybrid]
-backends: [none, gtsam]
+backends: [none, gtsam, gtsam-ba]   # gtsam-ba: bundle adjustment over klt/hybrid tracks
 metrics: metrics.yaml
 align: 7dof
 sequences:

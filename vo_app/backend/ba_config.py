@@ -73,8 +73,10 @@ class GtsamBAConfig:
             raise InputError(f"need window_keyframes > fixed_keyframes >= 1, got {self.window_keyframes} and "
                              f"{self.fixed_keyframes}", "fix options in the --backend-config YAML")
         ints = ("keyframe_every", "max_iterations", "max_landmarks")
-        if any(getattr(self, n) < 1 for n in ints) or self.min_observations < 2 or min(self.frozen_keyframes, self.scale_ratio_steps) < 0:
-            raise InputError(f"{', '.join(ints)} must be >= 1 and min_observations >= 2",
+        if (any(getattr(self, n) < 1 for n in ints) or self.min_observations < 2
+                or min(self.frozen_keyframes, self.scale_ratio_steps) < 0):
+            raise InputError(f"{', '.join(ints)} must be >= 1, min_observations >= 2, frozen_keyframes and "
+                             "scale_ratio_steps >= 0",
                              "fix options in the --backend-config YAML")
         positive = ("min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px", "min_depth_baselines",
                     "odometry_sigma_rot", "odometry_sigma_trans_rel")

@@ -7,22 +7,26 @@ Driven frame by frame like the pose graph (:class:`~vo_app.backend.GtsamBackend`
         T_world_cam = backend.add(step)     # refined pose of the current frame, 4×4
     result = backend.finish()            # BackendResult: refined N×4×4 poses + diagnostics
 
-What a keyframe step (``step.keyframe`` with ``step.observations``) does:
+What a keyframe step (``step.keyframe`` with ``step.observations``, at most one every
+``keyframe_every`` frames) does:
 
 1. its pose is initialised from the previous keyframe's refined pose composed with the front end's
-   own relative motion, the translation rescaled by the front end's current scale in the back end's
-   unit (the median length ratio of recent keyframe steps: the front end's scale chain drifts, the
-   back end's does not follow it);
+   own relative motion (optionally rescaled by the front end's current scale in the back end's
+   unit, ``scale_ratio_steps``);
 2. its tracks join the landmark table (:mod:`vo_app.backend.landmarks`); tracks seen by at least
    two window keyframes are triangulated (midpoint, from the refined poses) or, with too little
    parallax, placed at the front end's depth;
 3. a windowed batch Levenberg-Marquardt solve over the newest ``window_keyframes`` keyframes:
    ``GenericProjectionFactorCal3_S2`` per observation (robust kernel), the front end's relative
-   poses between window keyframes as ``BetweenFactorPose3`` priors, the oldest ``fixed_keyframes``
-   held at their estimates (gauge and monocular scale: the first baseline sets the unit). Older
-   keyframes are frozen (the "fixed old poses" marginalisation; measured against ISAM2 in the
-   benchmark's notes), and landmarks only they saw are forgotten, so memory and time stay flat;
-4. observations reprojecting beyond ``outlier_px`` are dropped for good.
+   pose between consecutive keyframes as a ``BetweenFactorPose3`` prior, gauge and scale held (the
+   first keyframe and the first baseline's length; later the oldest ``fixed_keyframes`` of the
+   window), and the views of up to ``frozen_keyframes`` older, frozen keyframes of the same
+   landmarks at their fixed poses. Keyframes leaving the window are frozen for good (the "fixed
+   old poses" marginalisation: a windowed batch solve, chosen over ISAM2, whose marginals needed
+   re-anchoring restarts in the pose graph, :mod:`vo_app.backend.smoother`), and landmarks only
+   frozen keyframes saw are forgotten, so memory and time stay flat;
+4. observations reprojecting beyond ``outlier_px`` (or points nearer than ``min_depth_baselines``)
+   are dropped for good.
 
 Every other frame is posed relative to its keyframe: the front end's relative pose (rescaled as in 1)
 composed onto the keyframe's refined pose, so poses come out frame by frame online.
@@ -332,7 +336,8 @@ class GtsamBABackend:
             if good[k]:
                 lm.point = X[k]
                 self._counts["triangulated"] += 1
-            elif cfg.depth_init and lm.depth_hint is not None and lm.depth_hint[0] in lm.obs and lm.depth_hint[0] >= first:
+            elif (cfg.depth_init and lm.depth_hint is not None and lm.depth_hint[0] in lm.obs
+                  and lm.depth_hint[0] >= first):
                 p, depth = lm.depth_hint
                 ray = Kinv @ np.array([*lm.obs[p], 1.0])
                 lm.point = (self._kf_est[p] @ np.array([*(ray * depth * self.ratio), 1.0]))[:3]

@@ -114,5 +114,6 @@ def project(T_world_cam: np.ndarray, X: np.ndarray, K: np.ndarray) -> tuple[np.n
     Xc = np.einsum("nji,nj->ni", R, X - c)  # R^T (X − c): the point in camera coordinates
     z = Xc[:, 2]
     zs = np.where(np.abs(z) > 1e-9, z, 1e-9)
-    uv = np.column_stack([K[0, 0] * Xc[:, 0] / zs + K[0, 1] * Xc[:, 1] / zs + K[0, 2], K[1, 1] * Xc[:, 1] / zs + K[1, 2]])
+    x, y = Xc[:, 0] / zs, Xc[:, 1] / zs
+    uv = np.column_stack([K[0, 0] * x + K[0, 1] * y + K[0, 2], K[1, 1] * y + K[1, 2]])
     return uv, z
