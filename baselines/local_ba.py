@@ -1,0 +1,169 @@
+"""Local bundle adjustment of a window of keyframes and the points they see (ORB-SLAM's local BA).
+
+Levenberg-Marquardt on the pixel reprojection error with a Huber kernel, the points eliminated by
+the Schur complement (each point's 3×3 block is inverted independently, so everything is
+vectorised numpy; the reduced camera system is 6W×6W for W free keyframes). Keyframes in
+``fixed`` keep their pose: fixing two of them fixes the monocular gauge, scale included, so the
+window cannot rescale itself and the scale stays the map's.
+
+Conventions: keyframe poses are ``T_world_cam`` (:mod:`vo_app.pose`); internally the world → camera
+``T_cam_world`` is perturbed on the left in the camera frame, ``X_c ← exp(δθ)·X_c + δt``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vo_app.pose import invert, so3_exp
+
+__all__ = ["BAResult", "local_bundle_adjustment", "reprojection_residuals"]
+
+
+@dataclass
+class BAResult:
+    """Refined poses (``T_world_cam`` per keyframe key), points (P×3 world) and the per-observation
+    pixel error after the last accepted step (M,)."""
+
+    poses: dict
+    X: np.ndarray
+    error_px: np.ndarray
+    cost_before: float
+    cost_after: float
+    iterations: int
+
+
+def _segment_sum(values: np.ndarray, index: np.ndarray, n: int) -> np.ndarray:
+    """Sum of ``values`` (M×...) rows by ``index`` (M,) into n rows."""
+    flat = values.reshape(len(values), -1)
+    out = np.stack([np.bincount(index, weights=flat[:, k], minlength=n) for k in range(flat.shape[1])], axis=1)
+    return out.reshape((n,) + values.shape[1:])
+
+
+def _huber_weights(err: np.ndarray, delta: float) -> np.ndarray:
+    return np.where(err <= delta, 1.0, delta / np.maximum(err, 1e-12))
+
+
+def _huber_cost(err: np.ndarray, delta: float) -> float:
+    return float(np.sum(np.where(err <= delta, 0.5 * err ** 2, delta * (err - 0.5 * delta))))
+
+
+def reprojection_residuals(R: np.ndarray, t: np.ndarray, X: np.ndarray, uv: np.ndarray, K: np.ndarray):
+    """Residuals (M×2 px), camera points (M×3) and projection Jacobians (M×2×3) of M observations.
+
+    ``R`` M×3×3 and ``t`` M×3 are each observation's ``T_cam_world``; ``X`` M×3 world points; ``uv``
+    M×2 observed pixels.
+    """
+    Xc = np.einsum("mij,mj->mi", R, X) + t
+    z = Xc[:, 2]
+    zs = np.where(np.abs(z) < 1e-9, 1e-9, z)
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    proj = np.c_[fx * Xc[:, 0] / zs + cx, fy * Xc[:, 1] / zs + cy]
+    J = np.zeros((len(X), 2, 3))
+    J[:, 0, 0] = fx / zs
+    J[:, 0, 2] = -fx * Xc[:, 0] / zs ** 2
+    J[:, 1, 1] = fy / zs
+    J[:, 1, 2] = -fy * Xc[:, 1] / zs ** 2
+    return proj - uv, Xc, J
+
+
+def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: np.ndarray, obs_cam: np.ndarray,
+                            obs_uv: np.ndarray, K: np.ndarray, *, iterations: int = 5, huber_px: float = 2.45,
+                            ) -> BAResult:
+    """Refine the poses of ``poses`` not in ``fixed`` and every point of ``X``.
+
+    Args:
+        poses: key → 4×4 ``T_world_cam`` of every keyframe the observations refer to.
+        fixed: keys whose pose is held (at least one; two fix the monocular scale).
+        X: P×3 world points; obs_point (M,) row of X of each observation, obs_cam (M,) its key in
+            ``poses``, obs_uv M×2 its pixel. Points should have two or more observations.
+        huber_px: the kernel's threshold (ORB-SLAM: √5.991 px at the finest level).
+    """
+    keys = list(poses)
+    free_keys = [k for k in keys if k not in fixed]
+    cam_index = {k: i for i, k in enumerate(keys)}
+    free_index = {k: i for i, k in enumerate(free_keys)}
+    T_cw = np.stack([invert(poses[k]) for k in keys])
+    X = np.asarray(X, np.float64).copy()
+    P, M, W = len(X), len(obs_point), len(free_keys)
+    ci = np.array([cam_index[k] for k in obs_cam], np.int64)
+    fi = np.array([free_index.get(k, -1) for k in obs_cam], np.int64)
+    free_obs = fi >= 0
+
+    def errors(T_cw_, X_):
+        r, _, _ = reprojection_residuals(T_cw_[ci, :3, :3], T_cw_[ci, :3, 3], X_[obs_point], obs_uv, K)
+        return r
+
+    r = errors(T_cw, X)
+    err = np.linalg.norm(r, axis=1)
+    cost0 = cost = _huber_cost(err, huber_px)
+    lam = 1e-3
+    done = 0
+    # Dense (point, free camera) table of observation rows: a point has one observation per keyframe.
+    table = np.full((P, max(W, 1)), -1, np.int64)
+    table[obs_point[free_obs], fi[free_obs]] = np.flatnonzero(free_obs)
+    for it in range(iterations):
+        R_o, t_o = T_cw[ci, :3, :3], T_cw[ci, :3, 3]
+        r, Xc, Jproj = reprojection_residuals(R_o, t_o, X[obs_point], obs_uv, K)
+        w = _huber_weights(np.linalg.norm(r, axis=1), huber_px)
+        Jp = Jproj @ R_o  # M×2×3, d r / d X
+        # d Xc / d(δt, δθ) = [I, −[Xc]×]
+        D = np.zeros((M, 3, 6))
+        D[:, :, :3] = np.eye(3)
+        x, y, z = Xc[:, 0], Xc[:, 1], Xc[:, 2]
+        D[:, 0, 4], D[:, 0, 5] = z, -y
+        D[:, 1, 3], D[:, 1, 5] = -z, x
+        D[:, 2, 3], D[:, 2, 4] = y, -x
+        Jc = Jproj @ D  # M×2×6
+        wJp, wJc = Jp * w[:, None, None], Jc * w[:, None, None]
+        wJpT, wJcT = wJp.transpose(0, 2, 1), wJc.transpose(0, 2, 1)
+        # Per-point and per-camera sums of the observations' blocks (bincount is far faster than add.at).
+        Hpp = _segment_sum(wJpT @ Jp, obs_point, P)
+        bp = _segment_sum((wJpT @ r[:, :, None])[:, :, 0], obs_point, P)
+        Hcp = wJcT @ Jp  # M×6×3
+        Hcc = _segment_sum((wJcT @ Jc)[free_obs], fi[free_obs], max(W, 1))
+        bc = _segment_sum((wJcT @ r[:, :, None])[free_obs, :, 0], fi[free_obs], max(W, 1))
+        while True:
+            Hpp_d = Hpp + lam * (np.eye(3) * np.maximum(np.einsum("pii->pi", Hpp), 1e-9)[:, :, None]) + 1e-12 * np.eye(3)
+            Vinv = np.linalg.inv(Hpp_d)
+            if W:
+                Hcc_d = Hcc + lam * (np.eye(6) * np.maximum(np.einsum("wii->wi", Hcc), 1e-9)[:, :, None])
+                valid = table >= 0
+                Hd = np.where(valid[:, :, None, None], Hcp[np.maximum(table, 0)], 0.0)  # P×W×6×3
+                Yd = Hd @ Vinv[:, None]  # P×W×6×3
+                Y2 = Yd.reshape(P, 6 * W, 3).transpose(1, 0, 2).reshape(6 * W, 3 * P)
+                H2 = Hd.reshape(P, 6 * W, 3).transpose(1, 0, 2).reshape(6 * W, 3 * P)
+                S = -(Y2 @ H2.T)
+                for a in range(W):
+                    S[6 * a:6 * a + 6, 6 * a:6 * a + 6] += Hcc_d[a]
+                rhs = bc.reshape(-1) - Y2 @ bp.reshape(-1)
+                try:
+                    dc = np.linalg.solve(S, -rhs).reshape(W, 6)
+                except np.linalg.LinAlgError:
+                    lam *= 10
+                    continue
+                dp = -np.einsum("pij,pj->pi", Vinv, bp + np.einsum("pwik,wi->pk", Hd, dc))
+            else:
+                dc = np.zeros((0, 6))
+                dp = -np.einsum("pij,pj->pi", Vinv, bp)
+            T_new = T_cw.copy()
+            for k, i in free_index.items():
+                dT = np.eye(4)
+                dT[:3, :3] = so3_exp(dc[i, 3:])
+                dT[:3, 3] = dc[i, :3]
+                T_new[cam_index[k]] = dT @ T_cw[cam_index[k]]
+            X_new = X + dp
+            err_new = np.linalg.norm(errors(T_new, X_new), axis=1)
+            cost_new = _huber_cost(err_new, huber_px) if np.all(np.isfinite(err_new)) else np.inf
+            if cost_new < cost:
+                T_cw, X, cost, err = T_new, X_new, cost_new, err_new
+                lam = max(lam / 10, 1e-7)
+                break
+            lam *= 10
+            if lam > 1e4:
+                break
+        done = it + 1
+        if lam > 1e4:
+            break
+    return BAResult({k: invert(T_cw[cam_index[k]]) for k in keys}, X, err, cost0, cost, done)

@@ -1,0 +1,742 @@
+"""``orb``: ORB features tracked against a local map, the tracking thread of ORB-SLAM in monovo's API.
+
+The older frame-to-frame ``orb`` (:class:`baselines.opencv_vo.OrbFrontEnd`, an essential matrix per
+frame and a depth-ratio scale chain) stays available as ``orb-f2f`` (:class:`OrbF2FFrontEnd`).
+
+Per frame (geometry in :mod:`baselines.two_view`, the map in :mod:`baselines.local_map`):
+
+1. bucketed ORB keypoints (:func:`baselines.opencv_vo.detect_orb_bucketed`);
+2. **initialisation** (no map yet): descriptor matches to a reference frame → 5-point essential
+   matrix → triangulation; the map starts when the inliers have enough parallax and enough points
+   triangulate. The first baseline fixes the trajectory's unit (1; after a re-initialisation the last
+   tracked speed), and from then on only map points carry the scale;
+3. **tracking** (a map exists): the constant-velocity motion model predicts ``T_world_cam``; the
+   local map's points (those seen in the last ``local_keyframes`` keyframes) are projected and
+   matched by guided search in a window around each projection (best Hamming distance, ratio test);
+   PnP-RANSAC poses the frame, a motion-only refinement (Levenberg-Marquardt on the inliers,
+   outliers reclassified) polishes it, then a second, narrower search at the refined pose collects
+   more matches and the pose is refined again (ORB-SLAM's *track with motion model* followed by
+   *track local map*);
+4. **keyframes** when the tracked points fall below ``kf_track_ratio`` of the last keyframe's, when
+   the derotated parallax to the last keyframe reaches ``kf_parallax_px``, or after
+   ``kf_max_frames``; a new keyframe triangulates its unmapped keypoints with those of the previous
+   ``triangulation_keyframes`` keyframes (matched along epipolar lines of the tracked poses, checked
+   for reprojection, positive depth and parallax), and points seen too rarely are culled;
+5. **loss**: when the motion-model search fails, the frame is matched by descriptor against the
+   map points of each of the last ``relocalise_keyframes`` keyframes and posed by PnP-RANSAC
+   (relocalisation, the map and its scale are kept); only after ``max_lost_frames`` consecutive
+   losses is the map re-initialised by an essential matrix. A lost frame keeps the previous pose (no
+   motion invented) and says why in ``diagnostics["reason"]``, one of :data:`LOSS_REASONS`, with
+   the numbers in ``diagnostics["reason_detail"]``.
+
+For a bundle-adjustment back end every keyframe's :class:`~vo_app.frontend.StepResult` has
+``keyframe=True`` and ``observations`` (map point ids, unique for the run, their pixels, K and depths
+in that camera). Every posed frame also reports ``RelativePoseMeasurement(last keyframe, frame)``.
+
+What is not here (ORB-SLAM's local-mapping and loop-closing threads): local bundle adjustment,
+map-point fusion, covisibility graph, loop closure; map points keep the position they were
+triangulated at.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+
+from vo_app.errors import InputError
+from vo_app.frame import Frame
+from vo_app.frontend import FrontEnd, ProgressFn, RelativePoseMeasurement, RunResult, StepResult, TrackObservations
+from vo_app.pose import invert, make_pose, pose_from_vector, pose_to_vector, relative_pose
+from vo_app.run_outputs import loss_reason_counts
+
+from .local_ba import local_bundle_adjustment
+from .local_map import MapKeyframe, MapPoints, Observations, best_per_query, project, search_by_projection, search_epipolar
+from .opencv_vo import OrbFrontEnd, detect_orb_bucketed, load_config
+from .two_view import RANSAC_METHODS, derotated_parallax, estimate_relative_pose, triangulate
+
+__all__ = ["OrbMapConfig", "OrbMapFrontEnd", "OrbF2FFrontEnd", "LOSS_REASONS"]
+
+#: Every value ``diagnostics["reason"]`` of a lost frame can take.
+LOSS_REASONS = {
+    "no_features": "too few ORB keypoints (black, blurred, textureless frame)",
+    "few_matches": "too few matches to the map (or, before the map exists, to the reference frame)",
+    "pnp_failed": "PnP-RANSAC found no pose with enough inliers",
+    "few_inliers": "the refined pose keeps too few map points",
+    "low_parallax": "initialisation: the reference frame and this one see too little parallax",
+    "init_failed": "initialisation: no essential matrix or too few triangulated points",
+}
+
+
+# ------------------------------------------------------------------------------------------------
+# Configuration (mirrored by configs/run/orb.yaml)
+# ------------------------------------------------------------------------------------------------
+
+@dataclass
+class OrbMapConfig:
+    """Parameters of map-based ORB tracking (pixels refer to the input images)."""
+
+    # ORB detection (as :class:`baselines.opencv_vo.OrbConfig`).
+    n_features: int = 2000
+    oversample: float = 3.0
+    grid_cols: int = 8
+    grid_rows: int = 4
+    fast_threshold: int = 10
+    scale_factor: float = 1.2
+    n_levels: int = 8
+    patch_size: int = 31
+    min_detection_height_px: int = 256
+    min_features: int = 100
+    # Initialisation (essential matrix; also after max_lost_frames losses).
+    init_ratio_test: float = 0.8
+    init_max_hamming: int = 80
+    ransac_method: str = "usac_accurate"
+    ransac_threshold_px: float = 1.0
+    ransac_confidence: float = 0.999
+    ransac_max_iters: int = 1000
+    init_min_inliers: int = 80
+    init_min_parallax_px: float = 3.0
+    init_min_points: int = 60
+    # Triangulation (initial map and new points).
+    max_reprojection_px: float = 2.0
+    min_triangulation_angle_deg: float = 0.3
+    # Tracking by guided search.
+    search_radius_px: float = 15.0
+    refine_radius_px: float = 4.0
+    max_hamming: int = 80
+    search_ratio: float = 0.9
+    min_matches: int = 30
+    pnp_threshold_px: float = 2.5
+    pnp_iterations: int = 100
+    pnp_confidence: float = 0.99
+    refine_rounds: int = 3
+    min_tracked: int = 30
+    # Keyframes and new points.
+    kf_track_ratio: float = 0.9
+    kf_parallax_px: float = 5.0
+    kf_max_frames: int = 2
+    triangulation_keyframes: int = 4
+    epipolar_px: float = 2.0
+    new_point_max_hamming: int = 50
+    new_point_ratio: float = 0.8
+    new_point_min_angle_deg: float = 1.0
+    thin_map_points: int = 300
+    # Local bundle adjustment at every keyframe.
+    local_ba: bool = True
+    ba_keyframes: int = 6
+    ba_fixed_keyframes: int = 2
+    ba_iterations: int = 3
+    ba_huber_px: float = 2.45
+    # The local map and culling.
+    local_keyframes: int = 5
+    cull_min_visible: int = 5
+    cull_found_ratio: float = 0.25
+    cull_min_observations: int = 3
+    # Loss.
+    relocalise_keyframes: int = 5
+    reloc_ratio_test: float = 0.8
+    reloc_min_inliers: int = 40
+    max_lost_frames: int = 10
+    # Measurement sigmas for the pose-graph back end (heuristic floors, as the f2f front ends).
+    sigma_px_floor: float = 0.5
+    sigma_rot_floor_rad: float = 0.002
+    sigma_trans_floor_rel: float = 0.05
+
+    def __post_init__(self):
+        positive = ["n_features", "oversample", "grid_cols", "grid_rows", "min_features", "ransac_threshold_px",
+                    "ransac_max_iters", "init_min_inliers", "init_min_points", "max_reprojection_px",
+                    "search_radius_px", "refine_radius_px", "max_hamming", "min_matches", "pnp_threshold_px",
+                    "pnp_iterations", "refine_rounds", "min_tracked", "kf_parallax_px", "kf_max_frames",
+                    "triangulation_keyframes", "epipolar_px", "new_point_max_hamming", "local_keyframes",
+                    "relocalise_keyframes", "reloc_min_inliers", "ba_keyframes", "ba_fixed_keyframes", "ba_iterations",
+                    "ba_huber_px", "max_lost_frames", "sigma_px_floor",
+                    "sigma_rot_floor_rad", "sigma_trans_floor_rel"]
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise InputError(f"orb option {name} must be > 0, got {getattr(self, name)!r}",
+                                 "fix the value in the --config YAML")
+        for name in ("init_ratio_test", "search_ratio", "new_point_ratio", "reloc_ratio_test", "kf_track_ratio",
+                     "ransac_confidence", "pnp_confidence"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise InputError(f"orb option {name} must be in (0, 1], got {getattr(self, name)!r}",
+                                 "fix the value in the --config YAML")
+        if self.ransac_method not in RANSAC_METHODS:
+            raise InputError(f"unknown ransac_method {self.ransac_method!r}",
+                             f"choose one of: {', '.join(RANSAC_METHODS)}")
+        if self.n_features < self.min_features or self.min_matches < 6 or self.min_tracked < 6:
+            raise InputError(f"orb: need n_features >= min_features and min_matches, min_tracked >= 6 (got "
+                             f"{self.n_features}, {self.min_features}, {self.min_matches}, {self.min_tracked})",
+                             "fix the values in the --config YAML")
+
+
+# ------------------------------------------------------------------------------------------------
+# Results of the pieces
+# ------------------------------------------------------------------------------------------------
+
+@dataclass
+class _Tracked:
+    """A frame posed against the map (or why not)."""
+
+    ok: bool
+    reason: str = ""
+    detail: str = ""
+    T_world_cam: np.ndarray | None = None
+    #: Keypoint rows of the frame and map rows of the inlier matches (M,).
+    kp_rows: np.ndarray | None = None
+    map_rows: np.ndarray | None = None
+    n_matches: int = 0
+    n_inliers: int = 0
+    reprojection_px: float = float("nan")
+    pose_source: str = "map"
+    reference_keyframe: int | None = None
+
+
+def _fail(reason: str, detail: str, n_matches: int = 0, n_inliers: int = 0) -> _Tracked:
+    return _Tracked(False, reason, detail, n_matches=n_matches, n_inliers=n_inliers)
+
+
+def _pose_to_rt(T_world_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's (rvec, tvec) of ``T_cam_world`` (world → camera), float64 3×1 each."""
+    T_cw = invert(T_world_cam)
+    rvec, _ = cv2.Rodrigues(T_cw[:3, :3])
+    return rvec.reshape(3, 1), T_cw[:3, 3].reshape(3, 1).copy()
+
+
+def _rt_to_pose(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
+    """``T_world_cam`` from OpenCV's world → camera (rvec, tvec)."""
+    R, _ = cv2.Rodrigues(np.asarray(rvec, np.float64).reshape(3, 1))
+    return invert(make_pose(R, np.asarray(tvec, np.float64).reshape(3)))
+
+
+def _reprojection_px(X: np.ndarray, uv: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(N,) pixel error of N×3 world points against N×2 observations; inf behind the camera."""
+    proj, _ = project(X, T_world_cam, K)
+    err = np.linalg.norm(proj - uv, axis=1)
+    return np.where(np.isfinite(err), err, np.inf)
+
+
+# ------------------------------------------------------------------------------------------------
+# The front end
+# ------------------------------------------------------------------------------------------------
+
+class OrbMapFrontEnd(FrontEnd):
+    """``orb``: map-based ORB tracking (module docstring). Options: every field of :class:`OrbMapConfig`.
+
+    Args:
+        config: None (defaults), an :class:`OrbMapConfig`, a mapping or a YAML preset path.
+        gt_scale: DIAGNOSIS ONLY — the initial (and every re-initial) baseline takes its length from
+            the frames' ground truth, so the map starts in metres; labelled in ``name``.
+    """
+
+    config_class = OrbMapConfig
+    base_name = "orb"
+
+    def __init__(self, config: Any = None, gt_scale: bool = False, **overrides):
+        self.config: OrbMapConfig = load_config(OrbMapConfig, config, preset_for=self.base_name, **overrides)
+        self.gt_scale = bool(gt_scale)
+        self.name = f"{self.base_name}[gt-scale]" if self.gt_scale else self.base_name
+        cfg = self.config
+        self._orb = cv2.ORB_create(nfeatures=int(cfg.n_features * cfg.oversample), scaleFactor=cfg.scale_factor,
+                                   nlevels=cfg.n_levels, fastThreshold=cfg.fast_threshold,
+                                   edgeThreshold=cfg.patch_size, patchSize=cfg.patch_size)
+        self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=False)
+        self.reset()
+
+    # --- state -------------------------------------------------------------------------------
+    def reset(self) -> None:
+        self._map = MapPoints()
+        self._obs = Observations()
+        self._keyframes: list[MapKeyframe] = []
+        self._kf_counter = 0
+        #: Map points the last keyframe observes (the reference of the track-ratio rule).
+        self._kf_tracked = 0
+        #: Initialisation reference: (frame index, pts, desc, T_world_cam, T_world_gt) while no map exists.
+        self._init_ref: tuple | None = None
+        self._last_T: np.ndarray | None = None
+        self._last_index: int | None = None
+        #: Motion model: 6-vector (translation, axis-angle) of ``T_last_cur`` per frame; None unknown.
+        self._velocity: np.ndarray | None = None
+        #: Translation norm per frame of the last tracked motion (scale of a re-initialisation).
+        self._speed: float | None = None
+        self._n_lost = 0
+        self._counts = {"relocalised": 0, "reinitialised": 0, "keyframes": 0, "culled_points": 0}
+
+    # --- the step ----------------------------------------------------------------------------
+    def step(self, frame: Frame) -> StepResult:
+        t0 = time.perf_counter()
+        cfg = self.config
+        if self.gt_scale and frame.T_world_cam is None:
+            raise InputError(f"{self.name} needs ground-truth poses in the frames (frame {frame.index} has none)",
+                             "use a source with ground truth or drop --gt-scale")
+        pts, desc = self._detect(frame.gray)
+        diag: dict = {"n_features": len(pts), "n_matches": 0, "n_inliers": 0, "keyframe": False,
+                      "scale_source": "map", "pose_source": None, "reference_keyframe": None,
+                      "reprojection_px": None, "n_map_points": len(self._map)}
+        if len(pts) < cfg.min_features:
+            return self._lost(frame, None, "no_features", f"{len(pts)} ORB keypoints < {cfg.min_features}", diag, t0)
+        if not self._keyframes or self._init_ref is not None:
+            return self._initialise(frame, pts, desc, diag, t0)
+
+        K = frame.camera.K
+        tree = cKDTree(pts)
+        gap = frame.index - self._last_index
+        T_pred = self._last_T @ pose_from_vector(self._velocity * gap) if self._velocity is not None else self._last_T
+        trk = self._track_local_map(frame, pts, desc, tree, T_pred, cfg.search_radius_px, wide_retry=True)
+        if not trk.ok:
+            rel = self._relocalise(frame, pts, desc, tree)
+            if not rel.ok:
+                diag.update(n_matches=trk.n_matches, n_inliers=trk.n_inliers, relocalisation=rel.detail)
+                return self._lost(frame, pts, trk.reason, trk.detail, diag, t0, desc=desc)
+            trk = rel
+            self._counts["relocalised"] += 1
+        T = trk.T_world_cam
+        kf_ref = self._keyframes[-1]
+        diag.update(n_matches=trk.n_matches, n_inliers=trk.n_inliers, reprojection_px=trk.reprojection_px,
+                    pose_source=trk.pose_source, reference_keyframe=trk.reference_keyframe or kf_ref.index)
+        parallax = self._parallax_to_keyframe(kf_ref, trk, pts, K, T)
+        diag["derotated_parallax_px"] = parallax
+        since = frame.index - kf_ref.index
+        is_kf = (since >= cfg.kf_max_frames or trk.n_inliers < cfg.kf_track_ratio * self._kf_tracked
+                 or (np.isfinite(parallax) and parallax >= cfg.kf_parallax_px))
+        self._accept(frame.index, T)
+        observations = None
+        if is_kf:  # local BA refines this frame's pose too: report the refined one
+            observations = self._insert_keyframe(frame, pts, desc, T, trk.kp_rows, trk.map_rows)
+            T = self._last_T.copy()
+        measurement = self._measurement(kf_ref, frame.index, T, trk, K)
+        diag.update(keyframe=is_kf, n_map_points=len(self._map))
+        return self._finish(frame, T, [measurement], False, diag, t0, is_kf, observations)
+
+    def run(self, frames: Iterable[Frame], progress: ProgressFn | None = None) -> RunResult:
+        result = super().run(frames, progress)
+        result.notes.update(lost_by_reason=loss_reason_counts(result.steps), **self._counts)
+        return result
+
+    # --- features ----------------------------------------------------------------------------
+    def _detect(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bucketed ORB keypoints (N×2 float32) and descriptors (N×32 uint8) of an H×W image."""
+        cfg = self.config
+        up = max(1, int(np.ceil(cfg.min_detection_height_px / gray.shape[0])))
+        if up > 1:  # small images are upsampled for detection (see OrbConfig.min_detection_height_px)
+            gray = cv2.resize(gray, (gray.shape[1] * up, gray.shape[0] * up), interpolation=cv2.INTER_LINEAR)
+        pts, desc = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows)
+        if up > 1:  # pixel centres: u_small = (u_big + 0.5) / up − 0.5
+            pts = ((pts + 0.5) / up - 0.5).astype(np.float32)
+        return pts, desc
+
+    def _knn(self, desc_query: np.ndarray, desc_train: np.ndarray, ratio: float,
+             max_distance: int) -> tuple[np.ndarray, np.ndarray]:
+        """Brute-force Hamming matches with Lowe's ratio test, one train row per query: (q, t) rows."""
+        empty = np.zeros(0, np.int64)
+        if len(desc_query) < 2 or len(desc_train) < 2:
+            return empty, empty
+        knn = self._matcher.knnMatch(desc_query, desc_train, k=2)
+        q, t, d = [], [], []
+        for m in knn:
+            if len(m) == 2:
+                q.append(m[0].queryIdx), t.append(m[0].trainIdx), d.append(m[0].distance)
+                q.append(m[1].queryIdx), t.append(m[1].trainIdx), d.append(m[1].distance)
+        if not q:
+            return empty, empty
+        q, t, _ = best_per_query(np.array(q, np.int64), np.array(t, np.int64), np.array(d, np.int64),
+                                 max_distance=max_distance, ratio=ratio)
+        return q, t
+
+    # --- initialisation ----------------------------------------------------------------------
+    def _initialise(self, frame: Frame, pts, desc, diag: dict, t0: float) -> StepResult:
+        """Essential matrix against the reference frame; starts the map when well posed."""
+        cfg = self.config
+        held = self._last_T if self._last_T is not None else np.eye(4)
+        if self._init_ref is None:  # the very first usable frame anchors the world
+            self._init_ref = (frame.index, pts, desc, held.copy(), frame.T_world_cam)
+            self._accept(frame.index, held)
+            diag.update(keyframe=True, pose_source="origin", scale_source="origin")
+            self._keyframes = [MapKeyframe(frame.index, 0, held.copy(), pts, desc, np.full(len(pts), -1, np.int64))]
+            self._kf_counter = 1
+            return self._finish(frame, held, [], False, diag, t0, True, None)
+        ref_index, ref_pts, ref_desc, T_world_ref, T_gt_ref = self._init_ref
+        K = frame.camera.K
+        q, t = self._knn(ref_desc, desc, cfg.init_ratio_test, cfg.init_max_hamming)
+        diag.update(n_matches=len(q), reference_keyframe=ref_index, initialising=True)
+        if len(q) < cfg.init_min_inliers:
+            # The reference has drifted out of view: this frame becomes the new reference.
+            self._restart_reference(frame, pts, desc, held)
+            return self._lost(frame, None, "few_matches",
+                              f"{len(q)} matches to initialisation reference {ref_index} < {cfg.init_min_inliers}",
+                              diag, t0, keep_reference=True)
+        two = estimate_relative_pose(ref_pts[q], pts[t], K, threshold_px=cfg.ransac_threshold_px,
+                                     confidence=cfg.ransac_confidence, max_iters=cfg.ransac_max_iters,
+                                     min_inliers=cfg.init_min_inliers, method=cfg.ransac_method)
+        diag["n_inliers"] = two.n_inliers
+        if not two.ok:
+            return self._lost(frame, None, "init_failed", two.reason, diag, t0, keep_reference=True)
+        inl = two.inliers
+        parallax = float(np.median(derotated_parallax(ref_pts[q][inl], pts[t][inl], K, two.T_i_j)))
+        diag["derotated_parallax_px"] = parallax
+        if parallax < cfg.init_min_parallax_px:
+            return self._lost(frame, None, "low_parallax",
+                              f"median derotated parallax {parallax:.2f} px < {cfg.init_min_parallax_px} px to "
+                              f"reference {ref_index}", diag, t0, keep_reference=True)
+        tri = triangulate(ref_pts[q][inl], pts[t][inl], K, two.T_i_j, max_reprojection_px=cfg.max_reprojection_px,
+                          min_angle_deg=cfg.min_triangulation_angle_deg)
+        if tri.n_valid < cfg.init_min_points:
+            return self._lost(frame, None, "init_failed",
+                              f"{tri.n_valid} triangulated points < {cfg.init_min_points} (reference {ref_index})",
+                              diag, t0, keep_reference=True)
+        gap = frame.index - ref_index
+        if self.gt_scale:
+            baseline, source = float(np.linalg.norm(relative_pose(T_gt_ref, frame.T_world_cam)[:3, 3])), "ground_truth"
+        elif self._speed is not None:
+            baseline, source = self._speed * gap, "constant_speed"
+        else:
+            baseline, source = 1.0, "gauge"
+        T_ref_cur = two.T_i_j.copy()
+        T_ref_cur[:3, 3] *= baseline
+        T = T_world_ref @ T_ref_cur
+        # The map: points in the world frame, observed by the reference keyframe and this one.
+        v = tri.valid
+        X_world = (tri.X_i[v] * baseline) @ T_world_ref[:3, :3].T + T_world_ref[:3, 3]
+        ref_rows, cur_rows = q[inl][v], t[inl][v]
+        self._map.clear()
+        ref_kf = MapKeyframe(ref_index, self._kf_counter, T_world_ref.copy(), ref_pts, ref_desc,
+                             np.full(len(ref_pts), -1, np.int64))
+        self._kf_counter += 1
+        self._keyframes = [ref_kf]
+        ids = self._map.add(X_world, desc[cur_rows], self._kf_counter)
+        ref_kf.point_ids[ref_rows] = ids
+        self._obs = Observations()
+        self._obs.add(ids, ref_kf.counter, ref_rows, ref_pts[ref_rows])
+        self._init_ref = None
+        self._velocity = pose_to_vector(T_ref_cur) / gap
+        self._accept(frame.index, T)
+        observations = self._insert_keyframe(frame, pts, desc, T, cur_rows, np.arange(len(ids)), triangulate_new=False)
+        err = tri.rms_reprojection_px()
+        diag.update(keyframe=True, pose_source="essential", scale_source=source, n_map_points=len(self._map),
+                    reprojection_px=err, initialised=True)
+        trk = _Tracked(True, T_world_cam=T, n_inliers=len(ids), reprojection_px=err)
+        measurement = self._measurement(ref_kf, frame.index, T, trk, K)
+        return self._finish(frame, T, [measurement], False, diag, t0, True, observations)
+
+    def _restart_reference(self, frame: Frame, pts, desc, T_world: np.ndarray) -> None:
+        self._init_ref = (frame.index, pts, desc, T_world.copy(), frame.T_world_cam)
+
+    # --- tracking ----------------------------------------------------------------------------
+    def _track_local_map(self, frame: Frame, pts, desc, tree: cKDTree, T_pred: np.ndarray, radius_px: float,
+                         wide_retry: bool = False) -> _Tracked:
+        """Guided search of the local map around its projections at ``T_pred``, PnP, refinement,
+        a second search at the refined pose, refinement again."""
+        cfg = self.config
+        K = frame.camera.K
+        h, w = frame.gray.shape[:2]
+        rows = np.flatnonzero(self._map.last_kf >= self._kf_counter - cfg.local_keyframes)
+        if len(rows) < cfg.min_matches:
+            return _fail("few_matches", f"local map has {len(rows)} points < {cfg.min_matches}")
+
+        def search(T: np.ndarray, radius: float):
+            uv, _ = project(self._map.X[rows], T, K)
+            vis = np.isfinite(uv).all(axis=1) & (uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= h - 1)
+            vrows = rows[vis]
+            mr, kr, _ = search_by_projection(uv[vis], self._map.desc[vrows], tree, desc, radius,
+                                             max_distance=cfg.max_hamming, ratio=cfg.search_ratio)
+            return vrows, vrows[mr], kr
+
+        vrows, mrows, krows = search(T_pred, radius_px)
+        if len(mrows) < cfg.min_matches and wide_retry:  # ORB-SLAM doubles the window before giving up
+            vrows, mrows, krows = search(T_pred, 2.0 * radius_px)
+        if len(mrows) < cfg.min_matches:
+            return _fail("few_matches", f"{len(mrows)} map points matched around their projections < {cfg.min_matches}",
+                         len(mrows))
+        T, inl = self._pnp(self._map.X[mrows], pts[krows], K, T_pred)
+        if T is None or inl.sum() < cfg.min_tracked:
+            return _fail("pnp_failed", f"PnP-RANSAC on {len(mrows)} matches kept {0 if T is None else int(inl.sum())} "
+                         f"inliers < {cfg.min_tracked}", len(mrows), 0 if T is None else int(inl.sum()))
+        T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl)
+        # Second pass: the refined pose predicts much better, so a narrow window finds the rest.
+        vrows, mrows, krows = search(T, cfg.refine_radius_px)
+        if len(mrows) < cfg.min_tracked:
+            return _fail("few_inliers", f"{len(mrows)} map points near their projections at the refined pose "
+                         f"< {cfg.min_tracked}", len(mrows))
+        inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= 2.0 * cfg.pnp_threshold_px
+        T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl)
+        n_inl = int(inl.sum())
+        if n_inl < cfg.min_tracked:
+            return _fail("few_inliers", f"{n_inl} inliers after refinement < {cfg.min_tracked}", len(mrows), n_inl)
+        self._map.n_visible[vrows] += 1
+        self._map.n_found[mrows[inl]] += 1
+        err = _reprojection_px(self._map.X[mrows[inl]], pts[krows[inl]], T, K)
+        return _Tracked(True, T_world_cam=T, kp_rows=krows[inl], map_rows=mrows[inl], n_matches=len(mrows),
+                        n_inliers=n_inl, reprojection_px=float(np.sqrt(np.mean(err ** 2))))
+
+    def _pnp(self, X: np.ndarray, uv: np.ndarray, K: np.ndarray, T_guess: np.ndarray | None,
+             iterations: int | None = None) -> tuple[np.ndarray | None, np.ndarray]:
+        """PnP-RANSAC of N×3 world points and N×2 pixels: ``(T_world_cam or None, inliers (N,) bool)``."""
+        cfg = self.config
+        n = len(X)
+        none = (None, np.zeros(n, dtype=bool))
+        if n < 6:
+            return none
+        kwargs = dict(iterationsCount=iterations or cfg.pnp_iterations, reprojectionError=cfg.pnp_threshold_px,
+                      confidence=cfg.pnp_confidence)
+        try:
+            if T_guess is not None:
+                rvec, tvec = _pose_to_rt(T_guess)
+                ok, rvec, tvec, idx = cv2.solvePnPRansac(X.astype(np.float64), uv.astype(np.float64), K, None, rvec,
+                                                         tvec, True, flags=cv2.SOLVEPNP_ITERATIVE, **kwargs)
+            else:
+                ok, rvec, tvec, idx = cv2.solvePnPRansac(X.astype(np.float64), uv.astype(np.float64), K, None,
+                                                         flags=cv2.SOLVEPNP_EPNP, **kwargs)
+        except cv2.error:
+            return none
+        if not ok or idx is None or not np.all(np.isfinite(rvec)) or not np.all(np.isfinite(tvec)):
+            return none
+        inl = np.zeros(n, dtype=bool)
+        inl[idx.ravel()] = True
+        return _rt_to_pose(rvec, tvec), inl
+
+    def _refine(self, X: np.ndarray, uv: np.ndarray, K: np.ndarray, T: np.ndarray,
+                inl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Motion-only refinement: Levenberg-Marquardt on the inliers, outliers reclassified each round
+        (ORB-SLAM's ``PoseOptimization`` rounds, with a hard threshold instead of its Huber kernel)."""
+        cfg = self.config
+        for _ in range(cfg.refine_rounds):
+            if inl.sum() < 6:
+                break
+            rvec, tvec = _pose_to_rt(T)
+            try:
+                rvec, tvec = cv2.solvePnPRefineLM(X[inl].astype(np.float64), uv[inl].astype(np.float64), K, None,
+                                                  rvec, tvec)
+            except cv2.error:
+                break
+            if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+                break
+            T = _rt_to_pose(rvec, tvec)
+            new = _reprojection_px(X, uv, T, K) <= cfg.pnp_threshold_px
+            if np.array_equal(new, inl):
+                break
+            inl = new
+        return T, inl
+
+    def _relocalise(self, frame: Frame, pts, desc, tree: cKDTree) -> _Tracked:
+        """Descriptor matches to the map points of the previous keyframes (newest first), PnP-RANSAC
+        without a prior, then the local-map search at that pose."""
+        cfg = self.config
+        K = frame.camera.K
+        tried = []
+        for kf in reversed(self._keyframes[-cfg.relocalise_keyframes:]):
+            mapped = np.flatnonzero(kf.point_ids >= 0)
+            rows, present = self._map.rows(kf.point_ids[mapped])
+            mapped, rows = mapped[present], rows[present]
+            q, t = self._knn(kf.desc[mapped], desc, cfg.reloc_ratio_test, cfg.max_hamming)
+            if len(q) < cfg.reloc_min_inliers:
+                tried.append(f"{kf.index}: {len(q)} matches")
+                continue
+            T, inl = self._pnp(self._map.X[rows[q]], pts[t], K, None, iterations=5 * cfg.pnp_iterations)
+            if T is None or inl.sum() < cfg.reloc_min_inliers:
+                tried.append(f"{kf.index}: PnP {0 if T is None else int(inl.sum())} inliers")
+                continue
+            T, inl = self._refine(self._map.X[rows[q]], pts[t], K, T, inl)
+            trk = self._track_local_map(frame, pts, desc, tree, T, cfg.refine_radius_px)
+            if trk.ok:
+                trk.pose_source = "relocalised"
+                trk.reference_keyframe = kf.index
+                return trk
+            tried.append(f"{kf.index}: {trk.reason}")
+        return _fail("relocalisation_failed", "relocalisation against keyframes " + "; ".join(tried))
+
+    def _parallax_to_keyframe(self, kf: MapKeyframe, trk: _Tracked, pts, K, T) -> float:
+        """Median derotated parallax (px) of the tracked map points the last keyframe also observes."""
+        ids = self._map.ids[trk.map_rows]
+        _, a, b = np.intersect1d(kf.point_ids, ids, assume_unique=False, return_indices=True)
+        if len(a) < 10:
+            return float("nan")
+        T_kf_cur = relative_pose(kf.T_world_cam, T)
+        return float(np.median(derotated_parallax(kf.pts[a].astype(np.float64), pts[trk.kp_rows[b]].astype(np.float64),
+                                                  K, T_kf_cur)))
+
+    # --- keyframes and the map ---------------------------------------------------------------
+    def _insert_keyframe(self, frame: Frame, pts, desc, T: np.ndarray, kp_rows: np.ndarray, map_rows: np.ndarray,
+                         triangulate_new: bool = True) -> TrackObservations:
+        """Make the frame a keyframe: record its observations, triangulate new points with the previous
+        keyframes, cull; returns its observations for a bundle-adjustment back end."""
+        cfg = self.config
+        K = frame.camera.K
+        counter = self._kf_counter
+        self._kf_counter += 1
+        self._counts["keyframes"] += 1
+        m = self._map
+        m.n_obs[map_rows] += 1
+        m.last_kf[map_rows] = counter
+        m.desc[map_rows] = desc[kp_rows]  # the newest look of a point matches the next frames best
+        kf = MapKeyframe(frame.index, counter, T.copy(), pts, desc, np.full(len(pts), -1, np.int64))
+        kf.point_ids[kp_rows] = m.ids[map_rows]
+        self._obs.add(m.ids[map_rows], counter, kp_rows, pts[kp_rows])
+        if triangulate_new:
+            # Oldest first: the widest baseline triangulates a keypoint when several could.
+            for prev in self._keyframes[-cfg.triangulation_keyframes:]:
+                self._new_points(prev, kf, K, counter)
+        keep = max(cfg.relocalise_keyframes, cfg.triangulation_keyframes, cfg.ba_keyframes)
+        self._keyframes = (self._keyframes + [kf])[-keep:]
+        if cfg.local_ba and len(self._keyframes) > cfg.ba_fixed_keyframes:
+            self._local_ba(K)
+            T = kf.T_world_cam
+            self._last_T = T.copy()
+        self._cull(counter)
+        rows, present = m.rows(kf.point_ids)
+        seen = (kf.point_ids >= 0) & present
+        self._kf_tracked = len(map_rows)
+        _, depth = project(m.X[rows[seen]], T, K)
+        return TrackObservations(kf.point_ids[seen], pts[seen], K, depth)
+
+    def _new_points(self, prev: MapKeyframe, kf: MapKeyframe, K: np.ndarray, counter: int) -> int:
+        """Triangulate keypoints unmapped in both keyframes (matched along epipolar lines)."""
+        cfg = self.config
+        m = self._map
+        _, prev_present = m.rows(prev.point_ids)
+        ua = np.flatnonzero((prev.point_ids < 0) | ~prev_present)
+        ub = np.flatnonzero(kf.point_ids < 0)
+        T_a_b = relative_pose(prev.T_world_cam, kf.T_world_cam)
+        if len(ua) == 0 or len(ub) == 0 or np.linalg.norm(T_a_b[:3, 3]) <= 0:
+            return 0
+        ra, rb = search_epipolar(prev.pts[ua], prev.desc[ua], kf.pts[ub], kf.desc[ub], K, T_a_b, self._matcher,
+                                 max_line_px=cfg.epipolar_px, max_distance=cfg.new_point_max_hamming,
+                                 ratio=cfg.new_point_ratio)
+        if len(ra) == 0:
+            return 0
+        a, b = ua[ra], ub[rb]
+        # A thin map (a sharp turn, points leaving the view) takes what it can get: low-angle points
+        # are noisier (and, cut at a threshold, biased near) but better than losing track.
+        thin = int((kf.point_ids >= 0).sum()) < cfg.thin_map_points
+        tri = triangulate(prev.pts[a], kf.pts[b], K, T_a_b, max_reprojection_px=cfg.max_reprojection_px,
+                          min_angle_deg=cfg.min_triangulation_angle_deg if thin else cfg.new_point_min_angle_deg)
+        v = tri.valid
+        if not v.any():
+            return 0
+        Tw = prev.T_world_cam
+        X_world = tri.X_i[v] @ Tw[:3, :3].T + Tw[:3, 3]
+        ids = m.add(X_world, kf.desc[b[v]], counter)
+        prev.point_ids[a[v]] = ids
+        kf.point_ids[b[v]] = ids
+        self._obs.add(ids, prev.counter, a[v], prev.pts[a[v]])
+        self._obs.add(ids, kf.counter, b[v], kf.pts[b[v]])
+        return len(ids)
+
+    def _local_ba(self, K: np.ndarray) -> None:
+        """Bundle-adjust the last ``ba_keyframes`` keyframes (the oldest ``ba_fixed_keyframes`` held,
+        which fixes the gauge and the scale) and the points they observe; observations that stay
+        far from their point afterwards are removed (and unlinked from their keyframe)."""
+        cfg = self.config
+        m, obs = self._map, self._obs
+        window = self._keyframes[-cfg.ba_keyframes:]
+        by_counter = {kf.counter: kf for kf in window}
+        rows, present = m.rows(obs.pid)
+        sel = np.flatnonzero(present & np.isin(obs.kf, list(by_counter)))
+        if len(sel) == 0:
+            return
+        # Points observed at least twice in the window.
+        uniq, inv, counts = np.unique(rows[sel], return_inverse=True, return_counts=True)
+        ok = counts[inv] >= 2
+        sel, inv = sel[ok], inv[ok]
+        uniq, inv = np.unique(rows[sel], return_inverse=True)
+        if len(uniq) < 10:
+            return
+        poses = {kf.counter: kf.T_world_cam for kf in window}
+        fixed = {kf.counter for kf in window[: cfg.ba_fixed_keyframes]}
+        res = local_bundle_adjustment(poses, fixed, m.X[uniq], inv, obs.kf[sel], obs.uv[sel], K,
+                                      iterations=cfg.ba_iterations, huber_px=cfg.ba_huber_px)
+        if not res.cost_after < res.cost_before:
+            return
+        for c, T in res.poses.items():
+            by_counter[c].T_world_cam = T
+        m.X[uniq] = res.X
+        # Outlier observations (ORB-SLAM's chi-square test after local BA) and points behind a camera.
+        bad = sel[res.error_px > cfg.ba_huber_px]
+        depth_bad = np.zeros(len(sel), dtype=bool)
+        for c, kf in by_counter.items():
+            o = obs.kf[sel] == c
+            if o.any():
+                _, z = project(m.X[rows[sel][o]], kf.T_world_cam, K)
+                depth_bad[np.flatnonzero(o)[z <= 0]] = True
+        bad = np.union1d(bad, sel[depth_bad])
+        for o in bad:
+            kf = by_counter.get(int(obs.kf[o]))
+            if kf is not None and kf.point_ids[obs.kp[o]] == obs.pid[o]:
+                kf.point_ids[obs.kp[o]] = -1
+        keep = np.ones(len(obs), dtype=bool)
+        keep[bad] = False
+        obs.keep(keep)
+        m.n_obs[:] = 0
+        r2, p2 = m.rows(obs.pid)
+        np.add.at(m.n_obs, r2[p2], 1)
+
+    def _cull(self, counter: int) -> None:
+        """ORB-SLAM's map-point culling: found in too few of the frames that should see it, or not
+        confirmed by a third keyframe within two; points out of every window are forgotten."""
+        cfg = self.config
+        m = self._map
+        ratio_bad = (m.n_visible >= cfg.cull_min_visible) & (m.n_found < cfg.cull_found_ratio * m.n_visible)
+        unconfirmed = (counter - m.first_kf >= 2) & (m.n_obs < cfg.cull_min_observations)
+        stale = m.last_kf < counter - max(cfg.local_keyframes, cfg.relocalise_keyframes)
+        self._counts["culled_points"] += m.cull(~(ratio_bad | unconfirmed | stale))
+        _, present = m.rows(self._obs.pid)
+        oldest = self._keyframes[0].counter if self._keyframes else counter
+        self._obs.keep(present & (self._obs.kf >= oldest))
+
+    # --- outputs -----------------------------------------------------------------------------
+    def _accept(self, index: int, T: np.ndarray) -> None:
+        """Update the motion model with a posed frame."""
+        if self._last_T is not None and self._last_index is not None and index > self._last_index:
+            gap = index - self._last_index
+            v = pose_to_vector(relative_pose(self._last_T, T)) / gap
+            if self._keyframes and self._init_ref is None:
+                self._velocity = v
+                self._speed = float(np.linalg.norm(v[:3]))
+        self._last_T, self._last_index = T.copy(), index
+        self._n_lost = 0
+
+    def _measurement(self, kf: MapKeyframe, index: int, T: np.ndarray, trk: _Tracked,
+                     K: np.ndarray) -> RelativePoseMeasurement:
+        """``T_kf_j`` with heuristic sigmas (angular error ≈ pixel noise / focal / √inliers, with floors)."""
+        cfg = self.config
+        T_kf_j = relative_pose(kf.T_world_cam, T)
+        px = trk.reprojection_px if np.isfinite(trk.reprojection_px) else cfg.sigma_px_floor
+        px = max(px, cfg.sigma_px_floor)
+        root_n = np.sqrt(max(trk.n_inliers, 1))
+        s_rot = max(cfg.sigma_rot_floor_rad, px / K[0, 0] / root_n)
+        s_trans = max(np.linalg.norm(T_kf_j[:3, 3]) * cfg.sigma_trans_floor_rel, 1e-6)
+        return RelativePoseMeasurement(kf.index, index, T_kf_j, np.array([s_rot] * 3 + [s_trans] * 3),
+                                       scale_known=self.gt_scale)
+
+    def _lost(self, frame: Frame, pts, reason: str, detail: str, diag: dict, t0: float, desc=None,
+              keep_reference: bool = False) -> StepResult:
+        """A frame that was not posed: previous pose held, the reason recorded; after
+        ``max_lost_frames`` consecutive losses the map is dropped and initialisation restarts here."""
+        cfg = self.config
+        T = self._last_T.copy() if self._last_T is not None else np.eye(4)
+        self._n_lost += 1
+        diag.update(reason=reason, reason_detail=detail, scale_source="held")
+        if (not keep_reference and self._init_ref is None and self._keyframes and self._n_lost > cfg.max_lost_frames
+                and pts is not None and len(pts) >= cfg.min_features):
+            self._map.clear()
+            self._restart_reference(frame, pts, desc, T)
+            self._counts["reinitialised"] += 1
+            diag["reinitialising"] = True
+        return self._finish(frame, T, [], True, diag, t0, False, None)
+
+    def _finish(self, frame: Frame, T: np.ndarray, measurements, lost: bool, diag: dict, t0: float,
+                keyframe: bool, observations: TrackObservations | None) -> StepResult:
+        if self.gt_scale:
+            diag["scale_source"] = "ground_truth"
+        diag["time_s"] = time.perf_counter() - t0
+        return StepResult(frame.index, frame.timestamp, T, measurements, lost, diag, keyframe=keyframe,
+                          observations=observations)
+
+
+class OrbF2FFrontEnd(OrbFrontEnd):
+    """``orb-f2f``: the earlier frame-to-frame ``orb`` (:class:`baselines.opencv_vo.OrbFrontEnd`),
+    under its own name for comparisons; its preset is ``configs/run/orb-f2f.yaml``."""
+
+    base_name = "orb-f2f"

@@ -1,0 +1,44 @@
+# The frame-to-frame ORB VO, `orb-f2f` (baselines.orb_map.OrbF2FFrontEnd = baselines.opencv_vo.OrbFrontEnd
+# under its own name): an essential matrix per frame against the last keyframe and a depth-ratio scale
+# chain. baselines.opencv_vo.OrbConfig mirrors these values (a test checks). Kept for comparisons with
+# the map-based `orb` (configs/run/orb.yaml). Pixels refer to the input images.
+frontend: orb-f2f
+options:
+  # --- essential matrix (cv2.findEssentialMat + recoverPose) ---
+  ransac_method: usac_accurate    # ransac | usac_accurate | usac_magsac | usac_default | lmeds; USAC's
+                                  # local optimisation halves the rotation error on KITTI vs plain RANSAC
+  ransac_threshold_px: 1.0        # distance to the epipolar line
+  ransac_confidence: 0.999
+  ransac_max_iters: 1000
+  min_inliers: 40
+  # --- tracking loss (the frame falls back to constant velocity, flagged tracking_lost) ---
+  min_features: 100               # fewer: black, blurred or textureless frame
+  min_matches: 60                 # correspondences with the keyframe
+  static_flow_px: 0.5             # median flow to the previous good frame below this: static/repeated frame
+  max_lost_frames: 5              # consecutive losses before the current frame becomes a new keyframe
+  # --- keyframes ---
+  keyframe_flow_px: 8.0           # median flow to the keyframe that makes a new keyframe
+  keyframe_min_matches: 300       # ... or fewer correspondences than this
+  # --- triangulation and relative scale ---
+  max_reprojection_px: 2.0
+  min_triangulation_angle_deg: 0.2
+  min_scale_points: 15            # points known from the previous pair needed for the depth-ratio scale
+  max_structure_error_px: 3.0     # known points must land within this (+ fraction x flow) of their matches
+  structure_error_flow_fraction: 0.2
+  # --- measurements for the back end (sigmas are heuristic, see MonoVOFrontEnd._sigmas) ---
+  skip_measurements: true         # also measure against the keyframe before the last
+  sigma_px_floor: 0.5
+  sigma_rot_floor_rad: 0.002
+  sigma_trans_floor_rel: 0.05
+  # --- ORB detection and matching ---
+  n_features: 2000
+  oversample: 3.0                 # detect n_features x oversample, keep the strongest per grid cell
+  grid_cols: 8
+  grid_rows: 4
+  fast_threshold: 10
+  scale_factor: 1.2
+  n_levels: 8
+  patch_size: 31                  # descriptor patch and image border
+  min_detection_height_px: 256    # smaller images are upsampled x2, x3, ... for detection
+  ratio_test: 0.8                 # Lowe's ratio, k = 2 nearest neighbours (Hamming)
+  max_hamming: 80

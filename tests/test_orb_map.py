@@ -1,0 +1,260 @@
+"""The map-based ``orb`` front end (:mod:`baselines.orb_map`): scale, recovery, loss reasons, observations.
+
+Metrics: ATE is the RMSE of camera positions after Sim(3) Umeyama alignment (``tests/vo_accuracy``);
+the scale test compares path lengths after fixing the unit with the first baseline only (no
+alignment), which is what a monocular map must keep.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import yaml
+
+from baselines.opencv_vo import OrbFrontEnd
+from baselines.orb_map import LOSS_REASONS, OrbF2FFrontEnd, OrbMapConfig, OrbMapFrontEnd, load_config
+from vo_app.errors import InputError
+from vo_app.frontend import TrackObservations
+from vo_app.pose import relative_pose, rotation_angle_deg
+from vo_app.registry import build_frontend, frontend_class
+from vo_app.run_outputs import loss_reason_counts
+from vo_app.sources.images import ImageFolderSource
+from vo_accuracy import ate_sim3_m, path_length_m
+
+
+@pytest.fixture(scope="module")
+def kitti00(shared_data):
+    return list(ImageFolderSource(shared_data / "kitti00_f000-150_gray"))
+
+
+@pytest.fixture(scope="module")
+def kitti00_run(kitti00):
+    return OrbMapFrontEnd().run(kitti00[:50])
+
+
+def _renumber(frames):
+    return [dataclasses.replace(f, index=k, timestamp=0.1 * k) for k, f in enumerate(frames)]
+
+
+def _first_baseline_scale(result, gt) -> tuple[float, int]:
+    """GT length / estimated length of the first posed motion (the map's unit): (scale, frame)."""
+    for s in result.steps[1:]:
+        if not s.tracking_lost:
+            k = result.posed_indices.index(s.index)
+            est = np.linalg.norm(result.poses[k, :3, 3] - result.poses[0, :3, 3])
+            return float(np.linalg.norm(gt[k, :3, 3] - gt[0, :3, 3]) / est), k
+    raise AssertionError("nothing was posed")
+
+
+# --- the scale is carried by the map -----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def synthetic_300():
+    synthetic = pytest.importorskip("vo_app.sources.synthetic")
+    from vo_app.synthetic import SyntheticConfig
+
+    return list(synthetic.SyntheticSource(SyntheticConfig(num_frames=300, seed=7), with_flow=False))
+
+
+@pytest.mark.slow
+def test_map_holds_the_scale_where_the_frame_to_frame_chain_does_not(synthetic_300):
+    """300 frames (≈ 300 m): path length with the first baseline's unit, against ground truth."""
+    gt = np.stack([f.T_world_cam for f in synthetic_300])
+    errors = {}
+    for name, frontend in (("map", OrbMapFrontEnd()), ("f2f", OrbFrontEnd())):
+        result = frontend.run(synthetic_300)
+        scale, _ = _first_baseline_scale(result, gt)
+        errors[name] = path_length_m(result.poses) * scale / path_length_m(gt) - 1.0
+    assert abs(errors["map"]) < 0.02, errors
+    assert abs(errors["f2f"]) > 0.02, errors  # the chain's per-step ratios compound
+
+
+# --- KITTI 00: accuracy, measurements, observations --------------------------------------------------
+
+def test_kitti00_tracks_with_the_map(kitti00_run, kitti00):
+    result = kitti00_run
+    gt = np.stack([f.T_world_cam for f in kitti00[:50]])
+    assert result.tracking_lost_frames == [] and len(result.steps) == 50
+    # Measured when written: 0.20 m over 60 m (klt 0.27 m on the same frames).
+    assert ate_sim3_m(result.poses, gt) < 0.5
+    np.testing.assert_allclose(result.poses[0], np.eye(4), atol=1e-12)
+    assert np.all(np.diff(result.poses[:, 2, 3]) > 0)  # forward is +z (a T_i_j / T_j_i mix-up goes back)
+    sources = {s.diagnostics["pose_source"] for s in result.steps[2:]}
+    assert sources == {"map"}  # the essential matrix only initialised the map
+    kf = {s.index for s in result.steps if s.keyframe}
+    for s in result.steps[1:]:
+        m = s.measurements[0]
+        assert m.j == s.index and m.i < m.j and m.i == s.diagnostics["reference_keyframe"] and m.i in kf
+        # T_i_j (camera j in camera i): its rotation is the ground truth's relative rotation.
+        R_gt = relative_pose(gt[m.i], gt[m.j])[:3, :3]
+        assert rotation_angle_deg(R_gt.T @ m.T_i_j[:3, :3]) < 0.5
+        assert np.all(m.sigmas > 0) and not m.scale_known
+
+
+def test_keyframes_carry_observations_with_run_unique_ids(kitti00_run):
+    kfs = [s for s in kitti00_run.steps if s.keyframe]
+    assert kfs[0].index == 0 and kfs[0].observations is None  # the origin: no map yet
+    assert 10 <= len(kfs) <= 60
+    seen: dict[int, int] = {}
+    for s in kfs[1:]:
+        obs = s.observations
+        assert isinstance(obs, TrackObservations) and len(obs.track_ids) >= 100
+        assert len(np.unique(obs.track_ids)) == len(obs.track_ids)  # one pixel per point per keyframe
+        assert np.all(np.isfinite(obs.pixels_uv)) and np.all(obs.depths > 0)
+        assert np.all((obs.pixels_uv >= 0) & (obs.pixels_uv <= [1241, 376]))
+        for i in obs.track_ids:
+            seen[int(i)] = seen.get(int(i), 0) + 1
+    # Tracks live over several keyframes: most ids of a keyframe were already seen in the one before.
+    shared = [len(np.intersect1d(a.observations.track_ids, b.observations.track_ids)) / len(b.observations.track_ids)
+              for a, b in zip(kfs[1:], kfs[2:])]
+    assert np.median(shared) > 0.4
+    assert max(seen.values()) >= 5
+
+
+def test_observations_agree_with_the_poses(kitti00_run):
+    """An id seen in two keyframes is one scene point: the depth one keyframe reports carries its pixel
+    onto the other keyframe's pixel (within a few pixels)."""
+    kfs = [s for s in kitti00_run.steps if s.keyframe][1:]
+    errs = []
+    for a, b in zip(kfs, kfs[1:]):
+        ids, ia, ib = np.intersect1d(a.observations.track_ids, b.observations.track_ids, return_indices=True)
+        K = a.observations.K
+        ray = np.c_[a.observations.pixels_uv[ia], np.ones(len(ia))] @ np.linalg.inv(K).T
+        X_a = ray * a.observations.depths[ia, None]
+        T_b_a = relative_pose(b.T_world_cam, a.T_world_cam)
+        X_b = X_a @ T_b_a[:3, :3].T + T_b_a[:3, 3]
+        uv = X_b[:, :2] / X_b[:, 2:] * np.diag(K)[:2] + K[:2, 2]
+        errs.append(np.median(np.linalg.norm(uv - b.observations.pixels_uv[ib], axis=1)))
+    # Keyframe poses were refined by local BA after they were reported, so allow a few pixels.
+    assert np.median(errs) < 3.0
+
+
+# --- loss, recovery, reasons -----------------------------------------------------------------------
+
+def test_blank_stretch_is_bridged_by_the_map_without_reinitialising(kitti00):
+    """Five black frames: lost with a reason, pose held; then the map (the keyframes before the gap)
+    poses the next frame again, no new map, and the path continues with the same scale."""
+    frames = _renumber(kitti00[:20] + [dataclasses.replace(kitti00[19], image=np.zeros_like(kitti00[19].image))] * 5
+                       + kitti00[20:35])
+    result = OrbMapFrontEnd().run(frames)
+    assert result.tracking_lost_frames == [20, 21, 22, 23, 24]
+    for s in result.steps[20:25]:
+        assert s.diagnostics["reason"] == "no_features" and s.measurements == []
+        np.testing.assert_array_equal(s.T_world_cam, result.steps[19].T_world_cam)
+    assert result.notes["reinitialised"] == 0 and result.notes["lost_by_reason"] == {"no_features": 5}
+    after = result.steps[25]
+    assert not after.tracking_lost and after.measurements[0].i < 20
+    real = [k for k in range(len(frames)) if not 20 <= k < 25]
+    gt = np.stack([frames[k].T_world_cam for k in real])
+    assert ate_sim3_m(result.poses[real], gt) < 0.3  # 35 frames, 28 m
+
+
+def test_jump_back_is_found_again_without_reinitialising(kitti00):
+    """After a gap the camera is shown where it was 6 frames earlier (the motion model predicts ~10 m
+    ahead): the frame is posed against the existing map, not a new one, where it really was."""
+    frames = _renumber(kitti00[:40] + [dataclasses.replace(kitti00[39], image=np.zeros_like(kitti00[39].image))] * 3
+                       + kitti00[34:45])
+    result = OrbMapFrontEnd().run(frames)
+    assert result.tracking_lost_frames == [40, 41, 42] and result.notes["reinitialised"] == 0
+    assert result.steps[43].diagnostics["pose_source"] in ("map", "relocalised")
+    gt = np.stack([f.T_world_cam for f in frames])
+    real = [k for k in range(len(frames)) if not 40 <= k < 43]
+    assert ate_sim3_m(result.poses[real], gt[real]) < 0.3
+
+
+def test_relocalisation_poses_a_frame_from_the_previous_keyframes_alone(kitti00):
+    """_relocalise (descriptor matches to the keyframes' map points, PnP-RANSAC without a prior, then
+    the local-map search) finds frame 34 again from the state after frame 39."""
+    frontend = OrbMapFrontEnd()
+    result = frontend.run(kitti00[:40])
+    pts, desc = frontend._detect(kitti00[34].gray)
+    from scipy.spatial import cKDTree
+
+    trk = frontend._relocalise(kitti00[34], pts, desc, cKDTree(pts))
+    assert trk.ok and trk.pose_source == "relocalised" and trk.reference_keyframe is not None
+    dist = np.linalg.norm(trk.T_world_cam[:3, 3] - result.poses[34, :3, 3])
+    step = np.linalg.norm(result.poses[35, :3, 3] - result.poses[34, :3, 3])
+    assert dist < 0.2 * step  # the same place as tracking found, within a fifth of a frame's motion
+    # A frame from elsewhere (noise) is not relocalised, and says why.
+    noise = np.random.default_rng(1).integers(0, 256, kitti00[0].image.shape, dtype=np.uint8)
+    npts, ndesc = frontend._detect(noise)
+    bad = frontend._relocalise(kitti00[34], npts, ndesc, cKDTree(npts))
+    assert not bad.ok and "relocalisation" in bad.detail
+
+
+def test_lost_frames_carry_reasons_and_the_summary_counts_them(kitti00):
+    noise = np.random.default_rng(0).integers(0, 256, kitti00[0].image.shape, dtype=np.uint8)
+    seq = _renumber(kitti00[:8] + [dataclasses.replace(kitti00[8], image=noise),
+                                   dataclasses.replace(kitti00[8], image=np.zeros_like(noise))] + kitti00[8:14])
+    result = OrbMapFrontEnd().run(seq)
+    assert result.tracking_lost_frames == [8, 9]
+    reasons = [result.steps[k].diagnostics["reason"] for k in (8, 9)]
+    assert reasons == ["few_matches", "no_features"] and set(reasons) <= set(LOSS_REASONS)
+    assert all(result.steps[k].diagnostics["reason_detail"] for k in (8, 9))
+    assert result.notes["lost_by_reason"] == loss_reason_counts(result.steps) == {"few_matches": 1, "no_features": 1}
+    assert not any(s.tracking_lost for s in result.steps[10:])
+
+
+def test_loss_reason_counts_of_sentences():
+    from vo_app.frontend import StepResult
+
+    steps = [StepResult(k, 0.0, np.eye(4), tracking_lost=True, diagnostics={"reason": r})
+             for k, r in enumerate(["too few matches to keyframe 3 (20 < 60)", "too few matches to keyframe 9 (2 < 60)",
+                                    "static frame: median flow 0.1 px", None])]
+    steps.append(StepResult(9, 0.0, np.eye(4)))
+    assert loss_reason_counts(steps) == {"too few matches to keyframe #": 2, "static frame": 1, "unknown": 1}
+
+
+@pytest.mark.parametrize("image", ["black", "flat", "tiny", "one_corner"])
+def test_bad_input_is_a_lost_frame_never_an_exception(kitti00, image):
+    f = kitti00[0]
+    h, w = f.image.shape
+    bad = {"black": np.zeros((h, w), np.uint8), "flat": np.full((h, w), 128, np.uint8),
+           "tiny": f.image, "one_corner": np.zeros((h, w), np.uint8)}[image]
+    if image == "one_corner":
+        bad[100:140, 300:340] = 255
+    frames = [f, kitti00[1]] + [dataclasses.replace(f, image=bad)] * 3 + kitti00[2:6]
+    if image == "tiny":
+        frames = [dataclasses.replace(g, image=g.image[:40, :60], camera=g.camera) for g in frames]
+    result = OrbMapFrontEnd(max_lost_frames=1).run(_renumber(frames))
+    assert len(result.steps) == len(frames) and np.all(np.isfinite(result.poses))
+    for s in result.steps:
+        if s.tracking_lost:
+            assert s.diagnostics["reason"] in LOSS_REASONS
+
+
+def test_all_frames_blank_and_a_first_frame_blank(kitti00):
+    blank = [dataclasses.replace(kitti00[0], image=np.zeros_like(kitti00[0].image))] * 4
+    result = OrbMapFrontEnd().run(_renumber(blank))
+    assert result.tracking_lost_frames == [0, 1, 2, 3]
+    result = OrbMapFrontEnd().run(_renumber(blank[:1] + kitti00[:6]))
+    assert result.tracking_lost_frames == [0]
+    np.testing.assert_allclose(result.poses[1], np.eye(4))  # the world starts at the first usable frame
+
+
+def test_run_resets_state_and_is_deterministic(kitti00):
+    frontend = OrbMapFrontEnd()
+    first, second = frontend.run(kitti00[:10]), frontend.run(kitti00[:10])
+    np.testing.assert_array_equal(first.poses, second.poses)
+    ids = [s.observations.track_ids for s in second.steps if s.observations is not None]
+    assert min(ids[0]) == 0  # a new run numbers its points from 0 again
+
+
+# --- configuration and registry ----------------------------------------------------------------------
+
+def test_preset_mirrors_the_dataclass_and_the_registry_names(repo_root):
+    data = yaml.safe_load((repo_root / "configs/run/orb.yaml").read_text())
+    assert data["frontend"] == "orb" and data["options"] == dataclasses.asdict(OrbMapConfig())
+    assert load_config(OrbMapConfig, repo_root / "configs/run/orb.yaml") == OrbMapConfig()
+    assert frontend_class("orb") is OrbMapFrontEnd and frontend_class("orb-f2f") is OrbF2FFrontEnd
+    f2f = build_frontend("orb-f2f", config=repo_root / "configs/run/orb-f2f.yaml")
+    assert isinstance(f2f, OrbFrontEnd) and f2f.name == "orb-f2f"
+    assert build_frontend("orb", min_features=50).config.min_features == 50
+    with pytest.raises(InputError, match="unknown option"):
+        OrbMapFrontEnd(search_radius=3)
+    with pytest.raises(InputError, match="must be > 0"):
+        OrbMapFrontEnd(search_radius_px=0.0)
+    with pytest.raises(InputError, match="preset for front end 'orb-f2f'"):
+        OrbMapFrontEnd(config=repo_root / "configs/run/orb-f2f.yaml")
