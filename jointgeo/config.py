@@ -115,7 +115,15 @@ class LossConfig:
     #:   relative, none         1.26 / 1.76 / 0.0083   2.29 / 0.235   (the flow still copies the rigid flow)
     #:   paper, flow            1.85 / 1.32 / 0.0075   1.54 / 0.288
     #:   relative, flow         1.85 / 1.59 / 0.0076   1.54 / 0.258   (the default)
-    #: The 208x64 runs of the CPU hour's data say the same (docs in the report of issue 13).
+    #: From v1 on the CPU hour's synthetic drive at 208x64 (26 iterations; start 3.5 px flow,
+    #: |t| 0.011, EPE 3.51, AbsRel 0.291): paper 0.80 px / 0.0046, EPE 5.75, AbsRel 0.368 (20 its);
+    #: relative, none 3.57 px / 0.0093, EPE 3.84, AbsRel 0.350; relative, flow 3.94 px / 0.0107,
+    #: EPE 3.70, AbsRel 0.345. The limit, measured on ablation_small_joint.yaml (128x64, after a
+    #: warm start and 100 stage-1 iterations, FlowNet still at a zero flow's EPE, 4.08 px): the
+    #: paper's form and relative/none both collapse (flow 0.6 -> 0.03 px, depth flat: AbsRel 0.63);
+    #: relative/flow keeps the motion (flow 0.8 -> 1.1 px, |t| 0.0074 -> 0.0059) but the depth
+    #: follows that wrong flow (AbsRel 0.41 -> 1.57 at λ = 1, 0.72 at λ = 0.1). The fix stops the
+    #: collapse; the joint stage helps depth only once FlowNet's flow is a better target than it.
     depth_flow_consistency_form: str = "relative"
     depth_flow_consistency_detach: str = "flow"
     #: Apply M_o to the flow photometric term (the paper does). M_o keeps at most one direction per
