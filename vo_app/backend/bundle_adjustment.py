@@ -352,14 +352,14 @@ class GtsamBABackend:
         cfg = self.config
         if not landmarks:
             return
-        est = np.stack(self._kf_est)
+        est = np.stack(self._kf_est[first:])  # the solve's keyframes only: the cost must not grow with the run
         rows = [(lm, p) for lm in landmarks for p in lm.obs if p >= first]
-        ps = np.array([p for _, p in rows])
+        ps = np.array([p for _, p in rows]) - first
         X = np.stack([lm.point for lm, _ in rows])
         uv = np.stack([lm.obs[p] for lm, p in rows])
         pred, z = project(est[ps], X, self._K)
         err = np.linalg.norm(pred - uv, axis=1)
-        centres = est[first:, :3, 3]
+        centres = est[:, :3, 3]
         baseline = float(np.mean(np.linalg.norm(np.diff(centres, axis=0), axis=1))) if len(centres) > 1 else 0.0
         too_near = z < cfg.min_depth_baselines * baseline
         for k in np.flatnonzero((err > cfg.outlier_px) | too_near | ~np.isfinite(err)):
