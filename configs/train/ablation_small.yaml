@@ -1,9 +1,9 @@
-# The issue-13 ablation on a shared 2-core CPU (~1 h for its three runs, one thread each, two at a
-# time): stage 1 cold (this file), stage 1 after the supervised warm start
-# (ablation_small_warm.yaml), and that plus the joint stage with the fixed depth-flow consistency
-# (ablation_small_joint.yaml, --init the warm run's stage-1 weights). The CPU hour's data and lite
-# networks at 128x64, batch 2 (measured here with four engineers on the two cores: ~4 s an
-# iteration), 100 iterations a stage; scored on held-back real frames afterwards with
+# The issue-13 ablation on a shared 2-core CPU, one thread each, two runs at a time: stage 1 cold
+# (this file), stage 1 after the supervised warm start (ablation_small_warm.yaml), and that plus the
+# joint stage with the fixed depth-flow consistency (ablation_small_joint.yaml, --init the warm run's
+# stage-1 weights). The CPU hour's data and lite networks at 128x64, batch 2, 100 iterations a stage
+# (measured here with four engineers on the two cores: cold 18 min, warm 24 min, joint 4 min, with
+# their validations); scored on held-back real frames afterwards with
 # `python -m jointgeo.validation` (KITTI 03 frames 701-800, KITTI LiDAR, the KITTI 2015 metric):
 #   nice -n 10 env OMP_NUM_THREADS=1 .venv/bin/vo-train --config configs/train/ablation_small.yaml \
 #       --out runs/ablation/cold --threads 1 --no-progress
