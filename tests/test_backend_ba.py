@@ -228,3 +228,18 @@ def test_klt_plus_bundle_adjustment_beats_klt_on_the_synthetic_drive():
     refined, _ = refine_run_ba(run)
     klt_ate, ba_ate = ate(run.poses, gt), ate(refined.poses, gt)
     assert ba_ate < klt_ate, (klt_ate, ba_ate)
+
+
+def test_suite_rows_are_named_plus_gtsam_ba():
+    pytest.importorskip("vo_app.sources.synthetic")
+    from eval.suite import MethodSpec, parse_methods, run_method, unavailable_reason
+    from vo_app.sources.synthetic import SyntheticSource
+    from vo_app.synthetic import SyntheticConfig
+
+    methods = parse_methods("klt,colmap", "none,gtsam-ba")
+    assert [m.label for m in methods] == ["klt", "klt+gtsam-ba", "colmap", "colmap+gtsam-ba"]
+    assert "offline" in unavailable_reason(MethodSpec("colmap", "gtsam-ba"))
+    assert unavailable_reason(MethodSpec("klt", "gtsam-ba")) is None
+    est, fps, result = run_method(MethodSpec("klt", "gtsam-ba"), SyntheticSource(SyntheticConfig(num_frames=12)),
+                                  progress_bar=False)
+    assert est.name == "klt+gtsam-ba" and est.num_poses == 12 and fps > 0
