@@ -4,9 +4,9 @@
 backend: gtsam-ba
 options:
   # A front-end keyframe becomes a back-end keyframe only this many frames after the last one:
-  # klt makes ~98 % of KITTI frames keyframes (0.75 m apart), and over such short baselines the
-  # window's triangulation lets the scale drift (KITTI 00, 150 landmarks: every 1 -> ATE 0.83 m,
-  # every 3 -> 0.58 m) while each solve costs the same.
+  # klt makes ~98 % of KITTI frames keyframes (0.75 m apart); over such short baselines the window's
+  # triangulation lets the scale drift, and each solve costs the same (klt, KITTI 00 0-150, this
+  # preset: every 1 -> ATE 0.579 m, 2 -> 0.508 m, 3 -> 0.486 m; klt alone 0.491 m).
   keyframe_every: 3
   # Keyframes in one windowed Levenberg-Marquardt solve; older keyframes are frozen (the "fixed old
   # poses" marginalisation: no ISAM2 marginal can turn ill-conditioned, see smoother.py's restarts).
@@ -17,8 +17,7 @@ options:
   fixed_keyframes: 2
   # Frozen keyframes before the window whose views of the window's landmarks join the solve at their
   # fixed poses (ORB-SLAM's local BA keeps covisible keyframes fixed the same way): they anchor the
-  # landmarks' depths over a longer baseline. KITTI 00: ATE 0.60 m without, 0.47 m with 10; on the
-  # simulated drive 0.18 m -> 0.03 m.
+  # landmarks' depths over a longer baseline. klt, KITTI 00: ATE 0.557 m with 0, 0.486 m with 10.
   frozen_keyframes: 10
   # LM iterations per solve: the window is warm-started from the last solve, 5 reach the noise floor
   # on the synthetic tests (50 moved the result < 1 %).
@@ -46,9 +45,10 @@ options:
   min_depth_baselines: 0.5
   # The front end's relative pose between consecutive keyframes (its own chain) as a Cauchy-wrapped
   # between factor: rotation sigma (rad) and translation sigma relative to the step's length. It
-  # holds the window where tracks are few and lends the front end's scale chain a vote: on the
-  # KITTI 03 video the window's own scale drifted (ATE 1.93 m with a 1 rad / 100 % prior) and a 10 %
-  # prior brought it to 1.05 m (klt alone 1.31 m).
+  # holds the window where tracks are few and lends the front end's scale chain a vote. Tuned on
+  # klt, KITTI 00 and the KITTI 03 video, which disagree: with a weak prior (0.2 rad / 100 %, and
+  # scale_ratio_steps 5) KITTI 00 0.433 m but KITTI 03 1.93 m; with this 10 % prior 0.486 m and
+  # 1.050 m (klt alone 0.491 m and 1.314 m).
   odometry_sigma_rot: 0.01
   odometry_sigma_trans_rel: 0.1
   # The front end's length unit in the back end's unit: median length ratio of this many recent
