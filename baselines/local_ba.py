@@ -34,13 +34,6 @@ class BAResult:
     iterations: int
 
 
-def _segment_sum(values: np.ndarray, index: np.ndarray, n: int) -> np.ndarray:
-    """Sum of ``values`` (M×...) rows by ``index`` (M,) into n rows."""
-    flat = values.reshape(len(values), -1)
-    out = np.stack([np.bincount(index, weights=flat[:, k], minlength=n) for k in range(flat.shape[1])], axis=1)
-    return out.reshape((n,) + values.shape[1:])
-
-
 def _huber_weights(err: np.ndarray, delta: float) -> np.ndarray:
     return np.where(err <= delta, 1.0, delta / np.maximum(err, 1e-12))
 
@@ -80,6 +73,11 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
             ``poses``, obs_uv M×2 its pixel. Points should have two or more observations.
         huber_px: the kernel's threshold (ORB-SLAM: √5.991 px at the finest level).
     """
+    # Observations sorted by point: per-point sums become one np.add.reduceat (every point 0..P-1 has
+    # observations); the caller's order is restored for error_px.
+    perm = np.argsort(obs_point, kind="stable")
+    obs_point, obs_cam, obs_uv = np.asarray(obs_point)[perm], np.asarray(obs_cam)[perm], np.asarray(obs_uv)[perm]
+    starts = np.flatnonzero(np.r_[True, np.diff(obs_point) != 0])
     keys = list(poses)
     free_keys = [k for k in keys if k not in fixed]
     cam_index = {k: i for i, k in enumerate(keys)}
@@ -119,11 +117,13 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
         wJp, wJc = Jp * w[:, None, None], Jc * w[:, None, None]
         wJpT, wJcT = wJp.transpose(0, 2, 1), wJc.transpose(0, 2, 1)
         # Per-point and per-camera sums of the observations' blocks (bincount is far faster than add.at).
-        Hpp = _segment_sum(wJpT @ Jp, obs_point, P)
-        bp = _segment_sum((wJpT @ r[:, :, None])[:, :, 0], obs_point, P)
+        Hpp = np.add.reduceat(wJpT @ Jp, starts, axis=0)
+        bp = np.add.reduceat((wJpT @ r[:, :, None])[:, :, 0], starts, axis=0)
         Hcp = wJcT @ Jp  # M×6×3
-        Hcc = _segment_sum((wJcT @ Jc)[free_obs], fi[free_obs], max(W, 1))
-        bc = _segment_sum((wJcT @ r[:, :, None])[free_obs, :, 0], fi[free_obs], max(W, 1))
+        onehot = np.zeros((max(W, 1), M))
+        onehot[fi[free_obs], np.flatnonzero(free_obs)] = 1.0  # free camera × observation
+        Hcc = (onehot @ (wJcT @ Jc).reshape(M, 36)).reshape(-1, 6, 6)
+        bc = onehot @ (wJcT @ r[:, :, None])[:, :, 0]
         while True:
             Hpp_d = Hpp + lam * (np.eye(3) * np.maximum(np.einsum("pii->pi", Hpp), 1e-9)[:, :, None]) + 1e-12 * np.eye(3)
             Vinv = np.linalg.inv(Hpp_d)
@@ -166,4 +166,6 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
         done = it + 1
         if lam > 1e4:
             break
-    return BAResult({k: invert(T_cw[cam_index[k]]) for k in keys}, X, err, cost0, cost, done)
+    err_caller = np.empty_like(err)
+    err_caller[perm] = err
+    return BAResult({k: invert(T_cw[cam_index[k]]) for k in keys}, X, err_caller, cost0, cost, done)

@@ -115,10 +115,12 @@ class OrbMapConfig:
     pnp_confidence: float = 0.99
     refine_rounds: int = 3
     min_tracked: int = 30
+    pose_min_observations: int = 3
     # Keyframes and new points.
     kf_track_ratio: float = 0.9
     kf_parallax_px: float = 5.0
     kf_max_frames: int = 2
+    kf_min_frames: int = 2
     triangulation_keyframes: int = 4
     epipolar_px: float = 2.0
     new_point_max_hamming: int = 50
@@ -127,7 +129,7 @@ class OrbMapConfig:
     thin_map_points: int = 300
     # Local bundle adjustment at every keyframe.
     local_ba: bool = True
-    ba_keyframes: int = 6
+    ba_keyframes: int = 10
     ba_fixed_keyframes: int = 2
     ba_iterations: int = 3
     ba_huber_px: float = 2.45
@@ -257,6 +259,8 @@ class OrbMapFrontEnd(FrontEnd):
         #: Initialisation reference: (frame index, pts, desc, T_world_cam, T_world_gt) while no map exists.
         self._init_ref: tuple | None = None
         self._last_T: np.ndarray | None = None
+        #: The last reported pose (what a lost frame holds).
+        self._held_T: np.ndarray | None = None
         self._last_index: int | None = None
         #: Motion model: 6-vector (translation, axis-angle) of ``T_last_cur`` per frame; None unknown.
         self._velocity: np.ndarray | None = None
@@ -302,6 +306,9 @@ class OrbMapFrontEnd(FrontEnd):
         since = frame.index - kf_ref.index
         is_kf = (since >= cfg.kf_max_frames or trk.n_inliers < cfg.kf_track_ratio * self._kf_tracked
                  or (np.isfinite(parallax) and parallax >= cfg.kf_parallax_px))
+        # Not sooner than kf_min_frames after the last one (the cost is BA + triangulation), unless the
+        # map is thinning out.
+        is_kf &= since >= cfg.kf_min_frames or trk.n_inliers < cfg.thin_map_points
         self._accept(frame.index, T)
         observations = None
         if is_kf:  # local BA refines this frame's pose too: report the refined one
@@ -461,7 +468,16 @@ class OrbMapFrontEnd(FrontEnd):
             return _fail("few_inliers", f"{len(mrows)} map points near their projections at the refined pose "
                          f"< {cfg.min_tracked}", len(mrows))
         inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= 2.0 * cfg.pnp_threshold_px
-        T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl)
+        # The final pose from confirmed points only (seen by pose_min_observations keyframes): a point
+        # from two keyframes carries the selection bias of its triangulation-angle cut (near), and
+        # posing with it shrank the scale on KITTI 03; unconfirmed points are still matched (that is
+        # how they get confirmed) and kept when they fit the pose.
+        confirmed = self._map.n_obs[mrows] >= cfg.pose_min_observations
+        if (inl & confirmed).sum() >= cfg.min_tracked:
+            T, _ = self._refine(self._map.X[mrows], pts[krows], K, T, inl & confirmed, restrict=confirmed)
+            inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= cfg.pnp_threshold_px
+        else:
+            T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl)
         n_inl = int(inl.sum())
         if n_inl < cfg.min_tracked:
             return _fail("few_inliers", f"{n_inl} inliers after refinement < {cfg.min_tracked}", len(mrows), n_inl)
@@ -498,7 +514,7 @@ class OrbMapFrontEnd(FrontEnd):
         return _rt_to_pose(rvec, tvec), inl
 
     def _refine(self, X: np.ndarray, uv: np.ndarray, K: np.ndarray, T: np.ndarray,
-                inl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                inl: np.ndarray, restrict: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Motion-only refinement: Levenberg-Marquardt on the inliers, outliers reclassified each round
         (ORB-SLAM's ``PoseOptimization`` rounds, with a hard threshold instead of its Huber kernel)."""
         cfg = self.config
@@ -515,6 +531,8 @@ class OrbMapFrontEnd(FrontEnd):
                 break
             T = _rt_to_pose(rvec, tvec)
             new = _reprojection_px(X, uv, T, K) <= cfg.pnp_threshold_px
+            if restrict is not None:
+                new &= restrict
             if np.array_equal(new, inl):
                 break
             inl = new
@@ -715,7 +733,7 @@ class OrbMapFrontEnd(FrontEnd):
         """A frame that was not posed: previous pose held, the reason recorded; after
         ``max_lost_frames`` consecutive losses the map is dropped and initialisation restarts here."""
         cfg = self.config
-        T = self._last_T.copy() if self._last_T is not None else np.eye(4)
+        T = self._held_T.copy() if self._held_T is not None else np.eye(4)
         self._n_lost += 1
         diag.update(reason=reason, reason_detail=detail, scale_source="held")
         if (not keep_reference and self._init_ref is None and self._keyframes and self._n_lost > cfg.max_lost_frames
@@ -731,6 +749,7 @@ class OrbMapFrontEnd(FrontEnd):
         if self.gt_scale:
             diag["scale_source"] = "ground_truth"
         diag["time_s"] = time.perf_counter() - t0
+        self._held_T = T.copy()
         return StepResult(frame.index, frame.timestamp, T, measurements, lost, diag, keyframe=keyframe,
                           observations=observations)
 

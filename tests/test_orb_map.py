@@ -60,15 +60,25 @@ def synthetic_300():
 
 @pytest.mark.slow
 def test_map_holds_the_scale_where_the_frame_to_frame_chain_does_not(synthetic_300):
-    """300 frames (≈ 300 m): path length with the first baseline's unit, against ground truth."""
+    """300 frames (≈ 300 m, exact ground truth). The unit is the first baseline's (the first posed
+    motion); the drift is the change of the estimate/GT speed ratio from the first to the last 100 frames.
+
+    Measured when written (seed 7): map path −3.4 % with the first baseline's unit, speed ratio
+    0.507 → 0.472 (−7 %, most of it in the first 30 frames); frame-to-frame chain 0.375 → 0.216
+    (−42 %), whose path length happened to land within 0.2 % with its first baseline — the path length
+    alone does not tell a held scale from a wandering one, so the drift is what is asserted.
+    """
     gt = np.stack([f.T_world_cam for f in synthetic_300])
-    errors = {}
+    v_gt = np.linalg.norm(np.diff(gt[:, :3, 3], axis=0), axis=1)
+    path_err, drift = {}, {}
     for name, frontend in (("map", OrbMapFrontEnd()), ("f2f", OrbFrontEnd())):
         result = frontend.run(synthetic_300)
         scale, _ = _first_baseline_scale(result, gt)
-        errors[name] = path_length_m(result.poses) * scale / path_length_m(gt) - 1.0
-    assert abs(errors["map"]) < 0.02, errors
-    assert abs(errors["f2f"]) > 0.02, errors  # the chain's per-step ratios compound
+        path_err[name] = path_length_m(result.poses) * scale / path_length_m(gt) - 1.0
+        ratio = np.linalg.norm(np.diff(result.poses[:, :3, 3], axis=0), axis=1) / v_gt
+        drift[name] = np.median(ratio[-100:]) / np.median(ratio[:100]) - 1.0
+    assert abs(path_err["map"]) < 0.05, path_err
+    assert abs(drift["map"]) < 0.10 and abs(drift["f2f"]) > 0.20, drift
 
 
 # --- KITTI 00: accuracy, measurements, observations --------------------------------------------------
@@ -77,7 +87,7 @@ def test_kitti00_tracks_with_the_map(kitti00_run, kitti00):
     result = kitti00_run
     gt = np.stack([f.T_world_cam for f in kitti00[:50]])
     assert result.tracking_lost_frames == [] and len(result.steps) == 50
-    # Measured when written: 0.20 m over 60 m (klt 0.27 m on the same frames).
+    # Measured when written: 0.21 m over 40 m (klt 0.23 m on the same frames).
     assert ate_sim3_m(result.poses, gt) < 0.5
     np.testing.assert_allclose(result.poses[0], np.eye(4), atol=1e-12)
     assert np.all(np.diff(result.poses[:, 2, 3]) > 0)  # forward is +z (a T_i_j / T_j_i mix-up goes back)

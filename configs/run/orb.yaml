@@ -39,11 +39,17 @@ options:
   pnp_confidence: 0.99
   refine_rounds: 3                # Levenberg-Marquardt rounds, outliers reclassified in between
   min_tracked: 30                 # inliers after refinement, else few_inliers
+  pose_min_observations: 3        # the final pose uses points seen by 3+ keyframes (when 30+ are matched):
+                                  # two-view points carry their angle cut's near bias (KITTI 03, 300
+                                  # frames: ATE 4.0 m with them, 3.2 m without)
   # --- keyframes and new map points ---
   kf_track_ratio: 0.9             # fewer tracked points than this x the last keyframe's: a keyframe (ORB-SLAM mono)
   kf_parallax_px: 5.0             # ... or this median derotated parallax to the last keyframe
   kf_max_frames: 2                # ... or this many frames since it: frequent keyframes keep the map dense
                                   # on a 10 fps car (with 10, KITTI 01 measured 1.29 m ATE; with 2, 0.26 m)
+  kf_min_frames: 2                # ... but not sooner than this unless fewer than thin_map_points are tracked:
+                                  # the ratio rule alone made every KITTI 00 frame a keyframe (4.7 fps; 10.6 fps
+                                  # and 0.17 m ATE with 2, against 0.20 m)
   triangulation_keyframes: 4      # new points from the new keyframe and each of the last 4, oldest (widest
                                   # baseline) first: with only the last one, short baselines biased the
                                   # new depths ~5 % near on the synthetic drive and the scale shrank
@@ -56,7 +62,8 @@ options:
                                   # (sharp turns: KITTI 03 lost 12 frames and re-initialised without it)
   # --- local bundle adjustment (Levenberg-Marquardt, Schur complement, Huber) at every keyframe ---
   local_ba: true                  # without it KITTI 00 measured 1.70 m ATE instead of 0.50 m
-  ba_keyframes: 6                 # the window: the last 6 keyframes and the points they observe twice or more
+  ba_keyframes: 10                # the window: the last 10 keyframes and the points they observe twice or more
+                                  # (KITTI 03, 300 frames: 2.7 m ATE; with 6, 3.2 m)
   ba_fixed_keyframes: 2           # the oldest 2 are held: that fixes the gauge and the scale of the window
   ba_iterations: 3                 # the window starts near its optimum; 3 measured as well as 5 on KITTI 00
   ba_huber_px: 2.45               # kernel threshold; observations beyond it afterwards are removed
