@@ -167,7 +167,9 @@ class KltConfig(MonoVOConfig):
     grid_rows: int = 4
     corner_quality: float = 0.01
     min_corner_distance_px: float = 10.0
-    lk_window_px: int = 21
+    #: 15 px, not 21: measured on the real clips (KITTI 00 / 01 / the 03 video) ATE 0.493 / 0.252 / 0.985 m
+    #: against 0.491 / 0.311 / 1.314 m, and 1.1-1.4x the frames per second (benchmarks/bench_real_clips.py).
+    lk_window_px: int = 15
     lk_levels: int = 3
     lk_iterations: int = 30
     fb_threshold_px: float = 1.0

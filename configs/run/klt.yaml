@@ -35,7 +35,7 @@ options:
   grid_rows: 4
   corner_quality: 0.01
   min_corner_distance_px: 10.0
-  lk_window_px: 21
+  lk_window_px: 15                # 21 measured worse and slower on KITTI 00/01/03 (see KltConfig)
   lk_levels: 3
   lk_iterations: 30
   fb_threshold_px: 1.0            # forward-backward consistency
