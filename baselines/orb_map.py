@@ -1,7 +1,9 @@
-"""``orb``: ORB features tracked against a local map, the tracking thread of ORB-SLAM in monovo's API.
+"""``orb-map``: ORB features tracked against a local map, the tracking thread of ORB-SLAM in monovo's API.
 
-The older frame-to-frame ``orb`` (:class:`baselines.opencv_vo.OrbFrontEnd`, an essential matrix per
-frame and a depth-ratio scale chain) stays available as ``orb-f2f`` (:class:`OrbF2FFrontEnd`).
+Experimental: the default ``orb`` is still the frame-to-frame one (:class:`baselines.opencv_vo.OrbFrontEnd`,
+an essential matrix per frame and a depth-ratio scale chain), because this tracker's scale shrinks on
+the KITTI 03 video (4.78 vs 3.01 m ATE) and it zig-zags on the 25 fps synthetic drive, while it is
+better on KITTI 00 (0.26 vs 0.58 m). See ``configs/run/orb-map.yaml``.
 
 Per frame (geometry in :mod:`baselines.two_view`, the map in :mod:`baselines.local_map`):
 
@@ -56,10 +58,10 @@ from vo_app.run_outputs import loss_reason_counts
 
 from .local_ba import local_bundle_adjustment
 from .local_map import MapKeyframe, MapPoints, Observations, best_per_query, project, search_by_projection, search_epipolar
-from .opencv_vo import OrbFrontEnd, detect_orb_bucketed, load_config
+from .opencv_vo import detect_orb_bucketed, load_config
 from .two_view import RANSAC_METHODS, derotated_parallax, estimate_relative_pose, triangulate
 
-__all__ = ["OrbMapConfig", "OrbMapFrontEnd", "OrbF2FFrontEnd", "LOSS_REASONS"]
+__all__ = ["OrbMapConfig", "OrbMapFrontEnd", "LOSS_REASONS"]
 
 #: Every value ``diagnostics["reason"]`` of a lost frame can take.
 LOSS_REASONS = {
@@ -235,7 +237,7 @@ class OrbMapFrontEnd(FrontEnd):
     """
 
     config_class = OrbMapConfig
-    base_name = "orb"
+    base_name = "orb-map"
 
     def __init__(self, config: Any = None, gt_scale: bool = False, **overrides):
         self.config: OrbMapConfig = load_config(OrbMapConfig, config, preset_for=self.base_name, **overrides)
@@ -752,10 +754,3 @@ class OrbMapFrontEnd(FrontEnd):
         self._held_T = T.copy()
         return StepResult(frame.index, frame.timestamp, T, measurements, lost, diag, keyframe=keyframe,
                           observations=observations)
-
-
-class OrbF2FFrontEnd(OrbFrontEnd):
-    """``orb-f2f``: the earlier frame-to-frame ``orb`` (:class:`baselines.opencv_vo.OrbFrontEnd`),
-    under its own name for comparisons; its preset is ``configs/run/orb-f2f.yaml``."""
-
-    base_name = "orb-f2f"

@@ -222,11 +222,10 @@ def test_run_resets_state_and_is_deterministic(kitti00, name):
     assert not np.allclose(first.poses[-1], np.eye(4))
 
 
-# configs/run/orb.yaml is the map-based orb's (tests/test_orb_map.py); this class's preset is orb-f2f.yaml.
-@pytest.mark.parametrize("cls, path", [(OrbConfig, "configs/run/orb-f2f.yaml"), (KltConfig, "configs/run/klt.yaml")])
+@pytest.mark.parametrize("cls, path", [(OrbConfig, "configs/run/orb.yaml"), (KltConfig, "configs/run/klt.yaml")])
 def test_yaml_presets_mirror_the_dataclass_defaults(repo_root, cls, path):
     data = yaml.safe_load((repo_root / path).read_text())
-    assert data["frontend"] == {"OrbConfig": "orb-f2f", "KltConfig": "klt"}[cls.__name__]
+    assert data["frontend"] == {"OrbConfig": "orb", "KltConfig": "klt"}[cls.__name__]
     assert data["options"] == dataclasses.asdict(cls())
     assert load_config(cls, repo_root / path) == cls()
 
@@ -261,9 +260,7 @@ def test_config_overrides_and_bad_options(tmp_path, repo_root):
 
 
 def test_registry_builds_both_front_ends():
-    # The registry's `orb` is the map-based tracker (tests/test_orb_map.py); this module's "orb" class is
-    # reachable as `orb-f2f` (a subclass that only renames it).
-    for name, cls in {"orb-f2f": OrbFrontEnd, "klt": KltFrontEnd}.items():
-        assert issubclass(frontend_class(name), cls) and issubclass(cls, FrontEnd)
+    for name, cls in FRONT_ENDS.items():
+        assert frontend_class(name) is cls and issubclass(cls, FrontEnd)
         frontend = build_frontend(name, min_features=50, config=None)
         assert isinstance(frontend, cls) and frontend.name == name and frontend.config.min_features == 50

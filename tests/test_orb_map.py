@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from baselines.opencv_vo import OrbFrontEnd
-from baselines.orb_map import LOSS_REASONS, OrbF2FFrontEnd, OrbMapConfig, OrbMapFrontEnd, load_config
+from baselines.orb_map import LOSS_REASONS, OrbMapConfig, OrbMapFrontEnd, load_config
 from vo_app.errors import InputError
 from vo_app.frontend import TrackObservations
 from vo_app.pose import relative_pose, rotation_angle_deg
@@ -255,16 +255,15 @@ def test_run_resets_state_and_is_deterministic(kitti00):
 # --- configuration and registry ----------------------------------------------------------------------
 
 def test_preset_mirrors_the_dataclass_and_the_registry_names(repo_root):
-    data = yaml.safe_load((repo_root / "configs/run/orb.yaml").read_text())
-    assert data["frontend"] == "orb" and data["options"] == dataclasses.asdict(OrbMapConfig())
-    assert load_config(OrbMapConfig, repo_root / "configs/run/orb.yaml") == OrbMapConfig()
-    assert frontend_class("orb") is OrbMapFrontEnd and frontend_class("orb-f2f") is OrbF2FFrontEnd
-    f2f = build_frontend("orb-f2f", config=repo_root / "configs/run/orb-f2f.yaml")
-    assert isinstance(f2f, OrbFrontEnd) and f2f.name == "orb-f2f"
-    assert build_frontend("orb", min_features=50).config.min_features == 50
+    data = yaml.safe_load((repo_root / "configs/run/orb-map.yaml").read_text())
+    assert data["frontend"] == "orb-map" and data["options"] == dataclasses.asdict(OrbMapConfig())
+    assert load_config(OrbMapConfig, repo_root / "configs/run/orb-map.yaml") == OrbMapConfig()
+    # `orb` stays the frame-to-frame tracker until the map-based one is better on every clip.
+    assert frontend_class("orb-map") is OrbMapFrontEnd and frontend_class("orb") is OrbFrontEnd
+    assert build_frontend("orb-map", min_features=50).config.min_features == 50
     with pytest.raises(InputError, match="unknown option"):
         OrbMapFrontEnd(search_radius=3)
     with pytest.raises(InputError, match="must be > 0"):
         OrbMapFrontEnd(search_radius_px=0.0)
-    with pytest.raises(InputError, match="preset for front end 'orb-f2f'"):
-        OrbMapFrontEnd(config=repo_root / "configs/run/orb-f2f.yaml")
+    with pytest.raises(InputError, match="preset for front end 'orb'"):
+        OrbMapFrontEnd(config=repo_root / "configs/run/orb.yaml")

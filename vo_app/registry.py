@@ -15,8 +15,8 @@ from .errors import InputError
 from .frontend import FrontEnd
 
 FRONTENDS: dict[str, str] = {
-    "orb": "baselines.orb_map:OrbMapFrontEnd",
-    "orb-f2f": "baselines.orb_map:OrbF2FFrontEnd",
+    "orb": "baselines.opencv_vo:OrbFrontEnd",
+    "orb-map": "baselines.orb_map:OrbMapFrontEnd",
     "klt": "baselines.opencv_vo:KltFrontEnd",
     "colmap": "baselines.colmap_vo:ColmapFrontEnd",
     "learned": "vo_app.frontends.learned:LearnedFrontEnd",

@@ -5,7 +5,7 @@
 # KITTI 01 and 03 were never used for training; KITTI 00 frames 0-150 were (self-supervised, no labels).
 name: comparison
 data_root: ../../../shared/data
-methods: [orb, klt, colmap, learned, hybrid]
+methods: [orb, orb-map, klt, colmap, learned, hybrid]
 backends: [none, gtsam, gtsam-ba]   # gtsam-ba: bundle adjustment over klt/hybrid tracks
 metrics: metrics.yaml
 align: 7dof

@@ -1,0 +1,85 @@
+# ORB monocular VO tracked against a local map (baselines.orb_map.OrbMapFrontEnd, the tracking thread of
+# ORB-SLAM plus a local bundle adjustment). baselines.orb_map.OrbMapConfig mirrors these values (a test
+# checks). Pixels refer to the input images. `vo-run --config FILE` reads a copy; a partial `options:`
+# mapping overrides only what it names. Experimental (`orb-map`): measured better than the frame-to-frame
+# `orb` (configs/run/orb.yaml) on KITTI 00 (0.26 vs 0.58 m ATE) but worse on KITTI 01 (0.53 vs 0.32 m), the
+# KITTI 03 video (4.78 vs 3.01 m: its scale shrinks) and the 25 fps synthetic drive, so `orb` stays the default.
+frontend: orb-map
+options:
+  # --- ORB detection (as orb) ---
+  n_features: 2000
+  oversample: 3.0                 # detect n_features x oversample, keep the strongest per grid cell
+  grid_cols: 8                    # bucketing: texture-rich cells cannot take every feature
+  grid_rows: 4
+  fast_threshold: 10
+  scale_factor: 1.2               # ORB-SLAM's pyramid
+  n_levels: 8
+  patch_size: 31                  # descriptor patch and image border
+  min_detection_height_px: 256    # smaller images are upsampled x2, x3, ... for detection
+  min_features: 100               # fewer keypoints: the frame is lost as no_features (black, blurred)
+  # --- initialisation: essential matrix against a reference frame (also after max_lost_frames) ---
+  init_ratio_test: 0.8            # Lowe's ratio for the brute-force matches to the reference
+  init_max_hamming: 80
+  ransac_method: usac_accurate    # USAC with local optimisation: half plain RANSAC's rotation error on KITTI
+  ransac_threshold_px: 1.0        # distance to the epipolar line
+  ransac_confidence: 0.999
+  ransac_max_iters: 1000
+  init_min_inliers: 80            # fewer matches than this: the reference is replaced by the current frame
+  init_min_parallax_px: 3.0       # median derotated parallax below this: low_parallax, wait for more motion
+  init_min_points: 60             # triangulated points the first map needs
+  # --- triangulation checks (the initial map, and new points when the map is thin) ---
+  max_reprojection_px: 2.0        # in both views
+  min_triangulation_angle_deg: 0.3
+  # --- tracking: motion model -> guided search -> PnP-RANSAC -> motion-only refinement -> second search ---
+  search_radius_px: 15.0          # window around each predicted projection (doubled once before giving up)
+  refine_radius_px: 4.0           # window of the second search, at the refined pose
+  max_hamming: 80                 # ORB-SLAM's TH_HIGH is 100; 80 keeps fewer wrong matches on KITTI
+  search_ratio: 0.9               # best vs second-best Hamming distance in a window (ORB-SLAM: 0.9)
+  min_matches: 30                 # matched map points needed to try PnP (ORB-SLAM: lost below 30 inliers)
+  pnp_threshold_px: 2.5           # inlier reprojection error (ORB-SLAM: sqrt(5.991) px at level 0)
+  pnp_iterations: 100             # the window matches are mostly right: RANSAC stops early
+  pnp_confidence: 0.99
+  refine_rounds: 3                # Levenberg-Marquardt rounds, outliers reclassified in between
+  min_tracked: 30                 # inliers after refinement, else few_inliers
+  pose_min_observations: 3        # the final pose uses points seen by 3+ keyframes (when 30+ are matched):
+                                  # two-view points carry their angle cut's near bias (KITTI 03, 300
+                                  # frames: ATE 4.0 m with them, 3.2 m without)
+  # --- keyframes and new map points ---
+  kf_track_ratio: 0.9             # fewer tracked points than this x the last keyframe's: a keyframe (ORB-SLAM mono)
+  kf_parallax_px: 5.0             # ... or this median derotated parallax to the last keyframe
+  kf_max_frames: 2                # ... or this many frames since it: frequent keyframes keep the map dense
+                                  # on a 10 fps car (with 10, KITTI 01 measured 1.29 m ATE; with 2, 0.26 m)
+  kf_min_frames: 2                # ... but not sooner than this unless fewer than thin_map_points are tracked:
+                                  # the ratio rule alone made every KITTI 00 frame a keyframe (4.7 fps; 10.6 fps
+                                  # and 0.17 m ATE with 2, against 0.20 m)
+  triangulation_keyframes: 4      # new points from the new keyframe and each of the last 4, oldest (widest
+                                  # baseline) first: with only the last one, short baselines biased the
+                                  # new depths ~5 % near on the synthetic drive and the scale shrank
+  epipolar_px: 2.0                # matches searched along epipolar lines of the tracked poses
+  new_point_max_hamming: 50       # ORB-SLAM's TH_LOW: a wrong match along the line gives a wrong depth
+  new_point_ratio: 0.8
+  new_point_min_angle_deg: 1.0    # ORB-SLAM's cos-parallax 0.9998; lower angles are noisy and, cut at a
+                                  # threshold, biased near
+  thin_map_points: 300            # a keyframe observing fewer points than this accepts min_triangulation_angle_deg
+                                  # (sharp turns: KITTI 03 lost 12 frames and re-initialised without it)
+  # --- local bundle adjustment (Levenberg-Marquardt, Schur complement, Huber) at every keyframe ---
+  local_ba: true                  # without it KITTI 00 measured 1.70 m ATE instead of 0.50 m
+  ba_keyframes: 10                # the window: the last 10 keyframes and the points they observe twice or more
+                                  # (KITTI 03, 300 frames: 2.7 m ATE; with 6, 3.2 m)
+  ba_fixed_keyframes: 2           # the oldest 2 are held: that fixes the gauge and the scale of the window
+  ba_iterations: 3                 # the window starts near its optimum; 3 measured as well as 5 on KITTI 00
+  ba_huber_px: 2.45               # kernel threshold; observations beyond it afterwards are removed
+  # --- the local map and culling (ORB-SLAM's MapPointCulling) ---
+  local_keyframes: 5              # points seen in the last 5 keyframes are searched in every frame
+  cull_min_visible: 5             # found-ratio test once a point was predicted in view this often
+  cull_found_ratio: 0.25          # found / predicted-in-view below this: culled
+  cull_min_observations: 3        # keyframes that must observe a point within 2 keyframes of its creation
+  # --- loss ---
+  relocalise_keyframes: 5         # on loss: descriptor matches + PnP against each of the last 5 keyframes
+  reloc_ratio_test: 0.8
+  reloc_min_inliers: 40
+  max_lost_frames: 10             # consecutive losses before the map is dropped and re-initialised
+  # --- measurements for the pose-graph back end (sigmas are heuristic, as orb's) ---
+  sigma_px_floor: 0.5
+  sigma_rot_floor_rad: 0.002
+  sigma_trans_floor_rel: 0.05
