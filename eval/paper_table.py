@@ -180,7 +180,16 @@ def _cell(values: dict, c: Column, with_std: bool = True) -> str:
 METHOD_NOTES = {
     "orb": "orb: ORB features matched to keyframes with monovo's two-view geometry, not ORB-SLAM (no map, no "
            "bundle adjustment, no relocalisation)",
+    "orb-map": "orb-map: ORB features tracked against a local map with a local bundle adjustment (ORB-SLAM's "
+               "tracking thread, no loop closing; experimental)",
     "colmap": "colmap: offline incremental SfM over all frames at once",
+}
+
+
+#: What a ``+backend`` suffix means.
+BACKEND_NOTES = {
+    "gtsam": "+gtsam: online ISAM2 fixed-lag pose graph over the front end's relative poses",
+    "gtsam-ba": "+gtsam-ba: sliding-window bundle adjustment (GTSAM) over the front end's keyframe tracks",
 }
 
 
@@ -208,9 +217,14 @@ def footnote(table: Table, align: str, lengths=(100.0, 800.0), step: int = 10, t
     if "fps" in names:
         parts.append("fps: frames per second of front end + back end" +
                      (f" with {threads} thread(s)" if threads else ""))
-    methods = {m.split("+")[0] for _, rows in table.blocks for m, _, _ in rows}
+    labels = {m for _, rows in table.blocks for m, _, _ in rows}
+    methods = {m.split("+")[0] for m in labels}
     for name, what in METHOD_NOTES.items():
         if name in methods:
+            parts.append(what)
+    back_ends = {m.split("+", 1)[1] for m in labels if "+" in m}
+    for name, what in BACKEND_NOTES.items():
+        if name in back_ends:
             parts.append(what)
     text = "; ".join(parts) + ". Best value per sequence in bold."
     if len(table.sequences) > 1:

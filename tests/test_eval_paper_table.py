@@ -129,3 +129,8 @@ def test_rows_that_could_be_misread_are_named_in_the_footnote():
     assert "not ORB-SLAM" in with_orb
     without = render_table([TableRecord("s1", "klt", "ok", {"ate_rmse_m": 0.5})], "md", cols, "7dof")
     assert "ORB-SLAM" not in without
+    assert "+gtsam: online ISAM2" in with_orb and "bundle adjustment (GTSAM)" not in with_orb
+    with_ba = render_table([TableRecord("s1", "klt+gtsam-ba", "ok", {"ate_rmse_m": 0.5}),
+                            TableRecord("s1", "orb-map", "ok", {"ate_rmse_m": 0.4})], "md", cols, "7dof")
+    assert "+gtsam-ba: sliding-window bundle adjustment" in with_ba and "orb-map: ORB features tracked" in with_ba
+    assert "not ORB-SLAM" not in with_ba and "+gtsam: online" not in with_ba
