@@ -45,6 +45,7 @@ def test_synthetic_default_writes_complete_outputs(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames"] == 25 and summary["frames_posed"] == 25 and summary["frames_missing"] == 0
     assert summary["frontend"] == "orb" and summary["fps"] > 0
+    assert sum(summary["tracking_lost_by_reason"].values()) == summary["tracking_lost_frames"]
     # ~1 m/frame drive: a working pipeline is within a few metres after Sim(3) alignment.
     assert 20.0 < summary["gt_path_length_m"] < 30.0
     assert summary["align"] == "7dof" and "Sim(3) Umeyama" in summary["metrics"]["orb"]["protocol"]
