@@ -34,10 +34,8 @@ composed onto the keyframe's refined pose, so poses come out frame by frame onli
 
 from __future__ import annotations
 
-import sys
 import time
 from collections import Counter, deque
-from dataclasses import replace
 
 import gtsam
 import numpy as np
@@ -47,7 +45,7 @@ from ..frontend import RunResult, StepResult
 from ..pose import invert
 from .ba_config import GtsamBAConfig, load_ba_config
 from .landmarks import LandmarkTable, project, triangulate_midpoint
-from .smoother import BackendResult
+from .smoother import BackendResult, replay_run
 
 __all__ = ["GtsamBABackend", "refine_run_ba", "no_tracks_error"]
 
@@ -409,17 +407,4 @@ def refine_run_ba(run: RunResult, config=None, progress: bool = False) -> tuple[
         raise InputError(f"{run.frontend} posed no frame, there is nothing to refine", "check the input")
     if not any(s.observations is not None for s in run.steps):
         raise no_tracks_error(run.frontend)
-    backend = GtsamBABackend(config, frontend=run.frontend)
-    steps = run.steps
-    if progress:
-        from tqdm import tqdm
-        steps = tqdm(steps, desc="gtsam-ba", unit="frame", file=sys.stderr)
-    t0 = time.perf_counter()
-    for step in steps:
-        backend.add(step)
-    result = backend.finish()
-    seconds = time.perf_counter() - t0
-    refined = [replace(s, T_world_cam=T) for s, T in zip(run.steps, result.poses)]
-    notes = {**run.notes, "backend": result.diagnostics}
-    return RunResult(f"{run.frontend}+gtsam-ba", refined, run.seconds + seconds, list(run.frame_indices),
-                     notes), result
+    return replay_run(GtsamBABackend(config, frontend=run.frontend), run, "gtsam-ba", progress)

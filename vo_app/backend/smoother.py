@@ -261,11 +261,17 @@ def refine_run(run: RunResult, config=None, progress: bool = False) -> tuple[Run
         raise InputError(f"{run.frontend} reported no relative-pose measurements (an offline method?), so "
                          "there is no pose graph to refine",
                          "use the GTSAM back end after an online front end (orb, klt, learned, hybrid)")
-    backend = GtsamBackend(config)
+    return replay_run(GtsamBackend(config), run, "gtsam", progress)
+
+
+def replay_run(backend, run: RunResult, label: str, progress: bool = False) -> tuple[RunResult, BackendResult]:
+    """Feed a finished run's steps to an online back end (``add`` per step, then ``finish``); the
+    refined run is named ``'<frontend>+<label>'``, keeps every step's measurements and diagnostics,
+    replaces ``T_world_cam``, adds the back end's time and puts its diagnostics in ``notes["backend"]``."""
     steps = run.steps
     if progress:
         from tqdm import tqdm
-        steps = tqdm(steps, desc="gtsam", unit="frame", file=sys.stderr)
+        steps = tqdm(steps, desc=label, unit="frame", file=sys.stderr)
     t0 = time.perf_counter()
     for step in steps:
         backend.add(step)
@@ -273,4 +279,4 @@ def refine_run(run: RunResult, config=None, progress: bool = False) -> tuple[Run
     seconds = time.perf_counter() - t0
     refined = [replace(s, T_world_cam=T) for s, T in zip(run.steps, result.poses)]
     notes = {**run.notes, "backend": result.diagnostics}
-    return RunResult(f"{run.frontend}+gtsam", refined, run.seconds + seconds, list(run.frame_indices), notes), result
+    return RunResult(f"{run.frontend}+{label}", refined, run.seconds + seconds, list(run.frame_indices), notes), result
