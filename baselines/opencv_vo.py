@@ -169,6 +169,8 @@ class KltConfig(MonoVOConfig):
     min_corner_distance_px: float = 10.0
     #: 15 px, not 21: measured on the real clips (KITTI 00 / 01 / the 03 video) ATE 0.493 / 0.252 / 0.985 m
     #: against 0.491 / 0.311 / 1.314 m, and 1.1-1.4x the frames per second (benchmarks/bench_real_clips.py).
+    #: On the small synthetic frames (416×128) 21 px is better (synth25 1.15 vs 1.48 m, seeds 0 / 2024
+    #: 0.68 / 0.77 vs 0.89 / 0.81 m): real video decides the default, pass 21 for such small frames.
     lk_window_px: int = 15
     lk_levels: int = 3
     lk_iterations: int = 30

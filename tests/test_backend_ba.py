@@ -213,9 +213,6 @@ def test_vo_run_refuses_an_offline_front_end_in_one_line(tmp_path, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="not reached: measured klt 0.333 m, klt+gtsam-ba 0.560 m on this 416x128 "
-                   "drive; the back end's keyframe rotations are better (0.094 vs 0.167 deg between keyframes) "
-                   "but its keyframe step lengths scatter more (5.2 % vs 2.9 %)")
 def test_klt_plus_bundle_adjustment_beats_klt_on_the_synthetic_drive():
     pytest.importorskip("vo_app.sources.synthetic")
     from baselines.opencv_vo import KltFrontEnd
@@ -227,6 +224,9 @@ def test_klt_plus_bundle_adjustment_beats_klt_on_the_synthetic_drive():
     run = KltFrontEnd().run(frames)
     refined, _ = refine_run_ba(run)
     klt_ate, ba_ate = ate(run.poses, gt), ate(refined.poses, gt)
+    print(f"klt {klt_ate:.3f} m, klt+gtsam-ba {ba_ate:.3f} m")
+    # Measured 1.42 vs 0.49 m with klt's 15 px window; with the 21 px one klt alone was better here (0.33 vs
+    # 0.56 m), so this is a check that BA repairs a poor chain, not that it beats every chain.
     assert ba_ate < klt_ate, (klt_ate, ba_ate)
 
 
