@@ -9,7 +9,7 @@ options:
   torch_threads: 0                # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
   # --- correspondences: FlowNet's flow as the initial guess, Lucas-Kanade refinement ---
   refine: true                    # false: the network flow alone (upsampled), checked by flow_fb_threshold_px
-  lk_window_px: 21
+  lk_window_px: 15               # 21 measured worse on KITTI 00 / 01 / 03 (0.324 / 0.132 / 1.191 m vs 0.320 / 0.106 / 0.789 m)
   lk_levels: 2                    # pyramid levels of the refinement around the network's guess
   lk_iterations: 30
   fb_threshold_px: 1.0            # refined forward-backward consistency

@@ -71,8 +71,6 @@ class HybridConfig(KltConfig):
     """
 
     lk_levels: int = 2
-    #: Lucas-Kanade window around FlowNet's guess (klt's default is 15; hybrid was measured at 21).
-    lk_window_px: int = 21
     #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
     precision: str = "fp32"
     #: Inference engine: ``auto`` (ONNX Runtime where it can run, else torch), ``torch`` or ``onnx``
