@@ -162,9 +162,10 @@ def test_scale_intrinsics_and_resize_flow_agree_with_the_camera_rescaling_conven
                                atol=1e-9)
 
 
-def test_bad_intrinsics_shape_raises_input_error():
-    with pytest.raises(InputError, match="3×3"):
+def test_bad_intrinsics_shape_is_a_programmer_error():
+    with pytest.raises(ValueError, match="3×3") as err:
         G.back_project(_random_depth(), torch.eye(4, dtype=torch.float64))
+    assert not isinstance(err.value, InputError)  # a library misuse, not the user's input
 
 
 # ---------------------------------------------------------------- warping
@@ -318,12 +319,14 @@ def test_stacked_solutions_are_reduced_to_the_one_that_fits():
     np.testing.assert_allclose(F, F_true)
 
 
-def test_bad_correspondences_raise_input_error():
-    with pytest.raises(InputError, match="N×2"):
+def test_bad_correspondences_are_programmer_errors_not_input_errors():
+    # A wrong array shape is a caller's bug, not a user's input: ValueError, never the CLIs' exit 2.
+    with pytest.raises(ValueError, match="N×2") as err:
         G.estimate_fundamental(np.zeros((10, 3)), np.zeros((10, 3)))
-    with pytest.raises(InputError, match="differ in length"):
+    assert not isinstance(err.value, InputError)
+    with pytest.raises(ValueError, match="differ in length"):
         G.estimate_fundamental(np.zeros((10, 2)), np.zeros((9, 2)))
-    with pytest.raises(InputError, match="method"):
+    with pytest.raises(ValueError, match="method"):
         G.estimate_fundamental(np.zeros((10, 2)), np.zeros((10, 2)), method="5point")
 
 

@@ -24,7 +24,6 @@ import cv2
 import numpy as np
 import torch
 
-from vo_app.errors import InputError
 
 from .projection import as_batched_K, pixel_grid
 from .so3 import invert_pose, skew
@@ -107,8 +106,7 @@ _METHODS = {"ransac": cv2.FM_RANSAC, "lmeds": cv2.FM_LMEDS, "8point": cv2.FM_8PO
 def _check_points(name: str, x) -> np.ndarray:
     x = np.asarray(x, dtype=np.float64)
     if x.ndim != 2 or x.shape[1] != 2 or not np.all(np.isfinite(x)):
-        raise InputError(f"{name} must be a finite N×2 array of pixel coordinates, got shape {x.shape}",
-                         "pass (u, v) pixel coordinates, one correspondence per row")
+        raise ValueError(f"{name} must be a finite N×2 array of (u, v) pixel coordinates, got shape {x.shape}")
     return x
 
 
@@ -126,11 +124,9 @@ def estimate_fundamental(x_ref, x_other, method: str = "ransac", threshold_px: f
     x_ref = _check_points("x_ref", x_ref)
     x_other = _check_points("x_other", x_other)
     if len(x_ref) != len(x_other):
-        raise InputError(f"correspondence arrays differ in length ({len(x_ref)} vs {len(x_other)})",
-                         "pass one x_other row per x_ref row")
+        raise ValueError(f"correspondence arrays differ in length ({len(x_ref)} vs {len(x_other)})")
     if method not in _METHODS:
-        raise InputError(f"unknown fundamental estimation method {method!r}",
-                         f"use one of {sorted(_METHODS)}")
+        raise ValueError(f"unknown fundamental estimation method {method!r}; use one of {sorted(_METHODS)}")
     n = len(x_ref)
     none = FundamentalEstimate(None, np.zeros(n, dtype=bool))
     if n < (7 if method == "7point" else 8):

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import torch
 
-from vo_app.errors import InputError
 
 from .so3 import invert_pose
 
@@ -41,8 +40,7 @@ def as_batched_K(K: torch.Tensor, batch: int, like: torch.Tensor) -> torch.Tenso
     """``K`` as ``B×3×3`` with the dtype and device of ``like`` (a ``3×3`` is broadcast to the batch)."""
     K = torch.as_tensor(K, dtype=like.dtype, device=like.device)
     if K.shape[-2:] != (3, 3):
-        raise InputError(f"camera matrix K must be 3×3 or B×3×3, got shape {tuple(K.shape)}",
-                         "pass the intrinsics of the map as a 3×3 or B×3×3 tensor")
+        raise ValueError(f"camera matrix K must be 3×3 or B×3×3, got shape {tuple(K.shape)}")
     return K.expand(batch, 3, 3) if K.dim() == 2 else K
 
 
