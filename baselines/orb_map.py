@@ -54,7 +54,6 @@ from vo_app.errors import InputError
 from vo_app.frame import Frame
 from vo_app.frontend import FrontEnd, ProgressFn, RelativePoseMeasurement, RunResult, StepResult, TrackObservations
 from vo_app.pose import invert, make_pose, pose_from_vector, pose_to_vector, relative_pose
-from vo_app.run_outputs import loss_reason_counts
 
 from .local_ba import local_bundle_adjustment
 from .local_map import MapKeyframe, MapPoints, Observations, best_per_query, project, search_by_projection, search_epipolar
@@ -322,7 +321,7 @@ class OrbMapFrontEnd(FrontEnd):
 
     def run(self, frames: Iterable[Frame], progress: ProgressFn | None = None) -> RunResult:
         result = super().run(frames, progress)
-        result.notes.update(lost_by_reason=loss_reason_counts(result.steps), **self._counts)
+        result.notes.update(self._counts)
         return result
 
     # --- features ----------------------------------------------------------------------------

@@ -19,7 +19,7 @@ from vo_app.errors import InputError
 from vo_app.frontend import TrackObservations
 from vo_app.pose import relative_pose, rotation_angle_deg
 from vo_app.registry import build_frontend, frontend_class
-from vo_app.run_outputs import loss_reason_counts
+from vo_app.frontend import loss_reason_counts
 from vo_app.sources.images import ImageFolderSource
 from vo_accuracy import ate_sim3_m, path_length_m
 
@@ -153,7 +153,7 @@ def test_blank_stretch_is_bridged_by_the_map_without_reinitialising(kitti00):
     for s in result.steps[20:25]:
         assert s.diagnostics["reason"] == "no_features" and s.measurements == []
         np.testing.assert_array_equal(s.T_world_cam, result.steps[19].T_world_cam)
-    assert result.notes["reinitialised"] == 0 and result.notes["lost_by_reason"] == {"no_features": 5}
+    assert result.notes["reinitialised"] == 0 and result.lost_by_reason == {"no_features": 5}
     after = result.steps[25]
     assert not after.tracking_lost and after.measurements[0].i < 20
     real = [k for k in range(len(frames)) if not 20 <= k < 25]
@@ -203,7 +203,7 @@ def test_lost_frames_carry_reasons_and_the_summary_counts_them(kitti00):
     reasons = [result.steps[k].diagnostics["reason"] for k in (8, 9)]
     assert reasons == ["few_matches", "no_features"] and set(reasons) <= set(LOSS_REASONS)
     assert all(result.steps[k].diagnostics["reason_detail"] for k in (8, 9))
-    assert result.notes["lost_by_reason"] == loss_reason_counts(result.steps) == {"few_matches": 1, "no_features": 1}
+    assert result.lost_by_reason == loss_reason_counts(result.steps) == {"few_matches": 1, "no_features": 1}
     assert not any(s.tracking_lost for s in result.steps[10:])
 
 

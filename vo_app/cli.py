@@ -224,7 +224,7 @@ def run(args) -> int:
         "threads": threads,
         "tracking_lost_frames": len(result.tracking_lost_frames),
         "tracking_lost_indices": result.tracking_lost_frames,
-        "tracking_lost_by_reason": ro.loss_reason_counts(result.steps),
+        "tracking_lost_by_reason": result.lost_by_reason,
         "camera": {"K": source.camera.K, "width": source.camera.width, "height": source.camera.height,
                    "guessed_from_fov": source.camera.guessed, "distortion": source.distortion()},
         "pose_convention": "T_world_cam (camera-to-world), first frame identity; x right, y down, z forward",

@@ -9,6 +9,7 @@ returns a :class:`RunResult`, from which the trajectory is taken. Offline method
 
 from __future__ import annotations
 
+import re
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -122,6 +123,11 @@ class RunResult:
         return [i for i in self.frame_indices if i not in posed]
 
     @property
+    def lost_by_reason(self) -> dict[str, int]:
+        """Tracking-lost frames counted by reason (:func:`loss_reason_counts`)."""
+        return loss_reason_counts(self.steps)
+
+    @property
     def measurements(self) -> list[RelativePoseMeasurement]:
         return [m for s in self.steps for m in s.measurements]
 
@@ -129,6 +135,24 @@ class RunResult:
     def fps(self) -> float:
         n = len(self.frame_indices) or len(self.steps)
         return n / self.seconds if self.seconds > 0 else float("inf")
+
+
+def loss_reason_counts(steps) -> dict[str, int]:
+    """How many frames were lost for each reason: ``{reason: count}`` over :class:`StepResult` s.
+
+    A front end names the reason in ``diagnostics["reason"]`` (``orb-map``: a short code such as
+    ``few_matches``; the frame-to-frame front ends a sentence, counted by its text before the first
+    ``(`` or ``:`` with numbers as ``#``, so "too few matches to keyframe 3 (20 < 60)" and "... keyframe
+    9 (2 < 60)" are one reason); a lost frame without one counts as ``unknown``.
+    """
+    counts: dict[str, int] = {}
+    for s in steps:
+        if not s.tracking_lost:
+            continue
+        reason = str((s.diagnostics or {}).get("reason") or "unknown")
+        key = re.sub(r"\d+(\.\d+)?", "#", reason.split("(")[0].split(":")[0]).strip() or "unknown"
+        counts[key] = counts.get(key, 0) + 1
+    return dict(sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 ProgressFn = Callable[[StepResult], None]

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import shutil
 import signal
 import tempfile
@@ -242,21 +241,3 @@ def _jsonable(x):
     if isinstance(x, Path):
         return str(x)
     raise TypeError(type(x))
-
-
-def loss_reason_counts(steps) -> dict[str, int]:
-    """How many frames were lost for each reason: ``{reason: count}`` over :class:`StepResult` s.
-
-    A front end names the reason in ``diagnostics["reason"]`` (``orb``: a short code such as
-    ``few_matches``; the frame-to-frame front ends a sentence, counted by its text before the first
-    ``(`` or ``:`` with numbers as ``#``, so "too few matches to keyframe 3 (20 < 60)" and "... keyframe
-    9 (2 < 60)" are one reason); a lost frame without one counts as ``unknown``.
-    """
-    counts: dict[str, int] = {}
-    for s in steps:
-        if not s.tracking_lost:
-            continue
-        reason = str((s.diagnostics or {}).get("reason") or "unknown")
-        key = re.sub(r"\d+(\.\d+)?", "#", reason.split("(")[0].split(":")[0]).strip() or "unknown"
-        counts[key] = counts.get(key, 0) + 1
-    return dict(sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
