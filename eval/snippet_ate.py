@@ -31,30 +31,21 @@ class SnippetATE:
     num_windows: int
 
 
-def _rebase_positions(window: np.ndarray) -> np.ndarray:
-    """N×3 positions of N×4×4 poses re-expressed in the first pose's frame."""
-    w = np.asarray(window, dtype=np.float64)
-    return (np.linalg.inv(w[0])[None] @ w)[:, :3, 3]
-
-
 def window_ate(gt_window: np.ndarray, est_window: np.ndarray) -> float:
     """Snippet ATE (m) of one window (SfmLearner ``compute_pose_error``'s ATE): N×4×4 ground truth and
     estimate ``T_world_cam`` in any world frames."""
-    p_gt = _rebase_positions(gt_window)
-    p_est = _rebase_positions(est_window)
-    den = float(np.sum(p_est * p_est))
-    # A window the estimate did not move in gets s = 0 (ATE = ‖p_gt‖/N), not a division by zero.
-    s = float(np.sum(p_gt * p_est)) / den if den > 0.0 else 0.0
-    return float(np.sqrt(np.sum((p_gt - s * p_est) ** 2)) / len(p_gt))
+    return float(window_ates(np.asarray(gt_window)[None], np.asarray(est_window)[None])[0])
 
 
 def window_ates(gt_windows: np.ndarray, est_windows: np.ndarray) -> np.ndarray:
-    """(W,) :func:`window_ate` of W windows, W×N×4×4 each, in one batch."""
-    def rebased(w):
-        return (np.linalg.inv(w[:, :1]) @ w)[..., :3, 3]  # W×N×3
+    """(W,) snippet ATE of W windows, W×N×4×4 each (steps 1-3 of the module docstring), in one batch."""
+    def rebased(w):  # positions in each window's first camera, W×N×3
+        w = np.asarray(w, dtype=np.float64)
+        return (np.linalg.inv(w[:, :1]) @ w)[..., :3, 3]
 
     p_gt, p_est = rebased(gt_windows), rebased(est_windows)
     den = np.sum(p_est * p_est, axis=(1, 2))
+    # A window the estimate did not move in gets s = 0 (ATE = ‖p_gt‖/N), not a division by zero.
     s = np.divide(np.sum(p_gt * p_est, axis=(1, 2)), den, out=np.zeros_like(den), where=den > 0.0)
     return np.sqrt(np.sum((p_gt - s[:, None, None] * p_est) ** 2, axis=(1, 2))) / p_gt.shape[1]
 

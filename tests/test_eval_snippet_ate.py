@@ -91,5 +91,14 @@ def test_batched_window_ates_equal_the_one_by_one_window_ate():
     est[:, :3, 3] = 0.7 * est[:, :3, 3] + rng.normal(scale=0.05, size=(40, 3))
     est[10:15, :3, 3] = est[10, :3, 3]  # a window the estimate did not move in (scale 0)
     windows = np.stack([np.arange(k, k + 5) for k in range(36)])
-    assert np.allclose(window_ates(gt[windows], est[windows]),
-                       [window_ate(gt[w], est[w]) for w in windows], rtol=1e-12, atol=1e-15)
+
+    def one_window(g, e):  # SfmLearner's compute_pose_error, written out one window at a time
+        p_g = np.stack([(np.linalg.inv(g[0]) @ T)[:3, 3] for T in g])
+        p_e = np.stack([(np.linalg.inv(e[0]) @ T)[:3, 3] for T in e])
+        den = np.sum(p_e * p_e)
+        s = np.sum(p_g * p_e) / den if den > 0 else 0.0
+        return np.sqrt(np.sum((p_g - s * p_e) ** 2)) / len(p_g)
+
+    expected = [one_window(gt[w], est[w]) for w in windows]
+    assert np.allclose(window_ates(gt[windows], est[windows]), expected, rtol=1e-12, atol=1e-15)
+    assert np.allclose([window_ate(gt[w], est[w]) for w in windows], expected, rtol=1e-12, atol=1e-15)

@@ -431,5 +431,7 @@ def test_batched_rotation_angles_equal_the_one_by_one_angle():
     R[5] += 1e-4 * rng.normal(size=(3, 3))  # slightly non-orthonormal, as real pose files are
     batched = rotation_angles_deg(R)
     assert batched.shape == (60,)
-    assert np.allclose(batched, [rotation_angle_deg(r) for r in R], atol=1e-9)
+    # so3_log is the independent one-matrix definition (near 0 and pi branches of its own).
+    assert np.allclose(batched, [np.degrees(np.linalg.norm(P.so3_log(r))) for r in R], atol=1e-9)
+    assert [rotation_angle_deg(r) for r in R] == list(batched)
     assert np.allclose(batched[6:54], np.degrees(angles[6:54]), atol=1e-6)

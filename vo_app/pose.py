@@ -112,13 +112,14 @@ def so3_log(R: np.ndarray) -> np.ndarray:
 
 
 def rotation_angle_deg(R: np.ndarray) -> float:
-    """Rotation angle of R in degrees, via the rotation vector (robust, never NaN)."""
-    return float(np.degrees(np.linalg.norm(so3_log(R))))
+    """Rotation angle of R in degrees (robust, never NaN): :func:`rotation_angles_deg` of one."""
+    return float(rotation_angles_deg(R)[0])
 
 
 def rotation_angles_deg(R: np.ndarray) -> np.ndarray:
-    """(M,) rotation angles in degrees of M×3×3 rotations: :func:`rotation_angle_deg` of each, in
-    one batch (a 1591-pair RPE took 0.37 s one matrix at a time)."""
+    """(M,) rotation angles in degrees of M×3×3 (or one 3×3) rotations, the norm of
+    :func:`so3_log`'s rotation vector of each, in one batch (a 1591-pair RPE took 0.37 s one matrix
+    at a time)."""
     R = np.asarray(R, dtype=np.float64).reshape(-1, 3, 3)
     U, _, Vt = np.linalg.svd(R)
     flip = np.sign(np.linalg.det(U @ Vt))
