@@ -1,10 +1,12 @@
 """ONNX Runtime inference of DepthNet and PoseNet (``engine: onnx`` of the network front ends).
 
 Why: measured on this 2-core CPU, one thread, the shipped networks at 208×64
-(``benchmarks/bench_inference.py``): DepthNet 26 ms in ONNX Runtime vs 35 ms in PyTorch eager with
-channels-last (44 ms contiguous), PoseNet's triplet 2.4 vs 4.3 ms, outputs equal to 1e-6. FlowNet is
-*not* exported: its pure-PyTorch cost volume (81 shifted products) ran slower in ONNX Runtime
-(103 vs 64 ms), so it stays in torch whatever the engine.
+(``benchmarks/bench_inference.py``, machine nearly idle): DepthNet 26.3 ms in ONNX Runtime vs 36.5 ms
+in PyTorch eager with channels-last (44.9 ms contiguous), PoseNet's triplet 2.4 vs 5.8 ms, outputs equal
+to 4e-7. FlowNet is *not* exported yet: the runner computes each frame's feature pyramid once and
+reuses it for the next pair, which needs the pyramid and the decoder as two graphs; the whole
+bidirectional network measured 56.7 ms in ONNX Runtime vs 62.0 ms in torch (an earlier run on the
+loaded machine had it slower, 103 vs 64 ms), so it stays in torch whatever the engine.
 
 The graphs are exported once per checkpoint and input size with ``torch.onnx.export`` (the dynamo
 exporter: PoseNet's adaptive pooling to a grid that does not divide the feature map is beyond the
