@@ -5,7 +5,7 @@ the CPU with the known intrinsics as one shared camera (``PINHOLE``, held fixed;
 from ``--fov`` is a ``SIMPLE_PINHOLE`` whose focal length bundle adjustment refines), sequential matching with an overlap window (loop
 detection off by default), incremental mapping (``pycolmap.incremental_mapping``; ``mapper: global``
 runs ``pycolmap.global_mapping``). The largest model becomes the trajectory, in monovo's convention
-(:mod:`vo_app.pose`): ``T_world_cam = inv(cam_from_world)``, re-based so that the first registered
+(:mod:`vo_core.pose`): ``T_world_cam = inv(cam_from_world)``, re-based so that the first registered
 frame is the identity; its scale is COLMAP's arbitrary one. Frames COLMAP did not register get no
 step (they are ``RunResult.missing_frames``); the other models are reported in ``RunResult.notes``.
 
@@ -34,13 +34,13 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from vo_app.camera import Camera
-from vo_app.configs import config_path
-from vo_app.errors import InputError
-from vo_app.frame import Frame
-from vo_app.frontend import FrontEnd, ProgressFn, RunResult, StepResult
-from vo_app.pose import invert
-from vo_app.presets import load_preset_config
+from vo_core.camera import Camera
+from vo_core.configs import config_path
+from vo_core.errors import InputError
+from vo_core.frame import Frame
+from vo_core.frontend import FrontEnd, ProgressFn, RunResult, StepResult
+from vo_core.pose import invert
+from vo_core.presets import load_preset_config
 
 __all__ = ["ColmapConfig", "load_colmap_config", "ColmapFrontEnd", "DEFAULT_COLMAP_YAML", "MAPPERS",
            "colmap_camera", "trajectory_from_reconstruction"]
@@ -95,7 +95,7 @@ class ColmapConfig:
 
 def load_colmap_config(config: Any = None, **overrides) -> ColmapConfig:
     """Defaults, then a preset (YAML path with ``frontend: colmap`` / ``options:``, mapping or
-    instance), then keyword overrides (:func:`vo_app.presets.load_preset_config`)."""
+    instance), then keyword overrides (:func:`vo_core.presets.load_preset_config`)."""
     return load_preset_config(ColmapConfig, config, kind_key="frontend", kind="colmap", flag="--config", **overrides)
 
 

@@ -6,7 +6,7 @@ vectorised numpy; the reduced camera system is 6W×6W for W free keyframes). Key
 ``fixed`` keep their pose: fixing two of them fixes the monocular gauge, scale included, so the
 window cannot rescale itself and the scale stays the map's.
 
-Conventions: keyframe poses are ``T_world_cam`` (:mod:`vo_app.pose`); internally the world → camera
+Conventions: keyframe poses are ``T_world_cam`` (:mod:`vo_core.pose`); internally the world → camera
 ``T_cam_world`` is perturbed on the left in the camera frame, ``X_c ← exp(δθ)·X_c + δt``.
 """
 
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vo_app.pose import invert, so3_exp
+from vo_core.pose import invert, so3_exp
 
 __all__ = ["BAResult", "local_bundle_adjustment", "reprojection_residuals"]
 

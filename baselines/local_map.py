@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from vo_app.pose import invert, skew
+from vo_core.pose import invert, skew
 
 __all__ = ["MapPoints", "MapKeyframe", "Observations", "project", "hamming", "search_by_projection", "search_epipolar",
            "best_per_query"]

@@ -53,11 +53,11 @@ from typing import Any
 import cv2
 import numpy as np
 
-from vo_app.errors import InputError
-from vo_app.presets import load_preset_config
-from vo_app.frame import Frame
-from vo_app.frontend import FrontEnd, RelativePoseMeasurement, StepResult, TrackObservations
-from vo_app.pose import relative_pose
+from vo_core.errors import InputError
+from vo_core.presets import load_preset_config
+from vo_core.frame import Frame
+from vo_core.frontend import FrontEnd, RelativePoseMeasurement, StepResult, TrackObservations
+from vo_core.pose import relative_pose
 
 from .two_view import (RANSAC_METHODS, depth_scale_ratio, derotated_parallax, estimate_relative_pose, median_flow_px,
                        transfer_px, triangulate)
@@ -189,7 +189,7 @@ class KltConfig(MonoVOConfig):
 
 
 def load_config(cls: type, config: Any = None, *, preset_for: str | None = None, **overrides):
-    """A front-end config of dataclass type ``cls`` (see :func:`vo_app.presets.load_preset_config`).
+    """A front-end config of dataclass type ``cls`` (see :func:`vo_core.presets.load_preset_config`).
 
     ``preset_for``: the front-end name a preset's ``frontend:`` key must match when it has one.
     """

@@ -31,7 +31,7 @@ Per frame (geometry in :mod:`baselines.two_view`, the map in :mod:`baselines.loc
    motion invented) and says why in ``diagnostics["reason"]``, one of :data:`LOSS_REASONS`, with
    the numbers in ``diagnostics["reason_detail"]``.
 
-For a bundle-adjustment back end every keyframe's :class:`~vo_app.frontend.StepResult` has
+For a bundle-adjustment back end every keyframe's :class:`~vo_core.frontend.StepResult` has
 ``keyframe=True`` and ``observations`` (map point ids, unique for the run, their pixels, K and depths
 in that camera). Every posed frame also reports ``RelativePoseMeasurement(last keyframe, frame)``.
 
@@ -50,10 +50,10 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from vo_app.errors import InputError
-from vo_app.frame import Frame
-from vo_app.frontend import FrontEnd, ProgressFn, RelativePoseMeasurement, RunResult, StepResult, TrackObservations
-from vo_app.pose import invert, make_pose, pose_from_vector, pose_to_vector, relative_pose
+from vo_core.errors import InputError
+from vo_core.frame import Frame
+from vo_core.frontend import FrontEnd, ProgressFn, RelativePoseMeasurement, RunResult, StepResult, TrackObservations
+from vo_core.pose import invert, make_pose, pose_from_vector, pose_to_vector, relative_pose
 
 from .local_ba import local_bundle_adjustment
 from .local_map import MapKeyframe, MapPoints, Observations, best_per_query, project, search_by_projection, search_epipolar

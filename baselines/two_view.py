@@ -4,7 +4,7 @@ Shared by the OpenCV front ends (:mod:`baselines.opencv_vo`) and reusable by any
 has correspondences (e.g. dense flow sampled at pixels): correspondences → essential matrix →
 ``T_i_j`` with a unit-norm translation → triangulated points → scale ratio against known depths.
 
-Conventions (see :mod:`vo_app.pose`): ``pts_i``/``pts_j`` are N×2 float pixel coordinates in
+Conventions (see :mod:`vo_core.pose`): ``pts_i``/``pts_j`` are N×2 float pixel coordinates in
 images i and j of one pinhole camera ``K`` (3×3, undistorted). OpenCV's ``recoverPose`` gives
 ``(R, t)`` with ``X_j = R X_i + t`` (that is ``T_j_i``); every function here returns ``T_i_j``
 (camera j expressed in camera i), the project's relative-pose convention.
@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from vo_app.pose import invert, make_pose
+from vo_core.pose import invert, make_pose
 
 #: RANSAC variants of ``cv2.findEssentialMat`` by name (config files name them).
 RANSAC_METHODS = {"ransac": cv2.RANSAC, "lmeds": cv2.LMEDS, "usac_default": cv2.USAC_DEFAULT,

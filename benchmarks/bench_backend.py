@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from vo_app.backend import build_backend
 from vo_app.backend.simulated_odometry import simulate_steps, winding_trajectory
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 from vo_app.registry import build_frontend, is_available
 
 
@@ -57,8 +57,8 @@ def frontend_steps(frames: int):
     """ORB steps on KITTI 00 and the front end's mean ms per frame, or None if ORB is missing."""
     if not is_available("orb"):
         return None, None
-    from vo_app.sources import SourceOptions
-    from vo_app.sources.images import ImageFolderSource
+    from vo_core.sources import SourceOptions
+    from vo_core.sources.images import ImageFolderSource
 
     source = ImageFolderSource(_data_root() / "kitti00_f000-150_gray", options=SourceOptions(max_frames=frames))
     images = list(source)  # decode first: image reading is the source's cost, not the front end's

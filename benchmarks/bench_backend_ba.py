@@ -31,12 +31,12 @@ import yaml
 
 from eval.config import TrajectoryMetricsConfig
 from eval.suite import evaluate_run
-from vo_app import trajectory as tr
+from vo_core import trajectory as tr
 from vo_app.backend import build_backend
 from vo_app.backend.simulated_odometry import winding_trajectory
 from vo_app.backend.simulated_tracks import simulate_track_steps
 from vo_app.registry import build_frontend
-from vo_app.threads import configure_threads
+from vo_core.threads import configure_threads
 
 from bench_real_clips import CLIPS, default_data_dir, open_clip  # noqa: E402  (benchmarks/ is the script's folder)
 

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from baselines.colmap_vo import ColmapFrontEnd
-from vo_app.sources import SourceOptions
-from vo_app.sources.images import ImageFolderSource
-from vo_app.trajectory import from_poses
+from vo_core.sources import SourceOptions
+from vo_core.sources.images import ImageFolderSource
+from vo_core.trajectory import from_poses
 
 
 def _data_root() -> Path:

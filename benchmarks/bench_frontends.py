@@ -17,7 +17,7 @@ In the same process, on the same frames:
   scale, and the Python bookkeeping that remains); ATE (Sim(3) Umeyama, metres) and lost frames of
   that pass, so that an optimisation that costs accuracy shows up beside its speed.
 
-Threads: ``--threads`` (default :func:`vo_app.threads.configure_threads`'s rule), printed in the
+Threads: ``--threads`` (default :func:`vo_core.threads.configure_threads`'s rule), printed in the
 header. ``--device cuda`` runs the network front ends on a GPU.
 """
 
@@ -38,11 +38,11 @@ from naive_floor import naive_orb_odometry
 from stage_profiler import StageProfiler
 
 from eval.alignment import fit_alignment
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 from vo_app.registry import FRONTENDS, frontend_class
-from vo_app.sources.base import SourceOptions
-from vo_app.sources.images import ImageFolderSource
-from vo_app.threads import configure_threads
+from vo_core.sources.base import SourceOptions
+from vo_core.sources.images import ImageFolderSource
+from vo_core.threads import configure_threads
 
 CLIP = "kitti00_f000-150_gray"
 NETWORK_FRONTENDS = ("learned", "hybrid")
@@ -117,7 +117,7 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--frontends", nargs="+", default=None,
                    help="registry names with optional :key=value overrides (default: every online front end)")
-    p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: the vo_app.threads rule)")
+    p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: the vo_core.threads rule)")
     p.add_argument("--device", default=None, help="torch device for learned/hybrid (default: their config's)")
     p.add_argument("--data", type=Path, default=None, help="shared data folder (default ../shared/data)")
     args = p.parse_args(argv)

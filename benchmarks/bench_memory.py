@@ -21,9 +21,9 @@ import time
 import numpy as np
 
 from vo_app.registry import FRONTENDS, frontend_class
-from vo_app.sources.synthetic import SyntheticSource
-from vo_app.synthetic import SyntheticConfig
-from vo_app.threads import configure_threads
+from vo_core.sources.synthetic import SyntheticSource
+from vo_core.synthetic import SyntheticConfig
+from vo_core.threads import configure_threads
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
 

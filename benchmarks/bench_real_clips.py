@@ -29,10 +29,10 @@ import yaml
 
 from eval.config import TrajectoryMetricsConfig
 from eval.suite import evaluate_run
-from vo_app import trajectory as tr
+from vo_core import trajectory as tr
 from vo_app.registry import build_frontend
-from vo_app.sources.factory import open_source
-from vo_app.threads import configure_threads
+from vo_core.sources.factory import open_source
+from vo_core.threads import configure_threads
 
 CLIPS = {
     "kitti00": dict(images="kitti00_f000-150_gray", calib="kitti00_f000-150_gray/calib_P0P1.txt",
@@ -75,8 +75,8 @@ class _Preloaded:
 def open_clip(name: str, data: Path, max_frames: int | None) -> _Preloaded:
     if name == "synth25":
         # The embedded drive as a 25 fps camera sees it (0.4 m per frame), a seed never trained on.
-        from vo_app.sources.synthetic import SyntheticSource
-        from vo_app.synthetic import SyntheticConfig
+        from vo_core.sources.synthetic import SyntheticSource
+        from vo_core.synthetic import SyntheticConfig
 
         return _Preloaded(SyntheticSource(SyntheticConfig(seed=2024, num_frames=150, fps=25.0, speed=0.4)), max_frames)
     spec = {k: str(data / v) for k, v in CLIPS[name].items()}
@@ -122,7 +122,7 @@ def main(argv=None) -> int:
     p.add_argument("--clips", nargs="+", default=list(CLIPS), choices=[*CLIPS, "synth25"])
     p.add_argument("--methods", nargs="+", default=["klt", "hybrid", "hybrid:refine=false", "learned"])
     p.add_argument("--max-frames", type=int, default=None)
-    p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: vo_app.threads default)")
+    p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: vo_core.threads default)")
     p.add_argument("--data", type=Path, default=default_data_dir())
     p.add_argument("--verbose", action="store_true", help="print each run's counts")
     args = p.parse_args(argv)

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from vo_app.synthetic import SyntheticConfig, SyntheticWorld
+from vo_core.synthetic import SyntheticConfig, SyntheticWorld
 
 SIZES = ((416, 128), (1241, 376))
 

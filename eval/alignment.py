@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from evo.core.geometry import GeometryException, umeyama_alignment
 
-from vo_app.errors import InputError
-from vo_app.pose import invert, make_pose, project_to_so3
+from vo_core.errors import InputError
+from vo_core.pose import invert, make_pose, project_to_so3
 
 __all__ = ["ALIGN_MODES", "ALIGN_DESCRIPTIONS", "Alignment", "rebase_on", "fit_alignment", "least_squares_scale"]
 

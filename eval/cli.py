@@ -23,7 +23,7 @@ and printed). A paper table of KITTI 09/10, baselines run and your results besid
 index first); a suite run writes that same layout into ``--out``. Suite outputs: ``results.md``,
 ``results.csv``, ``<seq>_trajectories.png``, ``<seq>_errors.png`` (one colour per method in all).
 ``--json``, ``--plot`` and ``--out`` are checked for writability before any work; ``--threads N``
-(default :func:`vo_app.threads.default_threads`) is recorded in the JSON and in ``results.csv``.
+(default :func:`vo_core.threads.default_threads`) is recorded in the JSON and in ``results.csv``.
 
 Exit codes: 0 when at least one number was computed (metrics that could not be are ``n/a`` with a
 one-line reason on stderr), 2 when nothing could be computed (one ``error:`` line, no traceback).
@@ -39,7 +39,7 @@ import os
 import sys
 from pathlib import Path
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 PROG = "vo-eval"
 
@@ -92,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "configs/eval/metrics.yaml: 7dof)")
     p.add_argument("--metrics-config", type=Path, help="metrics YAML (default configs/eval/metrics.yaml)")
     p.add_argument("--threads", type=int, metavar="N", help="torch and OpenCV threads (default: "
-                   "vo_app.threads' choice, half the cores, at most 4); recorded in the JSON and results")
+                   "vo_core.threads' choice, half the cores, at most 4); recorded in the JSON and results")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.threads is not None and args.threads < 0:
             raise InputError(f"--threads {args.threads} is negative", "pass --threads N with N >= 1 (0: the default)")
-        from vo_app.threads import configure_threads
+        from vo_core.threads import configure_threads
 
         args.threads = configure_threads(args.threads)  # once per command; the count is recorded
         if args.results is not None:
@@ -197,7 +197,7 @@ def _kitti_sequences(args) -> list:
 
 
 def _open_kitti(root: Path, seq: str):
-    from vo_app.sources.kitti import KittiOdometrySource
+    from vo_core.sources.kitti import KittiOdometrySource
 
     return KittiOdometrySource(root, seq, cam=0)
 

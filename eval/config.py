@@ -1,7 +1,7 @@
 """Typed defaults of the metric protocol, mirroring ``configs/eval/metrics.yaml``.
 
 ``load_metrics_config(path)`` reads a YAML with any subset of the keys; unknown keys are an
-:class:`~vo_app.errors.InputError` (a typo must not silently fall back to a default).
+:class:`~vo_core.errors.InputError` (a typo must not silently fall back to a default).
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from pathlib import Path
 
 import yaml
 
-from vo_app.errors import InputError
-from vo_app.configs import config_path
+from vo_core.errors import InputError
+from vo_core.configs import config_path
 
 from .alignment import ALIGN_MODES
 from .files import read_text

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 from .alignment import ALIGN_DESCRIPTIONS, Alignment, fit_alignment, rebase_on
 from .config import TrajectoryMetricsConfig

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vo_app import trajectory as tr
-from vo_app.errors import InputError
+from vo_core import trajectory as tr
+from vo_core.errors import InputError
 
 from .evaluate import evaluate_trajectory
 from .matching import match_by_frame_index

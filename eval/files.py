@@ -12,7 +12,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 __all__ = ["read_text", "check_output_file", "check_output_dir", "write_text_atomic", "save_figure_atomic"]
 

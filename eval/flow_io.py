@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 __all__ = ["read_kitti_flow_png", "write_kitti_flow_png", "read_flo", "write_flo", "FLO_TAG"]
 

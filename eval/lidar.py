@@ -6,7 +6,7 @@ pixel ``(x₀/x₂, x₁/x₂)`` and depth ``x₂`` (``P2``'s third row is ``[0 
 rectified camera-2 depth plus a few mm).
 
 Pixel convention: rounded to the nearest pixel with origin at the centre of the top-left pixel
-(:mod:`vo_app.camera`). monodepth2's ``generate_depth_map`` subtracts a further 1 (a leftover of
+(:mod:`vo_core.camera`). monodepth2's ``generate_depth_map`` subtracts a further 1 (a leftover of
 MATLAB's 1-based indexing); ``index_shift=-1`` reproduces its maps. Where several points land in one
 pixel the nearest is kept (as monodepth2 does); points behind the sensor (``x_velo < 0``) or with
 non-positive depth are dropped.
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 __all__ = ["read_kitti_calib", "read_velodyne", "velo_to_image_matrix", "project_velodyne", "lidar_depth_map"]
 

@@ -4,7 +4,7 @@ Two ways, both returning :class:`MatchedTrajectories` (ground truth on its frame
 at the grid frames it has):
 
 * by frame index (KITTI files, ``vo-eval`` suites): the estimate's ``meta["frame_index"]`` (see
-  :mod:`vo_app.trajectory`) names the ground-truth frame of each pose; frames the estimate lacks are
+  :mod:`vo_core.trajectory`) names the ground-truth frame of each pose; frames the estimate lacks are
   counted as missing and never filled in;
 * by timestamp (TUM files): evo's nearest-timestamp association within ``max_diff`` seconds
   (``evo.core.sync.matching_time_indices``, searched from the shorter trajectory as
@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from evo.core.sync import matching_time_indices
 
-from vo_app import trajectory as tr
-from vo_app.errors import InputError
+from vo_core import trajectory as tr
+from vo_core.errors import InputError
 
 __all__ = ["MatchedTrajectories", "match_by_frame_index", "match_by_timestamp"]
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 from .alignment import ALIGN_DESCRIPTIONS
 

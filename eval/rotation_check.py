@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 __all__ = ["ROTATION_TOL", "check_rotation_blocks", "check_quaternions"]
 

@@ -29,8 +29,8 @@ from typing import Callable
 
 import numpy as np
 
-from vo_app import trajectory as tr
-from vo_app.errors import InputError
+from vo_core import trajectory as tr
+from vo_core.errors import InputError
 
 from .config import TrajectoryMetricsConfig
 from .evaluate import TrajectoryEvaluation, evaluate_trajectory

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import yaml
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 from .files import read_text
 
@@ -33,7 +33,7 @@ from .suite import MethodSpec, SuiteSequence, parse_methods
 
 __all__ = ["SuiteConfig", "load_suite_config", "SOURCE_KEYS", "PATH_KEYS"]
 
-#: Keywords of ``vo_app.sources.factory.open_source`` a sequence may give.
+#: Keywords of ``vo_core.sources.factory.open_source`` a sequence may give.
 SOURCE_KEYS = {"video", "images", "kitti", "kitti_raw", "euroc", "tum", "seq", "times", "gt", "calib", "cam",
                "fov", "stride", "max_frames", "resize", "synthetic"}
 PATH_KEYS = {"video", "images", "kitti", "kitti_raw", "euroc", "tum", "times", "gt", "calib"}
@@ -49,11 +49,11 @@ class SuiteConfig:
 
 
 def _open(spec: dict):
-    from vo_app.sources.factory import open_source
+    from vo_core.sources.factory import open_source
 
     spec = dict(spec)
     if "synthetic" in spec:  # scene parameters of the synthetic drive (SyntheticConfig fields), e.g. a held-out seed
-        from vo_app.synthetic import SyntheticConfig
+        from vo_core.synthetic import SyntheticConfig
 
         spec["synthetic_config"] = SyntheticConfig.from_dict(spec.pop("synthetic") or {})
     return open_source(**spec)

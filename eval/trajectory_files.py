@@ -1,6 +1,6 @@
 """Reading the trajectories ``vo-eval`` is given, and pairing them with ground truth.
 
-The readers are :mod:`vo_app.trajectory`'s; this module adds what evaluation needs on top: which
+The readers are :mod:`vo_core.trajectory`'s; this module adds what evaluation needs on top: which
 format a file is in, whether it names its frames (13-column KITTI, TUM timestamps) — a 12-column
 estimate of a different length than its ground truth cannot be paired and is refused —, and
 estimate poses that are NaN/inf, which are dropped and counted as missing frames instead of
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vo_app import trajectory as tr
-from vo_app.errors import InputError
+from vo_core import trajectory as tr
+from vo_core.errors import InputError
 
 from .files import read_text
 from .matching import MatchedTrajectories, match_by_frame_index, match_by_timestamp

@@ -13,7 +13,7 @@ headline; here pairs are consecutive *frame indices* (a pair across a missing fr
 a gap never counts as one large step) and the headline is the mean; inverses are general
 (``np.linalg.inv``, as kitti-odom-eval) rather than evo's rigid ``se3_inverse``, which on the
 non-orthonormal rotations of real files moves ``‖E_t‖`` by up to ~3e-7 relative. The rotation angle is the norm
-of the rotation vector of the SVD-projected rotation (:func:`vo_app.pose.rotation_angles_deg`) rather
+of the rotation vector of the SVD-projected rotation (:func:`vo_core.pose.rotation_angles_deg`) rather
 than evo's ``so3_log`` (which raises on the slightly non-orthonormal rotations of real files) or
 kitti-odom-eval's ``arccos`` of the trace (which loses precision for small angles); for proper
 rotations the three agree.
@@ -27,7 +27,7 @@ import numpy as np
 from evo.core import metrics
 from evo.core.trajectory import PosePath3D
 
-from vo_app.pose import rotation_angles_deg
+from vo_core.pose import rotation_angles_deg
 
 __all__ = ["RPEResult", "ate_rmse", "consecutive_pairs", "rpe"]
 

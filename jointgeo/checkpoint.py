@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 __all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "remove_stale_temporaries", "load_checkpoint",
            "load_networks", "save_weights", "export_half", "content_digest"]

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import yaml
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 __all__ = ["main", "build_parser"]
 

@@ -11,7 +11,7 @@ key by key, lists and scalars are replaced). ``stages`` lists the schedule; each
       - {name: joint, iterations: 1000, loss: {weights: [1, 1, 0.1, 0.01, 1, 10, 0.5, 0]}}
 
 The dataclass defaults mirror ``configs/train/base.yaml`` (a test checks). Unknown keys and
-ill-typed values raise :class:`~vo_app.errors.InputError` naming the key: a typo must never fall
+ill-typed values raise :class:`~vo_core.errors.InputError` naming the key: a typo must never fall
 back to a default silently.
 """
 
@@ -27,8 +27,8 @@ from typing import Any, Mapping
 
 import yaml
 
-from vo_app.errors import InputError
-from vo_app.configs import config_path
+from vo_core.errors import InputError
+from vo_core.configs import config_path
 
 __all__ = ["LossWeights", "LossConfig", "AugmentConfig", "DataConfig", "ValidationConfig",
            "OptimConfig", "LogConfig", "StageConfig", "ResolvedStage", "TrainConfig",
@@ -242,7 +242,7 @@ class ValidationConfig:
 class DataConfig:
     """Training frames: sources, resolution, static-frame filter, augmentation.
 
-    A source spec is a mapping of :func:`vo_app.sources.factory.open_source` keywords (one input
+    A source spec is a mapping of :func:`vo_core.sources.factory.open_source` keywords (one input
     among ``images``, ``kitti``, ``kitti_raw``, ``video``, ``euroc``, ``tum``, plus ``calib``, ``seq``,
     ``stride``, ``max_frames`` …), or ``{synthetic: {SyntheticConfig fields}}``, or
     ``{kitti_raw_split: FILE, data_root: DIR}`` for the Eigen/Zhou split files. Relative paths are

@@ -1,7 +1,7 @@
 """Training data: triplets ``(I_{t−1}, I_t, I_{t+1})`` from any frame source of ``vo_app``.
 
 * :func:`open_training_source` turns a source spec of the training config into a
-  :class:`~vo_app.sources.base.FrameSource` at the training resolution (K rescaled by the source);
+  :class:`~vo_core.sources.base.FrameSource` at the training resolution (K rescaled by the source);
 * :class:`FrameStore` gives random access to one source's frames (decoded once and kept, or read
   per sample for data sets too large for memory) with their ground truth where it exists;
 * :func:`is_static_triplet` is the static-frame filter (median sparse LK flow below a threshold);
@@ -27,8 +27,8 @@ import cv2
 import numpy as np
 import torch
 
-from vo_app.errors import InputError
-from vo_app.sources.base import FrameSource, SourceOptions
+from vo_core.errors import InputError
+from vo_core.sources.base import FrameSource, SourceOptions
 
 from .config import AugmentConfig, DataConfig
 
@@ -40,15 +40,15 @@ def open_training_source(spec: Mapping[str, Any], size: tuple[int, int], with_gt
                          ) -> list[tuple[FrameSource, list[int] | None]]:
     """Sources of one spec at ``size = (W, H)``, each with the centre frames to use (None = all).
 
-    ``{synthetic: {...}}`` gives a :class:`~vo_app.sources.synthetic.SyntheticSource` (rendered at
+    ``{synthetic: {...}}`` gives a :class:`~vo_core.sources.synthetic.SyntheticSource` (rendered at
     ``size``; ``with_gt`` renders its flows and occlusions too); ``{kitti_raw_split: FILE,
     data_root: DIR}`` one KITTI raw drive per (drive, camera) of the split with the listed frames
-    as centres; anything else goes to :func:`vo_app.sources.factory.open_source` by keyword.
+    as centres; anything else goes to :func:`vo_core.sources.factory.open_source` by keyword.
     """
     spec = dict(spec)
     if "synthetic" in spec:
-        from vo_app.sources.synthetic import SyntheticSource
-        from vo_app.synthetic import SyntheticConfig
+        from vo_core.sources.synthetic import SyntheticSource
+        from vo_core.synthetic import SyntheticConfig
 
         extra = sorted(set(spec) - {"synthetic", "stride", "max_frames"})
         if extra:
@@ -60,7 +60,7 @@ def open_training_source(spec: Mapping[str, Any], size: tuple[int, int], with_gt
         return [(SyntheticSource(cfg, options, with_flow=with_gt), None)]
     if "kitti_raw_split" in spec:
         return _split_sources(spec, size)
-    from vo_app.sources.factory import open_source
+    from vo_core.sources.factory import open_source
 
     start, stop = spec.pop("start", None), spec.pop("stop", None)
     try:
@@ -68,7 +68,7 @@ def open_training_source(spec: Mapping[str, Any], size: tuple[int, int], with_gt
             source = open_source(**spec, resize=tuple(size))
     except TypeError as err:
         raise InputError(f"source spec {spec} has an unknown key ({err})",
-                         "use the keywords of vo_app.sources.factory.open_source") from None
+                         "use the keywords of vo_core.sources.factory.open_source") from None
     return [(_sliced(source, start, stop), None)]
 
 
@@ -99,7 +99,7 @@ def _readable():
 
 
 def _split_sources(spec: dict, size) -> list:
-    from vo_app.sources.kitti_raw import KittiRawSource, read_split
+    from vo_core.sources.kitti_raw import KittiRawSource, read_split
 
     extra = sorted(set(spec) - {"kitti_raw_split", "data_root"})
     if extra or "data_root" not in spec:

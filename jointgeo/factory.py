@@ -14,8 +14,8 @@ from typing import Any, Mapping
 
 import yaml
 
-from vo_app.errors import InputError
-from vo_app.configs import config_path
+from vo_core.errors import InputError
+from vo_core.configs import config_path
 
 from .nets import DepthNet, DepthNetConfig, FlowNet, FlowNetConfig, PoseNet, PoseNetConfig
 

@@ -23,7 +23,7 @@ from typing import Any
 import torch
 import yaml
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 from .checkpoint import export_half, load_checkpoint, load_networks
 from .config import ValidationConfig

@@ -46,7 +46,7 @@ import yaml
 from torch import nn
 from tqdm import tqdm
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 from .checkpoint import load_checkpoint, load_networks, remove_stale_temporaries, save_checkpoint, save_weights
 from .config import TrainConfig

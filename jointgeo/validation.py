@@ -31,7 +31,7 @@ import torch
 from eval.depth_metrics import evaluate_depth_image
 from eval.flow_metrics import flow_errors
 from eval.snippet_ate import snippet_ate_from_windows
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 from .config import ValidationConfig
 from .data import FrameStore, open_sources
@@ -353,7 +353,7 @@ def kitti_flow_scores(flow_est: np.ndarray, flow_gt: np.ndarray, valid: np.ndarr
 
 def load_kitti03_held_back(data_root: str | Path, frames: int = HELD_BACK_FRAMES):
     """The KITTI 03 video's last ``frames`` frames at full resolution: ``(images, poses N×4×4, K)``."""
-    from vo_app.sources.factory import open_source
+    from vo_core.sources.factory import open_source
 
     folder = Path(data_root) / REAL_SETS["kitti03_video"]
     src = open_source(video=folder / "kitti03_f301-800.mp4", calib=folder / "K.txt", gt=folder / "poses.txt")

@@ -16,8 +16,8 @@ import torch.nn.functional as F
 
 from jointgeo.geometry import resize_flow
 from jointgeo.losses import Predictions
-from vo_app.pose import relative_pose
-from vo_app.synthetic import SyntheticConfig, SyntheticWorld
+from vo_core.pose import relative_pose
+from vo_core.synthetic import SyntheticConfig, SyntheticWorld
 
 
 @dataclass

@@ -17,10 +17,10 @@ from vo_app.backend import (DEFAULT_BACKEND_YAML, GtsamBackend, GtsamBackendConf
                             load_backend_config, optimize_batch, refine_run)
 from vo_app.backend.gtsam_graph import EdgeIntake, to_sim3, value_to_pose
 from vo_app.backend.simulated_odometry import Outlier, simulate_steps, winding_trajectory
-from vo_app.errors import InputError
-from vo_app.frontend import RelativePoseMeasurement, RunResult, StepResult
-from vo_app.pose import invert, make_pose, so3_exp
-from vo_app.trajectory import from_poses
+from vo_core.errors import InputError
+from vo_core.frontend import RelativePoseMeasurement, RunResult, StepResult
+from vo_core.pose import invert, make_pose, so3_exp
+from vo_core.trajectory import from_poses
 
 SIGMAS = np.array([0.004, 0.004, 0.004, 0.05, 0.05, 0.05])
 

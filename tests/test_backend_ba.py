@@ -20,8 +20,8 @@ from vo_app.backend import (DEFAULT_BA_YAML, GtsamBABackend, GtsamBAConfig, buil
                             refine_run_ba)
 from vo_app.backend.simulated_odometry import simulate_steps, winding_trajectory
 from vo_app.backend.simulated_tracks import simulate_track_steps
-from vo_app.errors import InputError
-from vo_app.frontend import RunResult
+from vo_core.errors import InputError
+from vo_core.frontend import RunResult
 
 SIGMAS = np.array([0.004, 0.004, 0.004, 0.05, 0.05, 0.05])
 #: Fast settings for the simulated drive (every frame a keyframe; fewer landmarks than the preset).
@@ -162,8 +162,8 @@ def test_refine_run_names_the_refined_run(clean_steps):
 # ---------------------------------------------------------------------------------------------
 def test_klt_keyframes_carry_persistent_tracks(shared_data):
     from baselines.opencv_vo import KltFrontEnd, OrbFrontEnd
-    from vo_app.sources.base import SourceOptions
-    from vo_app.sources.images import ImageFolderSource
+    from vo_core.sources.base import SourceOptions
+    from vo_core.sources.images import ImageFolderSource
 
     frames = list(ImageFolderSource(shared_data / "kitti00_f000-150_gray", options=SourceOptions(max_frames=6)))
     steps = KltFrontEnd().run(frames).steps
@@ -182,7 +182,7 @@ def test_klt_keyframes_carry_persistent_tracks(shared_data):
 def test_vo_run_writes_raw_and_bundle_adjusted(tmp_path, capsys):
     import json
 
-    from vo_app import trajectory as tr
+    from vo_core import trajectory as tr
     from vo_app.cli import main
 
     out = tmp_path / "ba"
@@ -214,10 +214,10 @@ def test_vo_run_refuses_an_offline_front_end_in_one_line(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_klt_plus_bundle_adjustment_beats_klt_on_the_synthetic_drive():
-    pytest.importorskip("vo_app.sources.synthetic")
+    pytest.importorskip("vo_core.sources.synthetic")
     from baselines.opencv_vo import KltFrontEnd
-    from vo_app.sources.synthetic import SyntheticSource
-    from vo_app.synthetic import SyntheticConfig
+    from vo_core.sources.synthetic import SyntheticSource
+    from vo_core.synthetic import SyntheticConfig
 
     frames = list(SyntheticSource(SyntheticConfig(num_frames=100), with_flow=False))
     gt = np.stack([f.T_world_cam for f in frames])
@@ -231,10 +231,10 @@ def test_klt_plus_bundle_adjustment_beats_klt_on_the_synthetic_drive():
 
 
 def test_suite_rows_are_named_plus_gtsam_ba():
-    pytest.importorskip("vo_app.sources.synthetic")
+    pytest.importorskip("vo_core.sources.synthetic")
     from eval.suite import MethodSpec, parse_methods, run_method, unavailable_reason
-    from vo_app.sources.synthetic import SyntheticSource
-    from vo_app.synthetic import SyntheticConfig
+    from vo_core.sources.synthetic import SyntheticSource
+    from vo_core.synthetic import SyntheticConfig
 
     methods = parse_methods("klt,colmap", "none,gtsam-ba")
     assert [m.label for m in methods] == ["klt", "klt+gtsam-ba", "colmap", "colmap+gtsam-ba"]

@@ -1,14 +1,14 @@
-"""Calibration parsers (vo_app.calib) against the real files in shared/data and known values."""
+"""Calibration parsers (vo_core.calib) against the real files in shared/data and known values."""
 
 import cv2
 import numpy as np
 import pytest
 
-from vo_app.calib import (Undistorter, camera_spec, fit_to_image, fov_warning,
+from vo_core.calib import (Undistorter, camera_spec, fit_to_image, fov_warning,
                           k_from_projection, load_camera, read_calibration)
-from vo_app.camera import Camera
-from vo_app.errors import InputError
-from vo_app.pose import so3_exp
+from vo_core.camera import Camera
+from vo_core.errors import InputError
+from vo_core.pose import so3_exp
 
 # KITTI odometry seqs 00-02 (2011_10_03), documented in the shared folders' PROVENANCE.md.
 KITTI00_K = np.array([[718.856, 0.0, 607.1928], [0.0, 718.856, 185.2157], [0.0, 0.0, 1.0]])
@@ -372,7 +372,7 @@ def test_unreadable_calibration_is_one_line(tmp_path, monkeypatch, name, text):
 def test_kalibr_orbslam_and_colmap_calibrations_are_read(tmp_path):
     """The files people have: a Kalibr camchain (cam0/cam1 nested), ORB-SLAM2 and ORB-SLAM3 settings,
     COLMAP cameras.txt; each gives the K, distortion model and size written in it."""
-    from vo_app.calib import load_camera
+    from vo_core.calib import load_camera
 
     kalibr = tmp_path / "camchain.yaml"
     kalibr.write_text(

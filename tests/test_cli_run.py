@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from vo_app import trajectory as tr
+from vo_core import trajectory as tr
 from vo_app.cli import main
 from vo_app.run_outputs import OUTPUT_FILES
 

@@ -13,13 +13,13 @@ import yaml
 
 from baselines.colmap_vo import (DEFAULT_COLMAP_YAML, ColmapConfig, ColmapFrontEnd, colmap_camera,
                                  load_colmap_config, trajectory_from_reconstruction)
-from vo_app.camera import Camera
-from vo_app.errors import InputError
-from vo_app.frame import Frame
-from vo_app.pose import invert, make_pose, so3_exp
+from vo_core.camera import Camera
+from vo_core.errors import InputError
+from vo_core.frame import Frame
+from vo_core.pose import invert, make_pose, so3_exp
 from vo_app.registry import build_frontend
-from vo_app.sources import SourceOptions
-from vo_app.trajectory import from_poses
+from vo_core.sources import SourceOptions
+from vo_core.trajectory import from_poses
 
 
 def ate_sim3(poses: np.ndarray, gt: np.ndarray) -> float:
@@ -46,7 +46,7 @@ def gt_of_posed(result, source_indices: list[int], gt: np.ndarray) -> np.ndarray
 # Real frames: KITTI 00, frames 0-59 at half size
 # ---------------------------------------------------------------------------------------------
 def test_kitti00_registered_frames_ate_and_cache(shared_data, tmp_path):
-    from vo_app.sources.images import ImageFolderSource
+    from vo_core.sources.images import ImageFolderSource
 
     source = ImageFolderSource(shared_data / "kitti00_f000-150_gray",
                                options=SourceOptions(max_frames=60, resize=(620, 188)))
@@ -85,7 +85,7 @@ def test_kitti00_registered_frames_ate_and_cache(shared_data, tmp_path):
 
 @pytest.mark.slow
 def test_kitti00_guessed_focal_is_refined(shared_data, tmp_path):
-    from vo_app.sources.images import ImageFolderSource
+    from vo_core.sources.images import ImageFolderSource
 
     # --fov 70 guesses f = 443 px at 620×188; the calibrated focal length is 359 px.
     clip = shared_data / "kitti00_f000-150_gray"
@@ -105,8 +105,8 @@ def test_kitti00_guessed_focal_is_refined(shared_data, tmp_path):
 # Synthetic drive at 640×480: every frame registered, error below 1 % of the path
 # ---------------------------------------------------------------------------------------------
 def test_synthetic_drive_all_frames_registered(tmp_path):
-    from vo_app.sources.synthetic import SyntheticSource
-    from vo_app.synthetic import SyntheticConfig
+    from vo_core.sources.synthetic import SyntheticSource
+    from vo_core.synthetic import SyntheticConfig
 
     source = SyntheticSource(SyntheticConfig().replace(width=640, height=480, num_frames=32), with_flow=False)
     frames = list(source)

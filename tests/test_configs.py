@@ -6,7 +6,7 @@ import pytest
 
 tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
 
-from vo_app import configs
+from vo_core import configs
 
 
 def test_checkout_presets_are_found(repo_root):

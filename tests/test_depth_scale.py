@@ -5,8 +5,8 @@ import pytest
 
 from vo_app.frontends.depth_scale import (anchored_scale, back_project, grid_pixels, implied_depth_ratio,
                                           project, sample_nearest)
-from vo_app.pose import relative_pose
-from vo_app.synthetic import SyntheticConfig, SyntheticWorld
+from vo_core.pose import relative_pose
+from vo_core.synthetic import SyntheticConfig, SyntheticWorld
 
 
 @pytest.fixture(scope="module")

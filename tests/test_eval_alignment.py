@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from eval.alignment import ALIGN_MODES, Alignment, fit_alignment, least_squares_scale, rebase_on
-from vo_app.errors import InputError
-from vo_app.pose import make_pose, so3_exp
+from vo_core.errors import InputError
+from vo_core.pose import make_pose, so3_exp
 
 
 def _path(n=40):

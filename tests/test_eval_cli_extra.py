@@ -120,8 +120,8 @@ def test_each_method_keeps_its_colour_in_every_figure(tmp_path, monkeypatch):
     from eval.evaluate import evaluate_trajectory
     from eval.matching import match_by_frame_index
     from eval.suite import SuiteRow
-    from vo_app.pose import make_pose, so3_exp
-    from vo_app.trajectory import from_poses
+    from vo_core.pose import make_pose, so3_exp
+    from vo_core.trajectory import from_poses
 
     P, T = [], np.eye(4)
     for k in range(250):
@@ -214,8 +214,8 @@ def test_suite_yaml_takes_extras_by_clip_name(shared_data, tmp_path, capsys):
 
 
 def test_tum_extra_pairs_by_the_sequences_times(shared_data, tmp_path):
-    from vo_app import trajectory as tr
-    from vo_app.pose import project_to_so3
+    from vo_core import trajectory as tr
+    from vo_core.pose import project_to_so3
 
     n = 600
     d = shared_data / "kitti_odom_gt"

@@ -10,9 +10,9 @@ import pytest
 
 from eval.cli import main
 from eval.trajectory_files import read_for_eval
-from vo_app import trajectory as tr
-from vo_app.errors import InputError
-from vo_app.pose import make_pose, project_to_so3, so3_exp
+from vo_core import trajectory as tr
+from vo_core.errors import InputError
+from vo_core.pose import make_pose, project_to_so3, so3_exp
 
 
 @pytest.fixture
@@ -160,7 +160,7 @@ def test_json_write_failure_at_the_end_leaves_no_temporary_file(gt09, peer09, tm
 def test_threads_default_and_option_are_recorded(gt09, peer09, tmp_path, capsys, keep_threads):
     import torch
 
-    from vo_app.threads import default_threads
+    from vo_core.threads import default_threads
 
     out = tmp_path / "m.json"
     assert main(["--gt", str(gt09), "--est", str(peer09), "--json", str(out)]) == 0

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from eval.config import DEFAULT_METRICS_YAML, MetricsConfig, load_metrics_config
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 
 def test_yaml_mirrors_dataclass_defaults():

@@ -8,9 +8,9 @@ from eval.evaluate import METRIC_KEYS, evaluate_trajectory, protocol_sentence
 from eval.matching import match_by_frame_index
 from eval.snippet_ate import snippet_ate
 from eval.trajectory_files import match_files, read_for_eval
-from vo_app.errors import InputError
-from vo_app.pose import make_pose, so3_exp
-from vo_app.trajectory import from_poses
+from vo_core.errors import InputError
+from vo_core.pose import make_pose, so3_exp
+from vo_core.trajectory import from_poses
 
 
 def _loop(n=400):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from eval.flow_io import read_flo, read_kitti_flow_png, write_flo, write_kitti_flow_png
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 
 def test_kitti_png_decoding_by_hand(shared_data):

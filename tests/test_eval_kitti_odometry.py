@@ -133,7 +133,7 @@ def test_shorter_than_100m_gives_none_and_a_reason():
     G[:, 2, 3] = np.arange(60)
     assert devkit_errors(G, G.copy()) is None
     from eval.matching import match_by_frame_index
-    from vo_app.trajectory import from_poses
+    from vo_core.trajectory import from_poses
 
     ev = evaluate_trajectory(match_by_frame_index(from_poses(G), from_poses(G)), TrajectoryMetricsConfig(align="scale"))
     assert ev.t_err_pct is None and "59.0 m" in ev.not_computed["t_err_pct"]

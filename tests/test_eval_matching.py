@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from eval.matching import match_by_frame_index, match_by_timestamp
-from vo_app.errors import InputError
-from vo_app.trajectory import from_poses
+from vo_core.errors import InputError
+from vo_core.trajectory import from_poses
 
 
 def _poses(n):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from eval.paper_table import TableRecord, parse_columns, render_table
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 COLS = parse_columns("t_err,r_err,ate,snippet_5,fps", (5, 3))
 

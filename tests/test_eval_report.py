@@ -10,8 +10,8 @@ from eval.evaluate import evaluate_trajectory
 from eval.matching import match_by_frame_index
 from eval.report import metrics_table, plot_errors, plot_trajectories, results_markdown, write_results_csv
 from eval.suite import SuiteRow
-from vo_app.pose import make_pose, so3_exp
-from vo_app.trajectory import from_poses
+from vo_core.pose import make_pose, so3_exp
+from vo_core.trajectory import from_poses
 
 
 def _drive(n):

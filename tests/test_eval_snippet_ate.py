@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from eval.snippet_ate import snippet_ate, snippet_ate_from_windows, window_ate, window_starts
-from vo_app.pose import make_pose, so3_exp
+from vo_core.pose import make_pose, so3_exp
 
 
 def _straight(n, start=0.0):
@@ -83,7 +83,7 @@ def test_per_window_predictions_equal_trajectory_windows():
 
 def test_batched_window_ates_equal_the_one_by_one_window_ate():
     from eval.snippet_ate import window_ate, window_ates
-    from vo_app.pose import make_pose, so3_exp
+    from vo_core.pose import make_pose, so3_exp
 
     rng = np.random.default_rng(5)
     gt = np.stack([make_pose(so3_exp(rng.normal(scale=0.3, size=3)), rng.normal(size=3)) for _ in range(40)])

@@ -11,12 +11,12 @@ from eval.evaluate import evaluate_trajectory
 from eval.matching import match_by_frame_index
 from eval.suite import MethodSpec, SuiteSequence, evaluate_traj_dir, parse_methods, run_suite
 from vo_app import registry
-from vo_app.camera import Camera
-from vo_app.errors import InputError
-from vo_app.frontend import FrontEnd, RelativePoseMeasurement, StepResult
-from vo_app.pose import make_pose, so3_exp
-from vo_app.sources.base import FrameSource, SourceOptions
-from vo_app.trajectory import read_kitti
+from vo_core.camera import Camera
+from vo_core.errors import InputError
+from vo_core.frontend import FrontEnd, RelativePoseMeasurement, StepResult
+from vo_core.pose import make_pose, so3_exp
+from vo_core.sources.base import FrameSource, SourceOptions
+from vo_core.trajectory import read_kitti
 
 
 def _drive(n):

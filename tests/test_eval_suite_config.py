@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from eval.suite_config import load_suite_config
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 
 def test_shipped_clips_suite_resolves(repo_root, shared_data):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from eval.trajectory_files import match_files, read_for_eval
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 
 def _kitti(path, n, index=None, nan_rows=()):

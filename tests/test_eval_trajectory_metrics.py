@@ -13,7 +13,7 @@ from eval.config import TrajectoryMetricsConfig
 from eval.evaluate import evaluate_trajectory
 from eval.trajectory_files import match_files, read_for_eval
 from eval.trajectory_metrics import ate_rmse, consecutive_pairs, rpe
-from vo_app.pose import make_pose, so3_exp
+from vo_core.pose import make_pose, so3_exp
 
 
 def _evo_stats(zip_path):

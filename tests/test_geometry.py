@@ -1,4 +1,4 @@
-"""jointgeo.geometry against closed forms, an independent numpy path (vo_app.pose) and OpenCV.
+"""jointgeo.geometry against closed forms, an independent numpy path (vo_core.pose) and OpenCV.
 
 Synthetic-world checks (exact GT depth, pose and flow) are at the end of the module.
 """
@@ -8,9 +8,9 @@ import pytest
 import torch
 
 from jointgeo import geometry as G
-from vo_app import pose as P
-from vo_app.camera import Camera
-from vo_app.errors import InputError
+from vo_core import pose as P
+from vo_core.camera import Camera
+from vo_core.errors import InputError
 
 H, W = 48, 64
 K_NP = np.array([[60.0, 0.0, 31.7], [0.0, 58.0, 23.2], [0.0, 0.0, 1.0]])
@@ -335,7 +335,7 @@ def test_bad_correspondences_are_programmer_errors_not_input_errors():
 @pytest.fixture(scope="module")
 def synthetic_pair():
     """Frames t and t+1 of a seeded drive at 416×128, as float64 torch tensors (B = 1)."""
-    from vo_app.synthetic import SyntheticConfig, SyntheticWorld
+    from vo_core.synthetic import SyntheticConfig, SyntheticWorld
 
     world = SyntheticWorld(SyntheticConfig(seed=3, num_frames=8, width=416, height=128))
     t = 4
@@ -421,7 +421,7 @@ def test_synthetic_relative_pose_round_trips_through_log_and_exp(synthetic_pair)
 
 
 def test_batched_rotation_angles_equal_the_one_by_one_angle():
-    from vo_app.pose import rotation_angle_deg, rotation_angles_deg, so3_exp
+    from vo_core.pose import rotation_angle_deg, rotation_angles_deg, so3_exp
 
     rng = np.random.default_rng(3)
     axes = rng.normal(size=(60, 3))

@@ -15,18 +15,18 @@ import yaml
 import jointgeo
 from jointgeo.checkpoint import save_checkpoint
 from vo_app import registry
-from vo_app.errors import InputError
-from vo_app.frame import Frame
+from vo_core.errors import InputError
+from vo_core.frame import Frame
 from vo_app.frontends import network_runner
 from vo_app.frontends.hybrid import FALLBACKS, HybridConfig, HybridFrontEnd
 from vo_app.frontends.learned import LearnedConfig, LearnedFrontEnd
 from vo_app.frontends.network_runner import NetworkRunner, resolve_device
 from vo_app.frontends.oracle import OracleProvider
 from vo_app.frontends.oracle import rigid_flow as oracle_rigid_flow
-from vo_app.pose import invert, relative_pose, rotation_angle_deg
-from vo_app.sources.base import SourceOptions
-from vo_app.sources.synthetic import SyntheticSource
-from vo_app.synthetic import SyntheticConfig
+from vo_core.pose import invert, relative_pose, rotation_angle_deg
+from vo_core.sources.base import SourceOptions
+from vo_core.sources.synthetic import SyntheticSource
+from vo_core.synthetic import SyntheticConfig
 from vo_accuracy import ate_sim3_m, path_length_m
 
 N_FRAMES = 50
@@ -359,7 +359,7 @@ def test_random_networks_run_end_to_end(drive, random_runner, cls):
 
 
 def test_random_networks_on_real_kitti_frames(shared_data, random_runner):
-    from vo_app.sources.images import ImageFolderSource
+    from vo_core.sources.images import ImageFolderSource
 
     source = ImageFolderSource(shared_data / "kitti00_f000-150_gray", options=SourceOptions(max_frames=4))
     frames = list(source)

@@ -15,7 +15,7 @@ from jointgeo.losses import (TERM_NAMES, depth_consistency_error, depth_flow_con
 from jointgeo.masks import validity_mask
 from jointgeo.train import JointNetworks
 from jointgeo_truth import render_truth, truth, truth_predictions  # noqa: F401 (fixtures)
-from vo_app.pose import pose_from_vector
+from vo_core.pose import pose_from_vector
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")  # tests/conftest.py
 

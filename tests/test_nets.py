@@ -15,7 +15,7 @@ from jointgeo.geometry import pose_mat_to_vec, pose_vec_to_mat, resize_flow
 from jointgeo.nets import DepthNetConfig, FlowNetConfig, PoseNetConfig, disp_to_depth
 from jointgeo.nets.correlation import cost_volume
 from jointgeo.nets.resnet_encoder import BasicBlock
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 SIZES = [(416, 128), pytest.param(640, 192, marks=pytest.mark.slow), (832, 256)]
 

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 from vo_app.frontends.learned import LearnedFrontEnd
 from vo_app.frontends.network_runner import NetworkRunner
 from vo_app.frontends.onnx_engine import cache_dir, onnx_available
-from vo_app.sources.base import SourceOptions
-from vo_app.sources.images import ImageFolderSource
+from vo_core.sources.base import SourceOptions
+from vo_core.sources.images import ImageFolderSource
 
 pytestmark = [pytest.mark.usefixtures("one_torch_thread"),
               pytest.mark.skipif(not onnx_available(), reason="onnxruntime is not installed")]

@@ -18,11 +18,11 @@ import pytest
 import yaml
 
 from baselines.opencv_vo import KltConfig, KltFrontEnd, OrbConfig, OrbFrontEnd, load_config
-from vo_app.errors import InputError
-from vo_app.frontend import FrontEnd
-from vo_app.pose import relative_pose, rotation_angle_deg
+from vo_core.errors import InputError
+from vo_core.frontend import FrontEnd
+from vo_core.pose import relative_pose, rotation_angle_deg
 from vo_app.registry import build_frontend, frontend_class
-from vo_app.sources.images import ImageFolderSource
+from vo_core.sources.images import ImageFolderSource
 from vo_accuracy import FRONT_ENDS, ate_sim3_m, mean_rotation_error_deg, path_length_m, run_on
 
 

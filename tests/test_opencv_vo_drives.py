@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vo_app.sources.base import SourceOptions
-from vo_app.sources.images import ImageFolderSource
+from vo_core.sources.base import SourceOptions
+from vo_core.sources.images import ImageFolderSource
 from vo_accuracy import FRONT_ENDS, ate_sim3_m, mean_rotation_error_deg, path_length_m, run_on
 
 
@@ -55,8 +55,8 @@ SYNTHETIC_LIMITS = {"orb": (4.0, 0.32), "klt": (1.6, 0.13)}
 
 @pytest.fixture(scope="module")
 def synthetic_drive():
-    synthetic = pytest.importorskip("vo_app.sources.synthetic")
-    from vo_app.synthetic import SyntheticConfig
+    synthetic = pytest.importorskip("vo_core.sources.synthetic")
+    from vo_core.synthetic import SyntheticConfig
 
     return list(synthetic.SyntheticSource(SyntheticConfig(num_frames=100), with_flow=False))
 

@@ -15,12 +15,12 @@ import yaml
 
 from baselines.opencv_vo import OrbFrontEnd
 from baselines.orb_map import LOSS_REASONS, OrbMapConfig, OrbMapFrontEnd, load_config
-from vo_app.errors import InputError
-from vo_app.frontend import TrackObservations
-from vo_app.pose import relative_pose, rotation_angle_deg
+from vo_core.errors import InputError
+from vo_core.frontend import TrackObservations
+from vo_core.pose import relative_pose, rotation_angle_deg
 from vo_app.registry import build_frontend, frontend_class
-from vo_app.frontend import loss_reason_counts
-from vo_app.sources.images import ImageFolderSource
+from vo_core.frontend import loss_reason_counts
+from vo_core.sources.images import ImageFolderSource
 from vo_accuracy import ate_sim3_m, path_length_m
 
 
@@ -52,8 +52,8 @@ def _first_baseline_scale(result, gt) -> tuple[float, int]:
 
 @pytest.fixture(scope="module")
 def synthetic_300():
-    synthetic = pytest.importorskip("vo_app.sources.synthetic")
-    from vo_app.synthetic import SyntheticConfig
+    synthetic = pytest.importorskip("vo_core.sources.synthetic")
+    from vo_core.synthetic import SyntheticConfig
 
     return list(synthetic.SyntheticSource(SyntheticConfig(num_frames=300, seed=7), with_flow=False))
 
@@ -208,7 +208,7 @@ def test_lost_frames_carry_reasons_and_the_summary_counts_them(kitti00):
 
 
 def test_loss_reason_counts_of_sentences():
-    from vo_app.frontend import StepResult
+    from vo_core.frontend import StepResult
 
     steps = [StepResult(k, 0.0, np.eye(4), tracking_lost=True, diagnostics={"reason": r})
              for k, r in enumerate(["too few matches to keyframe 3 (20 < 60)", "too few matches to keyframe 9 (2 < 60)",

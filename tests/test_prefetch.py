@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from vo_app.prefetch import prefetched
+from vo_core.prefetch import prefetched
 
 
 def test_order_and_count_are_the_source_s():

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import vo_app.run_outputs as ro
-import vo_app.trajectory as tr
+import vo_core.trajectory as tr
 from vo_app.cli import main
-from vo_app.sources.base import FrameSource
-from vo_app.threads import default_threads
+from vo_core.sources.base import FrameSource
+from vo_core.threads import default_threads
 
 KITTI = "kitti00_f000-150_gray"
 
@@ -303,7 +303,7 @@ def test_nan_ground_truth_names_the_file(shared_data, clip, tmp_path, capsys, no
 def test_threads_flag_is_applied_and_recorded(clip, tmp_path, capsys, monkeypatch):
     import torch
 
-    import vo_app.threads as threads
+    import vo_core.threads as threads
     folder, calib, _ = clip
     calls = []
     real = threads.configure_threads

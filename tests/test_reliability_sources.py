@@ -8,12 +8,12 @@ import cv2
 import numpy as np
 import pytest
 
-from vo_app.calib import Undistorter, load_camera
-from vo_app.camera import Camera
-from vo_app.errors import InputError
-from vo_app.sources import open_source
-from vo_app.sources.base import SourceOptions
-from vo_app.sources.video import VideoSource
+from vo_core.calib import Undistorter, load_camera
+from vo_core.camera import Camera
+from vo_core.errors import InputError
+from vo_core.sources import open_source
+from vo_core.sources.base import SourceOptions
+from vo_core.sources.video import VideoSource
 
 W, H = 160, 120
 
@@ -201,8 +201,8 @@ def test_unreadable_video(tmp_path, monkeypatch):
 
 def test_text_file_is_refused_as_a_video(tmp_path, shared_data):
     """FFmpeg's tty demuxer would decode a text file as frames of rendered text."""
-    from vo_app.errors import InputError
-    from vo_app.sources.factory import open_source
+    from vo_core.errors import InputError
+    from vo_core.sources.factory import open_source
 
     text = tmp_path / "notes.mp4"
     text.write_text("frame list\n" * 300 + "héllo\n")

@@ -22,7 +22,7 @@ from jointgeo.config import TRAIN_CONFIG_DIR, TrainConfig, deep_merge
 from jointgeo.data import TripletDataset
 from jointgeo.model_card import render_model_card
 from jointgeo.train import Trainer
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 from vo_app.frontends.network_runner import DEFAULT_WEIGHTS
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")  # tests/conftest.py
@@ -227,7 +227,7 @@ def test_c_unreadable_config_and_init_are_one_line_errors(tmp_path, monkeypatch,
 
 
 def test_c_unreadable_training_image_names_the_file(tmp_path, monkeypatch):
-    import vo_app.sources.images as images
+    import vo_core.sources.images as images
 
     folder = tmp_path / "frames"
     folder.mkdir()
@@ -283,9 +283,9 @@ def test_e_model_card_writes_paths_relative_to_the_data_root(tmp_path):
 # --- F: fine-tuning in one line (issue 16) ---------------------------------------------------
 
 def _write_clip(path: Path, frames: int = 14) -> None:
-    from vo_app.sources.synthetic import SyntheticSource
-    from vo_app.sources.base import SourceOptions
-    from vo_app.synthetic import SyntheticConfig
+    from vo_core.sources.synthetic import SyntheticSource
+    from vo_core.sources.base import SourceOptions
+    from vo_core.synthetic import SyntheticConfig
 
     src = SyntheticSource(SyntheticConfig.from_dict({"seed": 5, "num_frames": frames}), SourceOptions(resize=(128, 64)))
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10, (128, 64))

@@ -14,9 +14,9 @@ import pytest
 from jointgeo.checkpoint import load_checkpoint
 from vo_app import registry
 from vo_app.frontends.network_runner import DEFAULT_WEIGHTS
-from vo_app.sources.factory import open_source
-from vo_app.sources.synthetic import SyntheticSource
-from vo_app.synthetic import SyntheticConfig
+from vo_core.sources.factory import open_source
+from vo_core.sources.synthetic import SyntheticSource
+from vo_core.synthetic import SyntheticConfig
 from vo_accuracy import ate_sim3_m, path_length_m
 
 pytestmark = [pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights in this checkout"),

@@ -15,16 +15,16 @@ import yaml
 from evo.core.transformations import quaternion_matrix
 from evo.tools import file_interface
 
-from vo_app.camera import Camera
-from vo_app.errors import InputError
-from vo_app.pose import invert, make_pose, so3_exp
-from vo_app.sources import (EurocSource, ImageFolderSource, KittiOdometrySource, KittiRawSource,
+from vo_core.camera import Camera
+from vo_core.errors import InputError
+from vo_core.pose import invert, make_pose, so3_exp
+from vo_core.sources import (EurocSource, ImageFolderSource, KittiOdometrySource, KittiRawSource,
                             SourceOptions, TumSource, VideoSource, add_source_arguments, open_source,
                             read_split, source_from_args)
-from vo_app.sources.association import AssociationConfig, associate, load_association_config
-from vo_app.sources.euroc import read_asl_groundtruth
-from vo_app.sources.images import image_size, natural_key, read_times
-from vo_app.sources.kitti_raw import parse_raw_timestamp
+from vo_core.sources.association import AssociationConfig, associate, load_association_config
+from vo_core.sources.euroc import read_asl_groundtruth
+from vo_core.sources.images import image_size, natural_key, read_times
+from vo_core.sources.kitti_raw import parse_raw_timestamp
 
 KITTI_FX, KITTI_CX, KITTI_CY = 718.856, 607.1928, 185.2157
 # KITTI odometry seq 00-02 P2 (left colour camera), as in the official calib.txt of seq 00.
@@ -647,7 +647,7 @@ def test_gt_flag_belongs_to_the_command(shared_data):
 
 
 def test_factory_default_is_the_synthetic_drive():
-    synthetic = pytest.importorskip("vo_app.sources.synthetic", reason="synthetic world not merged yet")
+    synthetic = pytest.importorskip("vo_core.sources.synthetic", reason="synthetic world not merged yet")
     src = open_source(max_frames=3)
     assert isinstance(src, synthetic.SyntheticSource) and len(src) == 3
     with pytest.raises(InputError) as err:
@@ -656,7 +656,7 @@ def test_factory_default_is_the_synthetic_drive():
 
 
 def test_random_access_image_is_the_iterated_image(shared_data):
-    from vo_app.sources.factory import open_source
+    from vo_core.sources.factory import open_source
 
     folder = shared_data / "kitti00_f000-150_gray"
     src = open_source(images=folder, calib=folder / "calib_P0P1.txt", stride=3, max_frames=4, resize=(208, 64))

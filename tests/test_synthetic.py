@@ -6,12 +6,12 @@ import cv2
 import numpy as np
 import pytest
 
-from vo_app.camera import Camera
-from vo_app.errors import InputError
-from vo_app.pose import invert, relative_pose, rotation_angle_deg
-from vo_app.sources.base import SourceOptions
-from vo_app.sources.synthetic import EXTRA_KEYS, SyntheticSource
-from vo_app.synthetic import SyntheticConfig, SyntheticWorld
+from vo_core.camera import Camera
+from vo_core.errors import InputError
+from vo_core.pose import invert, relative_pose, rotation_angle_deg
+from vo_core.sources.base import SourceOptions
+from vo_core.sources.synthetic import EXTRA_KEYS, SyntheticSource
+from vo_core.synthetic import SyntheticConfig, SyntheticWorld
 
 FRAMES = (3, 17, 31)  # frames checked in detail: start, mid-turn, later
 

@@ -25,7 +25,7 @@ from jointgeo.geometry import rigid_flow
 from jointgeo.train import Trainer, learning_rate
 from jointgeo.validation import ValidationSet, validate
 from jointgeo_truth import render_truth
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 PAPER_LAMBDAS = ([1.0, 1.0, 0.1, 0.01, 0.0, 10.0, 0.5, 0.0],
                  [1.0, 1.0, 0.1, 0.01, 1.0, 10.0, 0.5, 0.0],

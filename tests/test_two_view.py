@@ -5,7 +5,7 @@ import pytest
 
 from baselines.two_view import (depth_scale_ratio, estimate_relative_pose, median_flow_px, opencv_to_T_i_j,
                                 transfer_px, triangulate)
-from vo_app.pose import invert, make_pose, rotation_angle_deg, so3_exp
+from vo_core.pose import invert, make_pose, rotation_angle_deg, so3_exp
 
 K = np.array([[718.856, 0.0, 607.1928], [0.0, 718.856, 185.2157], [0.0, 0.0, 1.0]])  # KITTI P0
 WIDTH, HEIGHT = 1241, 376
@@ -173,7 +173,7 @@ def test_ground_plane_fit_recovers_the_road_under_outliers():
 
 def test_derotated_parallax_is_zero_for_pure_rotation_and_grows_with_translation():
     from baselines.two_view import derotated_parallax
-    from vo_app.pose import make_pose, so3_exp
+    from vo_core.pose import make_pose, so3_exp
 
     K = np.array([[80.0, 0.0, 49.5], [0.0, 80.0, 29.5], [0.0, 0.0, 1.0]])
     rng = np.random.default_rng(1)

@@ -9,8 +9,8 @@ import torch
 from jointgeo.validation import (kitti_flow_scores, lidar_frames, lidar_scores, log_log_slope,
                                  real_sequence_scores, rotation_error_deg, scale_invariant_log_error,
                                  translation_cosine, triangulated_depth)
-from vo_app.pose import relative_pose
-from vo_app.synthetic import SyntheticConfig, SyntheticWorld
+from vo_core.pose import relative_pose
+from vo_core.synthetic import SyntheticConfig, SyntheticWorld
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -105,7 +105,7 @@ def test_warm_start_batches_carry_ground_truth_and_refuse_a_source_without_it(sh
     real = DataConfig(width=128, height=64, static_flow_px=0.0, warm_start_sources=(
         {"images": str(shared_data / "kitti00_f000-150_gray"), "calib": str(shared_data / "kitti00_f000-150_gray" / "calib_P0P1.txt"),
          "max_frames": 4},))
-    from vo_app.errors import InputError
+    from vo_core.errors import InputError
     with pytest.raises(InputError, match="ground truth"):
         TripletDataset.from_config(real, supervised=True).targets(0)
 

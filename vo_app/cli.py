@@ -14,12 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from vo_core.errors import InputError
 
 
 def build_parser() -> argparse.ArgumentParser:
     from .registry import FRONTENDS
-    from .sources.factory import add_source_arguments
+    from vo_core.sources.factory import add_source_arguments
 
     p = argparse.ArgumentParser(
         prog="vo-run",
@@ -82,7 +82,7 @@ def check_readable(args) -> None:
     """Every file or folder named on the command line that exists must be readable (folders also
     listable) by this user: one InputError line before anything is read, not a PermissionError later.
     Missing paths are left to their readers, which name the fix."""
-    from .calib import unreadable
+    from vo_core.calib import unreadable
 
     for dest in _READ_FLAGS:
         value = getattr(args, dest, None)
@@ -115,7 +115,7 @@ def evaluate(gt_traj, trajs: dict, final_name: str, gt_name, summary: dict, warn
     whose fault it is. Returns the evaluations (label → result) and, when the plot cannot draw the
     ground truth, why."""
     from . import run_outputs as ro
-    from . import trajectory as tr
+    from vo_core import trajectory as tr
 
     still = ro.still_ground_truth(tr.poses_of(gt_traj), gt_name)
     if still is not None:  # not the estimate's fault: say so instead of a degenerate alignment
@@ -138,11 +138,11 @@ def run(args) -> int:
     from tqdm import tqdm
 
     from . import run_outputs as ro
-    from . import trajectory as tr
-    from .calib import fov_warning
+    from vo_core import trajectory as tr
+    from vo_core.calib import fov_warning
     from .registry import build_frontend
-    from .sources.factory import source_from_args
-    from .threads import configure_threads
+    from vo_core.sources.factory import source_from_args
+    from vo_core.threads import configure_threads
 
     check_readable(args)
     if args.out is not None:

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import importlib
 
-from .errors import InputError
-from .frontend import FrontEnd
+from vo_core.errors import InputError
+from vo_core.frontend import FrontEnd
 
 FRONTENDS: dict[str, str] = {
     "orb": "baselines.opencv_vo:OrbFrontEnd",

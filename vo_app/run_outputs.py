@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from vo_core.errors import InputError
 
 OUTPUT_FILES = ("trajectory.kitti", "trajectory_raw.kitti", "trajectory.tum", "trajectory.png",
                 "ground_truth.kitti", "summary.json")

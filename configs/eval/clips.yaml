@@ -1,6 +1,6 @@
 # A non-KITTI-layout suite: every method on short clips with ground truth, through any source vo-run reads.
 #   vo-eval --suite configs/eval/clips.yaml --out runs/eval_clips [--data-root DIR]
-# Sequence keys other than `name` are vo_app.sources.factory.open_source keywords (images, video, kitti +
+# Sequence keys other than `name` are vo_core.sources.factory.open_source keywords (images, video, kitti +
 # seq, kitti_raw, euroc, tum, times, gt, calib, cam, fov, stride, max_frames, resize); a sequence with no
 # input keyword is the embedded synthetic drive. Relative paths are resolved against data_root.
 name: clips

@@ -1,4 +1,4 @@
-# Default synthetic drive; vo_app.synthetic.SyntheticConfig mirrors these values (a test checks).
+# Default synthetic drive; vo_core.synthetic.SyntheticConfig mirrors these values (a test checks).
 # Lengths in metres, angles in degrees. The camera drives in the right lane of a two-lane road.
 seed: 0                       # same config + seed -> same pixels
 num_frames: 100

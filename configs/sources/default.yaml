@@ -1,5 +1,5 @@
-# Frame sources (vo_app/sources): ground-truth association tolerances, in seconds.
-# Mirrors vo_app.sources.association.AssociationConfig; `vo-run --source-config FILE` reads another.
+# Frame sources (vo_core/sources): ground-truth association tolerances, in seconds.
+# Mirrors vo_core.sources.association.AssociationConfig; `vo-run --source-config FILE` reads another.
 association:
   # TUM RGB-D: associate.py's default --max_difference (GT at 100 Hz, images at 30 Hz).
   tum_max_dt_s: 0.02

@@ -13,7 +13,7 @@ model:
 data:
   width: 416
   height: 128
-  sources:                 # vo_app.sources.factory.open_source keywords, or {synthetic: {...}}
+  sources:                 # vo_core.sources.factory.open_source keywords, or {synthetic: {...}}
     - synthetic: {seed: 0, num_frames: 200}
   static_flow_px: 1.0      # drop triplets whose median LK flow t-1 -> t+1 is below this (px)
   cache_frames: true       # keep decoded frames in memory (false for large data sets)

@@ -1,6 +1,6 @@
 """Pinhole back-projection, rigid transformation, projection and rigid flow (torch, batched).
 
-Conventions (the same as :mod:`vo_app.camera` and :mod:`vo_app.pose`):
+Conventions (the same as :mod:`vo_core.camera` and :mod:`vo_core.pose`):
 
 * pixel coordinates ``(u, v) = (x, y)`` with the *centre* of the top-left pixel at ``(0, 0)``, so pixel
   ``(i, j)`` of an ``H×W`` map (row ``i``, column ``j``) sits at ``u = j, v = i``;
@@ -8,7 +8,7 @@ Conventions (the same as :mod:`vo_app.camera` and :mod:`vo_app.pose`):
 * depth is metres along the optical axis ``z``;
 * ``T_a_b`` maps points of camera ``b`` into camera ``a``. PoseNet returns, for the pair ``(t, s)``,
   ``T_t_s`` (camera ``s`` in camera ``t``; ``s = t+1`` forward, ``s = t−1`` backward), which is also
-  ``vo_app.pose.relative_pose(T_world_t, T_world_s)``. To move a point of camera ``t`` into camera ``s``
+  ``vo_core.pose.relative_pose(T_world_t, T_world_s)``. To move a point of camera ``t`` into camera ``s``
   one applies the *inverse*, ``T_s_t = inv(T_t_s)``. :func:`reproject` and :func:`rigid_flow` take the
   pose as ``T_ref_other`` — exactly what PoseNet gives — and do that inversion themselves, so callers
   never invert by hand.
@@ -47,7 +47,7 @@ def as_batched_K(K: torch.Tensor, batch: int, like: torch.Tensor) -> torch.Tenso
 def scale_intrinsics(K: torch.Tensor, sx: float, sy: float) -> torch.Tensor:
     """``K`` (``…×3×3``) for the same image resized by ``(sx, sy)``.
 
-    Pixel-centre convention, as :meth:`vo_app.camera.Camera.rescaled` and ``F.interpolate(...,
+    Pixel-centre convention, as :meth:`vo_core.camera.Camera.rescaled` and ``F.interpolate(...,
     align_corners=False)``: ``u' = (u + 0.5)·s − 0.5``, hence ``cx' = (cx + 0.5)·sx − 0.5``.
     """
     S = torch.tensor([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]],

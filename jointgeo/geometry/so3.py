@@ -1,8 +1,8 @@
-"""Batched, differentiable SE(3)/so(3) in torch, in the pose convention of :mod:`vo_app.pose`.
+"""Batched, differentiable SE(3)/so(3) in torch, in the pose convention of :mod:`vo_core.pose`.
 
 * ``T_a_b`` (``B×4×4``) maps points of frame ``b`` into frame ``a``: ``X_a = T_a_b X_b``.
 * A pose vector is ``[tx, ty, tz, wx, wy, wz]`` (``B×6``): translation, then the axis-angle rotation
-  vector (angle = ``|w|`` radians), the same order as :func:`vo_app.pose.pose_from_vector`.
+  vector (angle = ``|w|`` radians), the same order as :func:`vo_core.pose.pose_from_vector`.
 * The exponential is exact (Rodrigues) with a Taylor branch near zero whose *gradient* is also finite:
   ``sin θ/θ`` is evaluated at a safe dummy angle where θ is small and replaced by its series, so the
   NaN of ``0/0`` never enters autograd (the ``torch.where`` double-branch trick).

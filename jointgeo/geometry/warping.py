@@ -2,7 +2,7 @@
 
 ``align_corners=False`` is used for every resampling in ``jointgeo`` (``grid_sample`` and
 ``F.interpolate``). Why: it is the half-pixel convention of ``cv2.resize`` and of
-:meth:`vo_app.camera.Camera.rescaled` (a pixel centre ``u`` maps to ``(u + 0.5)·s − 0.5``), so resized
+:meth:`vo_core.camera.Camera.rescaled` (a pixel centre ``u`` maps to ``(u + 0.5)·s − 0.5``), so resized
 images, rescaled intrinsics and rescaled flows agree; under it a displacement scales by exactly
 ``W'/W`` (with ``align_corners=True`` it would be ``(W'−1)/(W−1)``, inconsistent with the camera).
 Pixel coordinates keep the project convention (pixel centres at integers), so a coordinate ``x`` is

@@ -24,7 +24,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 __all__ = ["MotionAttention"]
 

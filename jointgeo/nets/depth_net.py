@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 import torch
 from torch import nn
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 from .depth_decoder import DispNetDecoder
 from .normalize import normalize_image

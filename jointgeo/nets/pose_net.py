@@ -1,9 +1,9 @@
 """PoseNet: the SfMLearner pose CNN on image pairs plus the paper's convolutional attention module.
 
-Output convention (the project's, :mod:`vo_app.pose`): for the triplet ``(I_{t−1}, I_t, I_{t+1})``
+Output convention (the project's, :mod:`vo_core.pose`): for the triplet ``(I_{t−1}, I_t, I_{t+1})``
 ``forward`` returns ``(T_backward, T_forward) = (T_t_{t−1}, T_t_{t+1})``, each ``B×4×4``: the pose of
 the neighbouring camera in camera ``t`` (it maps points of camera ``t±1`` into camera ``t``; equal to
-``vo_app.pose.relative_pose(T_world_t, T_world_{t±1})``), which is what
+``vo_core.pose.relative_pose(T_world_t, T_world_{t±1})``), which is what
 :func:`jointgeo.geometry.rigid_flow` takes as ``T_ref_other``.
 
 Design:
@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 import torch
 from torch import nn
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 from ..geometry.so3 import invert_pose, pose_vec_to_mat
 from .attention import MotionAttention

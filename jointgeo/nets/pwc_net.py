@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 import torch
 from torch import nn
 
-from vo_app.errors import InputError
+from vo_core.errors import InputError
 
 from ..geometry.warping import resize_flow, warp_with_flow
 from .correlation import cost_volume

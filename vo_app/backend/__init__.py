@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
+from vo_core.errors import InputError
 from .ba_config import BA_KERNELS, DEFAULT_BA_YAML, GtsamBAConfig, load_ba_config
 from .bundle_adjustment import GtsamBABackend, refine_run_ba
 from .config import DEFAULT_BACKEND_YAML, KERNELS, GtsamBackendConfig, load_backend_config

@@ -4,7 +4,7 @@
 ``load_ba_config(config)`` takes None (the defaults below), a :class:`GtsamBAConfig`, a mapping of
 option names or the path of a YAML preset laid out like ``configs/backend/gtsam_ba.yaml``
 (``backend: gtsam-ba`` and an ``options:`` mapping; a partial mapping overrides only what it names).
-Unknown names and values of the wrong type raise :class:`~vo_app.errors.InputError`.
+Unknown names and values of the wrong type raise :class:`~vo_core.errors.InputError`.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ..configs import config_path
-from ..errors import InputError
-from ..presets import load_preset_config
+from vo_core.configs import config_path
+from vo_core.errors import InputError
+from vo_core.presets import load_preset_config
 
 __all__ = ["GtsamBAConfig", "BA_KERNELS", "DEFAULT_BA_YAML", "load_ba_config"]
 

@@ -40,9 +40,9 @@ from collections import Counter, deque
 import gtsam
 import numpy as np
 
-from ..errors import InputError
-from ..frontend import RunResult, StepResult
-from ..pose import invert
+from vo_core.errors import InputError
+from vo_core.frontend import RunResult, StepResult
+from vo_core.pose import invert
 from .ba_config import GtsamBAConfig, load_ba_config
 from .landmarks import LandmarkTable, project, triangulate_midpoint
 from .smoother import BackendResult, replay_run

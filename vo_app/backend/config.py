@@ -3,7 +3,7 @@
 ``load_backend_config(config)`` takes None (the defaults below), a :class:`GtsamBackendConfig`, a
 mapping of option names or the path of a YAML preset laid out like ``configs/backend/gtsam.yaml``
 (``backend: gtsam`` and an ``options:`` mapping; a partial mapping overrides only what it names).
-Unknown names and values of the wrong type raise :class:`~vo_app.errors.InputError`: a typo must not
+Unknown names and values of the wrong type raise :class:`~vo_core.errors.InputError`: a typo must not
 silently fall back to a default.
 """
 
@@ -12,9 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import InputError
-from ..configs import config_path
-from ..presets import load_preset_config
+from vo_core.errors import InputError
+from vo_core.configs import config_path
+from vo_core.presets import load_preset_config
 
 __all__ = ["GtsamBackendConfig", "KERNELS", "DEFAULT_BACKEND_YAML", "load_backend_config"]
 
@@ -76,6 +76,6 @@ class GtsamBackendConfig:
 
 def load_backend_config(config: Any = None, **overrides) -> GtsamBackendConfig:
     """Defaults, then a preset (path, mapping or instance), then keyword overrides
-    (:func:`vo_app.presets.load_preset_config`)."""
+    (:func:`vo_core.presets.load_preset_config`)."""
     return load_preset_config(GtsamBackendConfig, config, kind_key="backend", kind="gtsam",
                               flag="--backend-config", **overrides)

@@ -4,15 +4,15 @@
   ``T_world_cam`` as a ``Pose3`` — or, in the Sim(3) graph, a ``Similarity3`` ``S = (R, p, s)`` that
   maps camera points to the world as ``X_world = s·R·X_cam + p``: ``p`` is the camera position and
   ``s`` the metres per front-end length unit at that frame (monocular scale drift).
-* **Edges** are the front end's :class:`~vo_app.frontend.RelativePoseMeasurement` ``T_i_j`` (camera j
-  in camera i, :mod:`vo_app.pose`), consecutive or over skips, as ``BetweenFactorPose3`` (or
+* **Edges** are the front end's :class:`~vo_core.frontend.RelativePoseMeasurement` ``T_i_j`` (camera j
+  in camera i, :mod:`vo_core.pose`), consecutive or over skips, as ``BetweenFactorPose3`` (or
   ``BetweenFactorSimilarity3`` with relative scale 1 measured: the translation is in frame i's units).
   GTSAM's between error is ``Log(T_ij⁻¹ · X_i⁻¹ · X_j)`` in tangent order (rot, trans[, log-scale]),
   the order of the measurement sigmas.
 * **Noise** is the front end's sigmas, floored, wrapped in a robust kernel (Cauchy by default:
   its influence vanishes for a gross outlier, Huber's stays constant and drags the graph).
 
-:class:`EdgeIntake` turns each :class:`~vo_app.frontend.StepResult` into validated edges (the
+:class:`EdgeIntake` turns each :class:`~vo_core.frontend.StepResult` into validated edges (the
 book-keeping both solvers share, no GTSAM in it); :func:`optimize_batch` is the batch
 Levenberg-Marquardt solve of the whole graph, the reference the online smoother is checked against.
 """
@@ -26,9 +26,9 @@ from typing import Iterable
 import gtsam
 import numpy as np
 
-from ..errors import InputError
-from ..frontend import RelativePoseMeasurement, StepResult
-from ..pose import invert
+from vo_core.errors import InputError
+from vo_core.frontend import RelativePoseMeasurement, StepResult
+from vo_core.pose import invert
 from .config import GtsamBackendConfig
 
 __all__ = [

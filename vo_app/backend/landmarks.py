@@ -2,7 +2,7 @@
 
 No GTSAM here: the bookkeeping (which keyframe saw which track where), the batch triangulation of
 new landmarks from the refined keyframe poses and the vectorised reprojection used to gate
-outliers. Poses follow :mod:`vo_app.pose` (``T_world_cam``: camera → world, x right, y down, z
+outliers. Poses follow :mod:`vo_core.pose` (``T_world_cam``: camera → world, x right, y down, z
 forward); pixels are N×2 (u right, v down).
 """
 

@@ -3,7 +3,7 @@
 :func:`winding_trajectory` makes a smooth ``T_world_cam`` drive (about 1 m a frame, turns left and
 right, slight pitch and lateral sway); :func:`simulate_steps` measures it like a front end would —
 ``T_i_j`` of every frame from its ``skips`` predecessors with Gaussian noise in the tangent space
-(rot, trans order of :class:`~vo_app.frontend.RelativePoseMeasurement`), optional monocular scale
+(rot, trans order of :class:`~vo_core.frontend.RelativePoseMeasurement`), optional monocular scale
 drift and injected gross outliers — and chains the consecutive measurements into the raw pose the
 front end would report.
 """
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..frontend import RelativePoseMeasurement, StepResult
-from ..pose import invert, make_pose, so3_exp
+from vo_core.frontend import RelativePoseMeasurement, StepResult
+from vo_core.pose import invert, make_pose, so3_exp
 
 __all__ = ["winding_trajectory", "Outlier", "simulate_steps"]
 

@@ -6,7 +6,7 @@ point's visibility into tracks of at most ``track_length`` frames (a re-detected
 id, as KLT's do), adds Gaussian pixel noise and, optionally, outlier tracks that slide onto a wrong
 corner (a constant jump of ``outlier_jump_px`` from some frame on). The relative poses and raw chain
 come from :func:`~vo_app.backend.simulated_odometry.simulate_steps`; every frame is a keyframe
-carrying its :class:`~vo_app.frontend.TrackObservations` (the exact depths too, when asked).
+carrying its :class:`~vo_core.frontend.TrackObservations` (the exact depths too, when asked).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..frontend import StepResult, TrackObservations
+from vo_core.frontend import StepResult, TrackObservations
 from .landmarks import project
 from .simulated_odometry import simulate_steps
 

@@ -26,9 +26,9 @@ from dataclasses import dataclass, replace
 import gtsam
 import numpy as np
 
-from ..errors import InputError
-from ..frontend import RunResult, StepResult
-from ..pose import invert
+from vo_core.errors import InputError
+from vo_core.frontend import RunResult, StepResult
+from vo_core.pose import invert
 from .config import GtsamBackendConfig, load_backend_config
 from .gtsam_graph import (Edge, EdgeIntake, bridge_edge, bridge_factor, disconnected_message,
                           downweighted_edges, edge_factor, edge_noise, gauge_noise, node_key, prior_factor,

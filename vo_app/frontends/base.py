@@ -1,7 +1,7 @@
 """What the learned and hybrid front ends share: options, the provider, the depth-scale chain.
 
 Both are online and frame-to-frame: frame t is posed from frame t−1 (``T_world_t = T_world_{t−1} @
-T_{t−1}_t``, :mod:`vo_app.pose`), every translation is in the units of the network depth of frame
+T_{t−1}_t``, :mod:`vo_core.pose`), every translation is in the units of the network depth of frame
 t−1 times that frame's factor ``k_{t−1}``, and after each step the factor of the new frame is carried
 forward with :func:`~vo_app.frontends.depth_scale.implied_depth_ratio` (see
 :mod:`vo_app.frontends.depth_scale` for why). Frame 0 has ``k = 1``: the trajectory is in the
@@ -17,11 +17,11 @@ from typing import Any, Iterable
 import cv2
 import numpy as np
 
-from ..errors import InputError
-from ..frame import Frame
-from ..frontend import FrontEnd, ProgressFn, RunResult, StepResult
-from ..pose import invert
-from ..presets import load_preset_config
+from vo_core.errors import InputError
+from vo_core.frame import Frame
+from vo_core.frontend import FrontEnd, ProgressFn, RunResult, StepResult
+from vo_core.pose import invert
+from vo_core.presets import load_preset_config
 from .depth_scale import anchored_scale, implied_depth_ratio
 from .network_runner import ENGINES, PRECISIONS, GeometryProvider, NetworkRunner
 
@@ -42,7 +42,7 @@ class NetworkFrontEndConfig:
     #: (ONNX Runtime for DepthNet and PoseNet, faster on the CPU; :mod:`vo_app.frontends.onnx_engine`).
     engine: str = "auto"
     #: torch intra-op threads, process-wide (0: leave the process's setting, which the CLIs choose
-    #: once with ``--threads``, see :mod:`vo_app.threads`).
+    #: once with ``--threads``, see :mod:`vo_core.threads`).
     torch_threads: int = 0
     #: Fraction by which each frame's log depth factor is pulled back to the network's own scale.
     scale_anchor: float = 0.1
@@ -109,7 +109,7 @@ def open_provider(frontend: str, needs: tuple[str, ...], weights=None, device: s
     """The given provider, or the networks of ``weights`` (default: the shipped checkpoint).
 
     ``torch_threads`` 0 leaves the process's thread count as it is (the CLIs set it once,
-    :mod:`vo_app.threads`). Raises :class:`InputError` when the checkpoint lacks a network in ``needs``.
+    :mod:`vo_core.threads`). Raises :class:`InputError` when the checkpoint lacks a network in ``needs``.
     """
     if provider is not None:
         if weights is not None:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from baselines.two_view import depth_scale_ratio
-from vo_app.pose import invert
+from vo_core.pose import invert
 
 __all__ = ["grid_pixels", "back_project", "project", "sample_nearest", "implied_depth_ratio",
            "anchored_scale"]

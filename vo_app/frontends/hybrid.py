@@ -49,9 +49,9 @@ import numpy as np
 
 from baselines.opencv_vo import Features, KltConfig, KltFrontEnd, _Keyframe, _PairEstimate, load_config
 from baselines.two_view import depth_scale_ratio, fit_ground_plane
-from ..errors import InputError
-from ..frame import Frame
-from ..pose import invert, make_pose
+from vo_core.errors import InputError
+from vo_core.frame import Frame
+from vo_core.pose import invert, make_pose
 from .base import check_network_options, open_provider, posenet_sigmas
 from .depth_scale import back_project, sample_nearest
 from .network_runner import GeometryProvider
@@ -76,7 +76,7 @@ class HybridConfig(KltConfig):
     #: Inference engine: ``auto`` (ONNX Runtime where it can run, else torch), ``torch`` or ``onnx``
     #: (DepthNet and PoseNet in ONNX Runtime; FlowNet stays in torch, :mod:`vo_app.frontends.onnx_engine`).
     engine: str = "auto"
-    #: torch threads (0: keep the process's setting, see :mod:`vo_app.threads`).
+    #: torch threads (0: keep the process's setting, see :mod:`vo_core.threads`).
     torch_threads: int = 0
     #: Refine FlowNet's matches with Lucas-Kanade at the input resolution (off: the network flow alone).
     refine: bool = True

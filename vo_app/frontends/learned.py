@@ -24,10 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from ..frame import Frame
-from ..frontend import RelativePoseMeasurement, StepResult
-from ..pose import invert
+from vo_core.errors import InputError
+from vo_core.frame import Frame
+from vo_core.frontend import RelativePoseMeasurement, StepResult
+from vo_core.pose import invert
 from .base import FrameState, NetworkFrontEnd, NetworkFrontEndConfig
 
 __all__ = ["LearnedConfig", "LearnedFrontEnd"]

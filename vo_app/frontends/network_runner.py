@@ -6,7 +6,7 @@ the forward and backward flow of a pair. Two providers exist:
 
 * :class:`NetworkRunner` — the trained DepthNet/PoseNet/FlowNet, batch 1, on a torch device, at the
   checkpoint's input resolution (frames are resized to it, ``K`` with
-  :meth:`vo_app.camera.Camera.rescaled`);
+  :meth:`vo_core.camera.Camera.rescaled`);
 * :class:`vo_app.frontends.oracle.OracleProvider` — the ground truth the synthetic frames carry, in
   place of the networks (tests).
 
@@ -26,9 +26,9 @@ import cv2
 import numpy as np
 import torch
 
-from ..camera import Camera
-from ..errors import InputError
-from ..frame import Frame
+from vo_core.camera import Camera
+from vo_core.errors import InputError
+from vo_core.frame import Frame
 
 __all__ = ["DEFAULT_WEIGHTS", "ENGINES", "GeometryProvider", "NetworkRunner", "resolve_device", "image_to_tensor"]
 
@@ -86,7 +86,7 @@ def image_to_tensor(image: np.ndarray, size: tuple[int, int], device: torch.devi
 
 
 class GeometryProvider(ABC):
-    """Depth, pose and flow for frames, at one working resolution; poses follow :mod:`vo_app.pose`.
+    """Depth, pose and flow for frames, at one working resolution; poses follow :mod:`vo_core.pose`.
 
     Depths are in the provider's units (the network's: a monocular network knows metric scale only
     as well as its training taught it); PoseNet translations are in the units of the depth of the

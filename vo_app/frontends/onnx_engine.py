@@ -25,7 +25,7 @@ from pathlib import Path
 
 import torch
 
-from ..errors import InputError
+from vo_core.errors import InputError
 
 __all__ = ["OnnxNetworks", "onnx_available", "cache_dir"]
 

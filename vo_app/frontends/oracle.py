@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..camera import Camera
-from ..errors import InputError
-from ..frame import Frame
-from ..pose import invert, relative_pose
+from vo_core.camera import Camera
+from vo_core.errors import InputError
+from vo_core.frame import Frame
+from vo_core.pose import invert, relative_pose
 from .network_runner import GeometryProvider
 
 __all__ = ["OracleProvider"]

@@ -1,8 +1,8 @@
-"""Frame sources (see :mod:`vo_app.sources.base` for the contract).
+"""Frame sources (see :mod:`vo_core.sources.base` for the contract).
 
 Readers: :class:`VideoSource`, :class:`ImageFolderSource`, :class:`KittiOdometrySource`,
 :class:`KittiRawSource`, :class:`EurocSource`, :class:`TumSource`; the synthetic drive lives in
-:mod:`vo_app.sources.synthetic` and is imported only when used. :func:`open_source` /
+:mod:`vo_core.sources.synthetic` and is imported only when used. :func:`open_source` /
 :func:`source_from_args` pick one from keywords or command-line flags.
 """
 

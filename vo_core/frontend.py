@@ -1,7 +1,7 @@
 """The front-end interface every odometry method of monovo shares.
 
-A front end consumes :class:`~vo_app.frame.Frame` objects one at a time (``step``) and reports the
-current ``T_world_cam`` (see :mod:`vo_app.pose`), the relative-pose measurements it made (also over
+A front end consumes :class:`~vo_core.frame.Frame` objects one at a time (``step``) and reports the
+current ``T_world_cam`` (see :mod:`vo_core.pose`), the relative-pose measurements it made (also over
 skips, for the back end) and per-frame diagnostics. ``run(source)`` drives a whole source and
 returns a :class:`RunResult`, from which the trajectory is taken. Offline methods (COLMAP) override
 ``run`` and report only the frames they could pose.
@@ -49,7 +49,7 @@ class TrackObservations:
         track_ids: (N,) int64, one id per scene point for the whole run; a point observed in several
             keyframes keeps its id, so equal ids across keyframes are one landmark.
         pixels_uv: N×2 float64 pixel coordinates (u right, v down) in this frame's image, whose
-            intrinsics are ``K`` (the frame's :class:`~vo_app.camera.Camera`, undistorted).
+            intrinsics are ``K`` (the frame's :class:`~vo_core.camera.Camera`, undistorted).
         K: 3×3 intrinsics of those pixels.
         depths: (N,) float64 depth along z in this camera, in the trajectory's unit, NaN where the
             front end does not know it; None when it knows none (a back end may initialise

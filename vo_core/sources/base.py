@@ -2,16 +2,16 @@
 
 Contract of every :class:`FrameSource`:
 
-* iterating yields :class:`~vo_app.frame.Frame` objects in time order; ``Frame.index`` is the frame's
+* iterating yields :class:`~vo_core.frame.Frame` objects in time order; ``Frame.index`` is the frame's
   position in the *full* underlying sequence (before ``stride``/``max_frames``), so trajectories
   and ground truth line up by index;
 * ``Frame.camera.K`` is valid for ``Frame.image`` as yielded (after ``resize``; undistorted sources
-  carry zero distortion) — see :mod:`vo_app.camera`;
+  carry zero distortion) — see :mod:`vo_core.camera`;
 * ``ground_truth()`` returns the N×4×4 ``T_world_cam`` of the yielded frames when the source has it
   (re-based so the first yielded frame is the identity), else None;
 * ``len(source)`` is the number of frames that will be yielded (best effort for video);
 * ``image(index)`` gives one frame's image as iteration would, by full-sequence index;
-* problems with the input raise :class:`~vo_app.errors.InputError` *before* the first frame.
+* problems with the input raise :class:`~vo_core.errors.InputError` *before* the first frame.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ class FrameSource(ABC):
     """Base class; subclasses set ``name`` and implement ``_indices``, ``_load`` and ``_camera``."""
 
     name: str = "source"
-    #: Set by sources whose raw images are distorted (a :class:`~vo_app.calib.Undistorter`); frames
+    #: Set by sources whose raw images are distorted (a :class:`~vo_core.calib.Undistorter`); frames
     #: are remapped through it and the yielded camera has zero distortion.
     _undistorter = None
 

@@ -23,7 +23,7 @@ images the calibration will be used with. When a file does carry a size and the 
 is rescaled if the aspect ratio agrees (a downscaled video of the calibrated camera) and rejected
 otherwise.
 
-Every problem raises :class:`~vo_app.errors.InputError` naming the file and the fix.
+Every problem raises :class:`~vo_core.errors.InputError` naming the file and the fix.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ A preset file (``configs/run/orb.yaml``, ``configs/backend/gtsam.yaml``, ...) is
 mapping of dataclass field names. :func:`load_preset_config` layers the dataclass defaults, then a
 preset (path, mapping or instance), then keyword overrides; a partial mapping overrides only what
 it names. Unknown names, values of the wrong type and a preset written for something else raise
-:class:`~vo_app.errors.InputError` — a typo in a YAML must never be silently ignored.
+:class:`~vo_core.errors.InputError` — a typo in a YAML must never be silently ignored.
 """
 
 from __future__ import annotations

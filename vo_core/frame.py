@@ -17,7 +17,7 @@ class Frame:
         index: position in the source's full sequence (before stride), used as the trajectory key.
         timestamp: seconds.
         image: H×W (gray) or H×W×3 (BGR, OpenCV order) uint8.
-        camera: intrinsics valid for ``image`` (see :mod:`vo_app.camera`).
+        camera: intrinsics valid for ``image`` (see :mod:`vo_core.camera`).
         T_world_cam: ground-truth pose (4×4) when the source knows it, else None; the world frame
             is the first yielded frame's camera.
         extras: source-specific ground truth, e.g. the synthetic world's ``depth`` (H×W float32,

@@ -7,10 +7,10 @@ Frames are streamed (one decoded frame in memory at a time); ``stride`` skips wi
 store it exactly, and iteration stops at the real end of the stream. A stream that ends before the
 frames the container promised (a truncated or damaged file) is reported: ``warnings()`` after the
 run, and ``container_frames``/``frames_decoded``/``truncated`` in ``describe()``.
-A distorted ``--calib`` camera is undistorted (:class:`~vo_app.calib.Undistorter`), maps built once.
+A distorted ``--calib`` camera is undistorted (:class:`~vo_core.calib.Undistorter`), maps built once.
 
 The file is opened and its first frame decoded in the constructor, so an unreadable or empty video
-fails before the first frame with an :class:`~vo_app.errors.InputError`.
+fails before the first frame with an :class:`~vo_core.errors.InputError`.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Trajectories: evo's ``PoseTrajectory3D`` is the interchange type; KITTI and TUM file I/O.
 
-Every trajectory holds ``T_world_cam`` poses (see :mod:`vo_app.pose`). The source frame index of
+Every trajectory holds ``T_world_cam`` poses (see :mod:`vo_core.pose`). The source frame index of
 each pose is kept in ``traj.meta["frame_index"]`` (an int array), so trajectories with missing
 frames (COLMAP, lost tracking) stay aligned with ground truth without interpolation.
 

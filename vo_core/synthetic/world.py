@@ -1,6 +1,6 @@
 """The synthetic world: a seeded drive with exact ground truth, rendered by ray casting.
 
-Conventions (monovo's, see :mod:`vo_app.pose`): poses are ``T_world_cam``, the world frame is the
+Conventions (monovo's, see :mod:`vo_core.pose`): poses are ``T_world_cam``, the world frame is the
 first frame's camera (x right, y down, z forward), so ``pose(0)`` is the identity. Internally the
 scene lives in its own frame (ground ``y = 0``), mapped to the world frame by the first pose.
 """
@@ -44,7 +44,7 @@ class SyntheticFrame:
             Moving objects carry their own motion; sky pixels move as points at depth ``far``
             (rotation-only flow, to 1/far). Pixels landing behind the camera get 0.
         occlusion_fwd / occlusion_bwd: H×W bool, pixels not visible in frame index+1 / index-1
-            (outside the image, behind the camera, or hidden; see :mod:`vo_app.synthetic.flow`),
+            (outside the image, behind the camera, or hidden; see :mod:`vo_core.synthetic.flow`),
             None where the flow is None.
         T_world_cam: 4×4 float64 pose (world = first frame's camera).
         camera: intrinsics valid for ``image``; ``K`` is ``camera.K`` (3×3 float64).

@@ -2,7 +2,7 @@
 
 Subclasses fill, in their ``__init__``: ``files`` (paths, time order), ``_t`` (seconds per file),
 ``_cam_raw`` (intrinsics of the raw images), ``undistort`` and ``_undistorter`` (None when the
-images are used as they are; :class:`~vo_app.sources.base.FrameSource` applies it), and ``_gt``
+images are used as they are; :class:`~vo_core.sources.base.FrameSource` applies it), and ``_gt``
 (N×4×4 ``T_world_cam`` per file, or None).
 """
 

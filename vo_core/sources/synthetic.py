@@ -3,14 +3,14 @@
 Frames carry the world's exact ground truth in ``Frame.extras``: ``depth`` (H×W float32, m along
 z; ``config.far`` on sky), ``sky`` (H×W bool), ``flow_fwd`` / ``flow_bwd`` (H×W×2 float32, (x, y)
 px), ``occlusion_fwd`` / ``occlusion_bwd`` (H×W bool) and ``dynamic`` (H×W bool); see
-:class:`vo_app.synthetic.SyntheticFrame`.
+:class:`vo_core.synthetic.SyntheticFrame`.
 
 * **Stride.** Flows and occlusions always refer to the neighbours in the *full* sequence (frame
   ``index ± 1``), not to the previous/next *yielded* frame; ``flow_fwd`` is None on the drive's
   last frame and ``flow_bwd`` on its first.
 * **Resize.** Frames are rendered directly at ``--resize WxH`` (no image resampling), with
   ``camera.rescaled(W, H)`` of the configured camera, exactly as the contract of
-  :class:`~vo_app.sources.base.FrameSource` prescribes.
+  :class:`~vo_core.sources.base.FrameSource` prescribes.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ EXTRA_KEYS = ("depth", "sky", "flow_fwd", "flow_bwd", "occlusion_fwd", "occlusio
 
 
 class SyntheticSource(FrameSource):
-    """Frames of a :class:`~vo_app.synthetic.SyntheticWorld`.
+    """Frames of a :class:`~vo_core.synthetic.SyntheticWorld`.
 
     Args:
         config: scene parameters (default: :class:`SyntheticConfig` defaults, which mirror

@@ -6,7 +6,7 @@ parser and :func:`source_from_args` on the parsed arguments; scripts and tests c
 embedded synthetic drive.
 
 All checks happen here or in the source constructors, so a bad input fails with one
-:class:`~vo_app.errors.InputError` line before the first frame is read.
+:class:`~vo_core.errors.InputError` line before the first frame is read.
 
 ``--gt FILE`` belongs to the command (``vo-run`` defines it for its summary), so
 :func:`add_source_arguments` adds it only when asked (``with_gt=True``). Where the parsed arguments
