@@ -12,6 +12,7 @@ import os
 import tempfile
 from pathlib import Path
 
+from vo_core.atomic import atomic_save, atomic_write_text
 from vo_core.errors import InputError
 
 __all__ = ["read_text", "check_output_file", "check_output_dir", "write_text_atomic", "save_figure_atomic"]
@@ -70,46 +71,20 @@ def check_output_dir(path, flag: str) -> Path:
     return path
 
 
-def _publish(tmp: str, path: Path) -> None:
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would make the result private
-    os.replace(tmp, path)
-
-
 def write_text_atomic(path, text: str, flag: str = "output") -> None:
-    """Write ``text`` to a unique temporary file beside ``path`` and rename it into place; the temporary
-    file is removed on any failure, and the failure is an :class:`InputError`."""
+    """:func:`vo_core.atomic.atomic_write_text`, its failure an :class:`InputError` naming ``flag``."""
     path = Path(path)
-    tmp = None
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        _publish(tmp, path)
-        tmp = None
+        atomic_write_text(path, text)
     except OSError as err:
         raise InputError(f"cannot write {flag} {path} ({err.strerror or err})", f"pass a writable {flag} path") from None
-    finally:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def save_figure_atomic(fig, path, flag: str = "plot") -> None:
-    """``fig.savefig`` through a temporary file beside ``path`` (format from ``path``'s suffix)."""
+    """``fig.savefig`` through :func:`vo_core.atomic.atomic_save` (format from ``path``'s suffix)."""
     path = Path(path)
-    tmp = None
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        os.close(fd)
-        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png")
-        _publish(tmp, path)
-        tmp = None
+        atomic_save(path, lambda tmp: fig.savefig(tmp, format=path.suffix.lstrip(".") or "png"))
     except (OSError, ValueError) as err:  # ValueError: a suffix matplotlib cannot write
         raise InputError(f"cannot write {flag} {path} ({getattr(err, 'strerror', None) or err})",
                          f"pass a writable {flag} path ending in .png, .pdf or .svg") from None
-    finally:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vo_core.atomic import atomic_output
+
 from .alignment import ALIGN_DESCRIPTIONS
 from .evaluate import TrajectoryEvaluation, protocol_sentence
 
@@ -116,9 +118,7 @@ def write_results_csv(path: Path, rows, snippet_sizes=(5, 3), threads: int | Non
     header = ["sequence", "method", "frontend", "backend", "status", "align", *keys,
               "frames_evaluated", "frames_missing", "lost_frames", "fallback_frames", "fps", "threads", "note",
               "protocol"]
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="") as f:
+    with atomic_output(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
         for r in rows:
@@ -130,7 +130,6 @@ def write_results_csv(path: Path, rows, snippet_sizes=(5, 3), threads: int | Non
                         _count(getattr(r, "lost_frames", None)), _count(getattr(r, "fallback_frames", None)),
                         "" if r.fps is None else repr(float(r.fps)), "" if threads is None else int(threads), r.note,
                         protocol_sentence(ev) if ev else ""])
-    tmp.replace(path)
 
 
 def _count(v) -> str:

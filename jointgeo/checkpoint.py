@@ -30,8 +30,6 @@ from __future__ import annotations
 import gzip
 import hashlib
 import io
-import os
-import tempfile
 import zlib
 from pathlib import Path
 from typing import Any
@@ -39,6 +37,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from vo_core.atomic import atomic_output, atomic_write_bytes
 from vo_core.errors import InputError
 
 __all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "remove_stale_temporaries", "load_checkpoint",
@@ -47,22 +46,6 @@ __all__ = ["CHECKPOINT_FORMAT", "save_checkpoint", "remove_stale_temporaries", "
 CHECKPOINT_FORMAT = "monovo-jointgeo-checkpoint"
 CHECKPOINT_VERSION = 1
 _GZIP_MAGIC = b"\x1f\x8b"
-
-
-def _atomic_write(path: Path, data_writer) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            data_writer(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def content_digest(obj: Any) -> str:
@@ -121,7 +104,8 @@ def remove_stale_temporaries(folder: str | Path) -> list[tuple[str, int]]:
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
     """Write ``payload`` (see the module docstring) atomically to ``path``, with its digest."""
     payload = _with_digest({"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **payload})
-    _atomic_write(Path(path), lambda fh: torch.save(payload, fh))
+    with atomic_output(path, "wb") as fh:
+        torch.save(payload, fh)
 
 
 def load_checkpoint(path: str | Path, map_location="cpu") -> dict[str, Any]:
@@ -202,7 +186,7 @@ def save_weights(path: str | Path, payload: dict[str, Any], compress: bool = Fal
     buf = io.BytesIO()
     torch.save(ckpt, buf)
     blob = gzip.compress(buf.getvalue(), compresslevel=6) if compress else buf.getvalue()
-    _atomic_write(Path(path), lambda fh: fh.write(blob))
+    atomic_write_bytes(path, blob)
     return len(blob)
 
 

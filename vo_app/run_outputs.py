@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vo_core.atomic import atomic_write_text
 from vo_core.errors import InputError
 
 OUTPUT_FILES = ("trajectory.kitti", "trajectory_raw.kitti", "trajectory.tum", "trajectory.png",
@@ -225,10 +226,7 @@ def plot_estimate(path: Path, traj, title: str, note: str = "no ground truth") -
 
 
 def write_json(path: Path, data: dict) -> None:
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=_jsonable) + "\n")
-    tmp.replace(path)
+    atomic_write_text(path, json.dumps(data, indent=2, default=_jsonable) + "\n")
 
 
 def _jsonable(x):

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from evo.core.trajectory import PoseTrajectory3D
 
+from .atomic import atomic_write_text
 from .calib import unreadable
 from .errors import InputError
 from .pose import invert
@@ -132,12 +133,6 @@ def _fmt(row) -> str:
     return " ".join(repr(float(x)) for x in row)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def write_kitti(path, traj, with_index: bool = False) -> None:
@@ -148,7 +143,7 @@ def write_kitti(path, traj, with_index: bool = False) -> None:
     for k, T in enumerate(P):
         vals = T[:3, :4].reshape(-1)
         lines.append((f"{int(idx[k])} " if with_index else "") + _fmt(vals))
-    _write_atomic(path, "\n".join(lines) + "\n")
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def read_tum(path, name: str | None = None) -> PoseTrajectory3D:
@@ -170,7 +165,7 @@ def write_tum(path, traj) -> None:
     xyz = traj.positions_xyz
     q = np.roll(traj.orientations_quat_wxyz, -1, axis=1)  # wxyz → xyzw
     lines = [_fmt([t, *p, *qq]) for t, p, qq in zip(traj.timestamps, xyz, q)]
-    _write_atomic(path, "\n".join(lines) + "\n")
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def read_trajectory(path, fmt: str | None = None, timestamps=None) -> PoseTrajectory3D:

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import torch
 
+from vo_core.atomic import atomic_write_bytes
 from vo_core.errors import InputError
 
 __all__ = ["OnnxNetworks", "onnx_available", "cache_dir"]
@@ -99,10 +100,7 @@ def export_bytes(module: torch.nn.Module, inputs: tuple) -> bytes:
 
 
 def _export_to(module: torch.nn.Module, inputs: tuple, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(export_bytes(module, inputs))
-    os.replace(tmp, path)  # a concurrent run never reads a half-written graph
+    atomic_write_bytes(path, export_bytes(module, inputs))  # a concurrent run never reads a half-written graph
 
 
 class OnnxNetworks:
