@@ -22,7 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from vo_app.backend import build_backend
-from vo_app.backend.simulated_odometry import simulate_steps, winding_trajectory
+from vo_app.testing.simulated_odometry import simulate_steps, winding_trajectory
 from vo_core.errors import InputError
 from vo_app.registry import build_frontend, is_available
 

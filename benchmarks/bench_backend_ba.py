@@ -14,7 +14,7 @@ back end's final estimate (each frame composed onto its keyframe's last refineme
 the ATE of the poses ``add`` returned as each frame arrived.
 
 Then the back end alone on ``--long-frames`` simulated frames (exact tracks + 0.5 px noise,
-:func:`vo_app.backend.simulated_tracks.simulate_track_steps`): ms per frame and landmarks held, per
+:func:`vo_app.testing.simulated_tracks.simulate_track_steps`): ms per frame and landmarks held, per
 tenth of the run, and the least-squares slope of both against the frame index (flat = ~0).
 Nothing is asserted here; tests check correctness.
 """
@@ -33,8 +33,8 @@ from eval.config import TrajectoryMetricsConfig
 from eval.suite import evaluate_run
 from vo_core import trajectory as tr
 from vo_app.backend import build_backend
-from vo_app.backend.simulated_odometry import winding_trajectory
-from vo_app.backend.simulated_tracks import simulate_track_steps
+from vo_app.testing.simulated_odometry import winding_trajectory
+from vo_app.testing.simulated_tracks import simulate_track_steps
 from vo_app.registry import build_frontend
 from vo_core.threads import configure_threads
 

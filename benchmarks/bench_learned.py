@@ -37,7 +37,7 @@ from vo_core.errors import InputError
 from vo_app.frontends.hybrid import HybridFrontEnd
 from vo_app.frontends.learned import LearnedFrontEnd
 from vo_app.frontends.network_runner import GeometryProvider, NetworkRunner
-from vo_app.frontends.oracle import OracleProvider
+from vo_app.testing.oracle import OracleProvider
 from vo_core.sources.base import SourceOptions
 from vo_core.sources.synthetic import SyntheticSource
 from vo_core.synthetic import SyntheticConfig

@@ -16,7 +16,7 @@ import yaml
 from vo_app.backend import (DEFAULT_BACKEND_YAML, GtsamBackend, GtsamBackendConfig, build_backend,
                             load_backend_config, optimize_batch, refine_run)
 from vo_app.backend.gtsam_graph import EdgeIntake, to_sim3, value_to_pose
-from vo_app.backend.simulated_odometry import Outlier, simulate_steps, winding_trajectory
+from vo_app.testing.simulated_odometry import Outlier, simulate_steps, winding_trajectory
 from vo_core.errors import InputError
 from vo_core.frontend import RelativePoseMeasurement, RunResult, StepResult
 from vo_core.pose import invert, make_pose, so3_exp

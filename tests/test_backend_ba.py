@@ -18,8 +18,8 @@ from eval.alignment import fit_alignment
 from eval.trajectory_metrics import ate_rmse
 from vo_app.backend import (DEFAULT_BA_YAML, GtsamBABackend, GtsamBAConfig, build_backend, load_ba_config,
                             refine_run_ba)
-from vo_app.backend.simulated_odometry import simulate_steps, winding_trajectory
-from vo_app.backend.simulated_tracks import simulate_track_steps
+from vo_app.testing.simulated_odometry import simulate_steps, winding_trajectory
+from vo_app.testing.simulated_tracks import simulate_track_steps
 from vo_core.errors import InputError
 from vo_core.frontend import RunResult
 

@@ -1,7 +1,7 @@
 """The learned and hybrid front ends: oracle runs against ground truth, random-init networks, bad input.
 
 Oracle runs inject the synthetic world's exact depth, pose and flow in place of the networks
-(:class:`vo_app.frontends.oracle.OracleProvider`), so what is tested is the front ends' own geometry:
+(:class:`vo_app.testing.oracle.OracleProvider`), so what is tested is the front ends' own geometry:
 the pose composition, the E/recoverPose path with the depth scale, the scale chain, the fallbacks.
 """
 
@@ -21,8 +21,8 @@ from vo_app.frontends import network_runner
 from vo_app.frontends.hybrid import FALLBACKS, HybridConfig, HybridFrontEnd
 from vo_app.frontends.learned import LearnedConfig, LearnedFrontEnd
 from vo_app.frontends.network_runner import NetworkRunner, resolve_device
-from vo_app.frontends.oracle import OracleProvider
-from vo_app.frontends.oracle import rigid_flow as oracle_rigid_flow
+from vo_app.testing.oracle import OracleProvider
+from vo_app.testing.oracle import rigid_flow as oracle_rigid_flow
 from vo_core.pose import invert, relative_pose, rotation_angle_deg
 from vo_core.sources.base import SourceOptions
 from vo_core.sources.synthetic import SyntheticSource

@@ -7,7 +7,7 @@ the forward and backward flow of a pair. Two providers exist:
 * :class:`NetworkRunner` — the trained DepthNet/PoseNet/FlowNet, batch 1, on a torch device, at the
   checkpoint's input resolution (frames are resized to it, ``K`` with
   :meth:`vo_core.camera.Camera.rescaled`);
-* :class:`vo_app.frontends.oracle.OracleProvider` — the ground truth the synthetic frames carry, in
+* :class:`vo_app.testing.oracle.OracleProvider` — the ground truth the synthetic frames carry, in
   place of the networks (tests).
 
 Images smaller than the network input are an error, not upscaled: an upscaled image has no detail at

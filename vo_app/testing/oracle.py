@@ -23,7 +23,7 @@ from vo_core.camera import Camera
 from vo_core.errors import InputError
 from vo_core.frame import Frame
 from vo_core.pose import invert, relative_pose
-from .network_runner import GeometryProvider
+from vo_app.frontends.network_runner import GeometryProvider
 
 __all__ = ["OracleProvider"]
 

@@ -5,7 +5,7 @@ on both sides, like a street), projects them into every frame with exact geometr
 point's visibility into tracks of at most ``track_length`` frames (a re-detected corner gets a new
 id, as KLT's do), adds Gaussian pixel noise and, optionally, outlier tracks that slide onto a wrong
 corner (a constant jump of ``outlier_jump_px`` from some frame on). The relative poses and raw chain
-come from :func:`~vo_app.backend.simulated_odometry.simulate_steps`; every frame is a keyframe
+come from :func:`~vo_app.testing.simulated_odometry.simulate_steps`; every frame is a keyframe
 carrying its :class:`~vo_core.frontend.TrackObservations` (the exact depths too, when asked).
 """
 
@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from vo_core.frontend import StepResult, TrackObservations
-from .landmarks import project
+from vo_app.backend.landmarks import project
 from .simulated_odometry import simulate_steps
 
 __all__ = ["street_points", "simulate_track_steps", "SIM_K"]
