@@ -40,7 +40,7 @@ from vo_core.errors import InputError
 from vo_core.frame import Frame
 from vo_core.frontend import FrontEnd, ProgressFn, RunResult, StepResult
 from vo_core.pose import invert
-from vo_core.presets import load_preset_config
+from vo_core.presets import at_least, in_range, load_preset_config, one_of
 
 __all__ = ["ColmapConfig", "load_colmap_config", "ColmapFrontEnd", "DEFAULT_COLMAP_YAML", "MAPPERS",
            "colmap_camera", "trajectory_from_reconstruction"]
@@ -82,15 +82,13 @@ class ColmapConfig:
     seed: int = 0
 
     def __post_init__(self):
-        if self.mapper not in MAPPERS:
-            raise InputError(f"unknown COLMAP mapper {self.mapper!r}", f"choose one of: {', '.join(MAPPERS)}")
-        if self.max_num_features < 64 or self.overlap < 1 or self.min_num_matches < 5:
-            raise InputError("colmap: max_num_features must be >= 64, overlap >= 1 and min_num_matches >= 5",
-                             "fix the values in the --config YAML")
-        if self.first_octave not in (-1, 0, 1) or not (0.0 < self.init_min_tri_angle < 90.0) \
-                or not (0.0 < self.init_max_forward_motion <= 1.0):
-            raise InputError("colmap: first_octave must be -1, 0 or 1, init_min_tri_angle in (0, 90) degrees "
-                             "and init_max_forward_motion in (0, 1]", "fix the values in the --config YAML")
+        one_of(self, "mapper", choices=MAPPERS, what="COLMAP mapper")
+        at_least(self, 64, "max_num_features")
+        at_least(self, 1, "overlap")
+        at_least(self, 5, "min_num_matches")
+        one_of(self, "first_octave", choices=(-1, 0, 1))
+        in_range(self, 0.0, 90.0, "init_min_tri_angle", bounds="()")
+        in_range(self, 0.0, 1.0, "init_max_forward_motion", bounds="(]")
 
 
 def load_colmap_config(config: Any = None, **overrides) -> ColmapConfig:

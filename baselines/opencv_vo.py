@@ -54,13 +54,13 @@ import cv2
 import numpy as np
 
 from vo_core.errors import InputError
-from vo_core.presets import load_preset_config
+from vo_core.presets import at_least, in_range, load_preset_config, non_negative, positive, require
 from vo_core.frame import Frame
 from vo_core.frontend import FrontEnd, RelativePoseMeasurement, StepResult, TrackObservations
 from vo_core.pose import relative_pose
 
-from .two_view import (RANSAC_METHODS, depth_scale_ratio, derotated_parallax, estimate_relative_pose, median_flow_px,
-                       transfer_px, triangulate)
+from .two_view import (TwoViewConfig, depth_scale_ratio, derotated_parallax, estimate_relative_pose,
+                       measurement_sigmas, median_flow_px, transfer_px, triangulate)
 
 __all__ = [
     "MonoVOConfig", "OrbConfig", "KltConfig", "load_config", "MonoVOFrontEnd", "OrbFrontEnd",
@@ -73,14 +73,10 @@ __all__ = [
 # ------------------------------------------------------------------------------------------------
 
 @dataclass
-class MonoVOConfig:
-    """Parameters of the shared keyframe/geometry pipeline (pixels refer to the input images)."""
+class MonoVOConfig(TwoViewConfig):
+    """Parameters of the shared keyframe/geometry pipeline (pixels refer to the input images); the
+    essential matrix, triangulation and sigma floors are :class:`~baselines.two_view.TwoViewConfig`'s."""
 
-    # Essential matrix.
-    ransac_method: str = "usac_accurate"
-    ransac_threshold_px: float = 1.0
-    ransac_confidence: float = 0.999
-    ransac_max_iters: int = 1000
     min_inliers: int = 40
     # Tracking loss.
     min_features: int = 100
@@ -90,9 +86,7 @@ class MonoVOConfig:
     # Keyframes.
     keyframe_flow_px: float = 8.0
     keyframe_min_matches: int = 300
-    # Triangulation and relative scale.
-    max_reprojection_px: float = 2.0
-    min_triangulation_angle_deg: float = 0.2
+    # Relative scale.
     min_scale_points: int = 15
     #: A measured pose must move the keyframe's known points (pixel + depth) onto their matches in
     #: the frame within a median error of ``max_structure_error_px + structure_error_flow_fraction ×
@@ -101,27 +95,14 @@ class MonoVOConfig:
     structure_error_flow_fraction: float = 0.2
     # Measurements for the back end.
     skip_measurements: bool = True
-    sigma_px_floor: float = 0.5
-    sigma_rot_floor_rad: float = 0.002
-    sigma_trans_floor_rel: float = 0.05
 
     def __post_init__(self):
-        positive = ["ransac_threshold_px", "ransac_max_iters", "min_inliers", "min_features", "min_matches",
-                    "keyframe_flow_px", "max_reprojection_px", "min_scale_points", "max_structure_error_px", "sigma_px_floor",
-                    "sigma_rot_floor_rad", "sigma_trans_floor_rel"]
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise InputError(f"front-end option {name} must be > 0, got {getattr(self, name)!r}",
-                                 "fix the value in the --config YAML")
-        if self.ransac_method not in RANSAC_METHODS:
-            raise InputError(f"unknown ransac_method {self.ransac_method!r}",
-                             f"choose one of: {', '.join(RANSAC_METHODS)}")
-        if not 0.0 < self.ransac_confidence < 1.0:
-            raise InputError(f"ransac_confidence must be in (0, 1), got {self.ransac_confidence!r}",
-                             "use e.g. 0.999")
-        if self.min_inliers < 5 or self.min_matches < self.min_inliers:
-            raise InputError(f"need 5 <= min_inliers <= min_matches, got {self.min_inliers} and {self.min_matches}",
-                             "the 5-point solver needs at least 5 inliers; raise min_matches")
+        super().__post_init__()
+        positive(self, "min_inliers", "min_features", "min_matches", "keyframe_flow_px", "min_scale_points",
+                 "max_structure_error_px")
+        require(5 <= self.min_inliers <= self.min_matches,
+                f"need 5 <= min_inliers <= min_matches, got {self.min_inliers} and {self.min_matches}",
+                "the 5-point solver needs at least 5 inliers; raise min_matches")
 
 
 @dataclass
@@ -148,12 +129,10 @@ class OrbConfig(MonoVOConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.n_features < self.min_features or self.grid_cols < 1 or self.grid_rows < 1:
-            raise InputError(f"orb: n_features ({self.n_features}) must be >= min_features ({self.min_features}) "
-                             "and the grid at least 1×1", "fix the values in the --config YAML")
-        if not 0.0 < self.ratio_test <= 1.0 or self.oversample < 1.0:
-            raise InputError(f"orb: ratio_test must be in (0, 1] and oversample >= 1, got "
-                             f"{self.ratio_test!r} and {self.oversample!r}", "use e.g. 0.8 and 3")
+        at_least(self, self.min_features, "n_features")
+        at_least(self, 1, "grid_cols", "grid_rows")
+        in_range(self, 0.0, 1.0, "ratio_test", bounds="(]")
+        at_least(self, 1.0, "oversample")
 
 
 @dataclass
@@ -179,13 +158,12 @@ class KltConfig(MonoVOConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.max_corners < self.min_features or self.redetect_below > self.max_corners:
-            raise InputError(f"klt: need min_features <= redetect_below <= max_corners, got "
-                             f"{self.min_features}, {self.redetect_below}, {self.max_corners}",
-                             "fix the values in the --config YAML")
-        if self.lk_window_px < 5 or self.lk_levels < 0 or self.fb_threshold_px <= 0:
-            raise InputError("klt: lk_window_px must be >= 5, lk_levels >= 0 and fb_threshold_px > 0",
-                             "fix the values in the --config YAML")
+        require(self.min_features <= self.max_corners and self.redetect_below <= self.max_corners,
+                f"klt: need min_features and redetect_below <= max_corners, got "
+                f"{self.min_features}, {self.redetect_below} and {self.max_corners}")
+        at_least(self, 5, "lk_window_px")
+        non_negative(self, "lk_levels")
+        positive(self, "fb_threshold_px")
 
 
 def load_config(cls: type, config: Any = None, *, preset_for: str | None = None, **overrides):
@@ -571,7 +549,8 @@ class MonoVOFrontEnd(FrontEnd):
         est.cur_ids = tri_cur_ids
         est.cur_pts_struct = cur_pts[inl][tri.valid]
         est.cur_depth = tri.depth_j[tri.valid] * scale
-        est.sigmas = self._sigmas(two.n_inliers, est.reprojection_px, est.flow_px, scale, frame.camera.fx)
+        est.sigmas = measurement_sigmas(self.config, two.n_inliers, est.reprojection_px, scale, frame.camera.fx,
+                                        est.flow_px)
         return est
 
     def _scale(self, kf: _Keyframe, frame: Frame, ids: np.ndarray, depth_unit: np.ndarray,
@@ -593,21 +572,6 @@ class MonoVOFrontEnd(FrontEnd):
             return kf.speed * gap, "constant_speed", n
         # Gauge: no structure yet, the first pair fixes the unit (≈ 1 at the keyframe threshold).
         return max(flow_px / cfg.keyframe_flow_px, 1e-3), "gauge", n
-
-    def _sigmas(self, n_inliers: int, reproj_px: float, flow_px: float, scale: float, focal: float) -> np.ndarray:
-        """Heuristic standard deviations (rx, ry, rz [rad], tx, ty, tz [units]) of a measurement.
-
-        No peer derives pose-graph covariances from two-view RANSAC exactly; this follows the
-        first-order rule that angular error ≈ pixel noise / focal / √inliers (and, for the
-        translation direction, pixel noise / parallax / √inliers), with floors for the systematic
-        errors that dominate on real images (rotation ≈ 0.1°/frame, translation ≈ 5 % on KITTI).
-        """
-        cfg = self.config
-        px = max(reproj_px if np.isfinite(reproj_px) else cfg.sigma_px_floor, cfg.sigma_px_floor)
-        root_n = np.sqrt(max(n_inliers, 1))
-        s_rot = max(cfg.sigma_rot_floor_rad, px / focal / root_n)
-        s_trans = abs(scale) * max(cfg.sigma_trans_floor_rel, px / max(flow_px, 1e-3) / root_n)
-        return np.array([s_rot] * 3 + [max(s_trans, 1e-6)] * 3)
 
     def _set_keyframe(self, frame: Frame, feats: Features, T: np.ndarray, struct_ids, struct_pts, struct_depth,
                       speed: float | None) -> None:

@@ -51,6 +51,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from vo_core.errors import InputError
+from vo_core.presets import at_least, in_range, positive
 from vo_core.frame import Frame
 from vo_core.frontend import FrontEnd, ProgressFn, RelativePoseMeasurement, RunResult, StepResult, TrackObservations
 from vo_core.pose import invert, make_pose, pose_from_vector, pose_to_vector, relative_pose
@@ -58,7 +59,7 @@ from vo_core.pose import invert, make_pose, pose_from_vector, pose_to_vector, re
 from .local_ba import local_bundle_adjustment
 from .local_map import MapKeyframe, MapPoints, Observations, best_per_query, project, search_by_projection, search_epipolar
 from .opencv_vo import detect_orb_bucketed, load_config
-from .two_view import RANSAC_METHODS, derotated_parallax, estimate_relative_pose, triangulate
+from .two_view import TwoViewConfig, derotated_parallax, estimate_relative_pose, measurement_sigmas, triangulate
 
 __all__ = ["OrbMapConfig", "OrbMapFrontEnd", "LOSS_REASONS"]
 
@@ -78,8 +79,9 @@ LOSS_REASONS = {
 # ------------------------------------------------------------------------------------------------
 
 @dataclass
-class OrbMapConfig:
-    """Parameters of map-based ORB tracking (pixels refer to the input images)."""
+class OrbMapConfig(TwoViewConfig):
+    """Parameters of map-based ORB tracking (pixels refer to the input images); the essential matrix of
+    initialisation, triangulation and the sigma floors are :class:`~baselines.two_view.TwoViewConfig`'s."""
 
     # ORB detection (as :class:`baselines.opencv_vo.OrbConfig`).
     n_features: int = 2000
@@ -95,15 +97,10 @@ class OrbMapConfig:
     # Initialisation (essential matrix; also after max_lost_frames losses).
     init_ratio_test: float = 0.8
     init_max_hamming: int = 80
-    ransac_method: str = "usac_accurate"
-    ransac_threshold_px: float = 1.0
-    ransac_confidence: float = 0.999
-    ransac_max_iters: int = 1000
     init_min_inliers: int = 80
     init_min_parallax_px: float = 3.0
     init_min_points: int = 60
-    # Triangulation (initial map and new points).
-    max_reprojection_px: float = 2.0
+    # Triangulation (initial map and new points); RANSAC and the rest: TwoViewConfig.
     min_triangulation_angle_deg: float = 0.3
     # Tracking by guided search.
     search_radius_px: float = 15.0
@@ -144,36 +141,19 @@ class OrbMapConfig:
     reloc_ratio_test: float = 0.8
     reloc_min_inliers: int = 40
     max_lost_frames: int = 10
-    # Measurement sigmas for the pose-graph back end (heuristic floors, as the f2f front ends).
-    sigma_px_floor: float = 0.5
-    sigma_rot_floor_rad: float = 0.002
-    sigma_trans_floor_rel: float = 0.05
 
     def __post_init__(self):
-        positive = ["n_features", "oversample", "grid_cols", "grid_rows", "min_features", "ransac_threshold_px",
-                    "ransac_max_iters", "init_min_inliers", "init_min_points", "max_reprojection_px",
-                    "search_radius_px", "refine_radius_px", "max_hamming", "min_matches", "pnp_threshold_px",
-                    "pnp_iterations", "refine_rounds", "min_tracked", "kf_parallax_px", "kf_max_frames",
-                    "triangulation_keyframes", "epipolar_px", "new_point_max_hamming", "local_keyframes",
-                    "relocalise_keyframes", "reloc_min_inliers", "ba_keyframes", "ba_fixed_keyframes", "ba_iterations",
-                    "ba_huber_px", "max_lost_frames", "sigma_px_floor",
-                    "sigma_rot_floor_rad", "sigma_trans_floor_rel"]
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise InputError(f"orb option {name} must be > 0, got {getattr(self, name)!r}",
-                                 "fix the value in the --config YAML")
-        for name in ("init_ratio_test", "search_ratio", "new_point_ratio", "reloc_ratio_test", "kf_track_ratio",
-                     "ransac_confidence", "pnp_confidence"):
-            if not 0.0 < getattr(self, name) <= 1.0:
-                raise InputError(f"orb option {name} must be in (0, 1], got {getattr(self, name)!r}",
-                                 "fix the value in the --config YAML")
-        if self.ransac_method not in RANSAC_METHODS:
-            raise InputError(f"unknown ransac_method {self.ransac_method!r}",
-                             f"choose one of: {', '.join(RANSAC_METHODS)}")
-        if self.n_features < self.min_features or self.min_matches < 6 or self.min_tracked < 6:
-            raise InputError(f"orb: need n_features >= min_features and min_matches, min_tracked >= 6 (got "
-                             f"{self.n_features}, {self.min_features}, {self.min_matches}, {self.min_tracked})",
-                             "fix the values in the --config YAML")
+        super().__post_init__()
+        positive(self, "n_features", "oversample", "grid_cols", "grid_rows", "min_features", "init_min_inliers",
+                 "init_min_points", "search_radius_px", "refine_radius_px", "max_hamming", "min_matches",
+                 "pnp_threshold_px", "pnp_iterations", "refine_rounds", "min_tracked", "kf_parallax_px",
+                 "kf_max_frames", "triangulation_keyframes", "epipolar_px", "new_point_max_hamming",
+                 "local_keyframes", "relocalise_keyframes", "reloc_min_inliers", "ba_keyframes",
+                 "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames")
+        in_range(self, 0.0, 1.0, "init_ratio_test", "search_ratio", "new_point_ratio", "reloc_ratio_test",
+                 "kf_track_ratio", "pnp_confidence", bounds="(]")
+        at_least(self, self.min_features, "n_features")
+        at_least(self, 6, "min_matches", "min_tracked")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -718,16 +698,13 @@ class OrbMapFrontEnd(FrontEnd):
 
     def _measurement(self, kf: MapKeyframe, index: int, T: np.ndarray, trk: _Tracked,
                      K: np.ndarray) -> RelativePoseMeasurement:
-        """``T_kf_j`` with heuristic sigmas (angular error ≈ pixel noise / focal / √inliers, with floors)."""
+        """``T_kf_j`` with the two-view sigmas (:func:`~baselines.two_view.measurement_sigmas`; the translation
+        at its floor: a pose from the map has no one pair's parallax)."""
         cfg = self.config
         T_kf_j = relative_pose(kf.T_world_cam, T)
-        px = trk.reprojection_px if np.isfinite(trk.reprojection_px) else cfg.sigma_px_floor
-        px = max(px, cfg.sigma_px_floor)
-        root_n = np.sqrt(max(trk.n_inliers, 1))
-        s_rot = max(cfg.sigma_rot_floor_rad, px / K[0, 0] / root_n)
-        s_trans = max(np.linalg.norm(T_kf_j[:3, 3]) * cfg.sigma_trans_floor_rel, 1e-6)
-        return RelativePoseMeasurement(kf.index, index, T_kf_j, np.array([s_rot] * 3 + [s_trans] * 3),
-                                       scale_known=self.gt_scale)
+        sigmas = measurement_sigmas(cfg, trk.n_inliers, trk.reprojection_px, float(np.linalg.norm(T_kf_j[:3, 3])),
+                                    K[0, 0])
+        return RelativePoseMeasurement(kf.index, index, T_kf_j, sigmas, scale_known=self.gt_scale)
 
     def _lost(self, frame: Frame, pts, reason: str, detail: str, diag: dict, t0: float, desc=None,
               keep_reference: bool = False) -> StepResult:

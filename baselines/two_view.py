@@ -18,16 +18,60 @@ import cv2
 import numpy as np
 
 from vo_core.pose import invert, make_pose
+from vo_core.presets import in_range, one_of, positive
 
 #: RANSAC variants of ``cv2.findEssentialMat`` by name (config files name them).
 RANSAC_METHODS = {"ransac": cv2.RANSAC, "lmeds": cv2.LMEDS, "usac_default": cv2.USAC_DEFAULT,
                   "usac_accurate": cv2.USAC_ACCURATE, "usac_magsac": cv2.USAC_MAGSAC}
 
 __all__ = [
-    "RANSAC_METHODS",
+    "RANSAC_METHODS", "TwoViewConfig", "measurement_sigmas",
     "TwoViewPose", "Triangulation", "opencv_to_T_i_j", "median_flow_px", "estimate_relative_pose",
     "triangulate", "depth_scale_ratio", "transfer_px", "derotated_parallax", "GroundPlane", "fit_ground_plane",
 ]
+
+
+@dataclass
+class TwoViewConfig:
+    """The two-view parameters every essential-matrix front end shares (``orb``, ``klt``, ``orb-map``,
+    ``hybrid``): RANSAC, triangulation, and the floors of the measurement sigmas
+    (:func:`measurement_sigmas`). Pixels refer to the input images."""
+
+    ransac_method: str = "usac_accurate"
+    ransac_threshold_px: float = 1.0
+    ransac_confidence: float = 0.999
+    ransac_max_iters: int = 1000
+    max_reprojection_px: float = 2.0
+    min_triangulation_angle_deg: float = 0.2
+    sigma_px_floor: float = 0.5
+    sigma_rot_floor_rad: float = 0.002
+    sigma_trans_floor_rel: float = 0.05
+
+    def __post_init__(self):
+        one_of(self, "ransac_method", choices=RANSAC_METHODS)
+        positive(self, "ransac_threshold_px", "ransac_max_iters", "max_reprojection_px", "sigma_px_floor",
+                 "sigma_rot_floor_rad", "sigma_trans_floor_rel")
+        in_range(self, 0.0, 1.0, "ransac_confidence", bounds="()")
+
+
+def measurement_sigmas(cfg: TwoViewConfig, n_inliers: int, reproj_px: float, scale: float, focal: float,
+                       flow_px: float | None = None) -> np.ndarray:
+    """Heuristic standard deviations (rx, ry, rz [rad], tx, ty, tz [units]) of a two-view measurement.
+
+    No peer derives pose-graph covariances from two-view RANSAC exactly; this follows the
+    first-order rule that angular error ≈ pixel noise / focal / √inliers (and, for the
+    translation direction, pixel noise / parallax / √inliers), with floors for the systematic
+    errors that dominate on real images (rotation ≈ 0.1°/frame, translation ≈ 5 % on KITTI).
+    ``scale`` is the translation's length; ``flow_px`` None leaves the translation at its floor
+    (a pose from PnP on a map, whose parallax is not one pair's).
+    """
+    px = max(reproj_px if np.isfinite(reproj_px) else cfg.sigma_px_floor, cfg.sigma_px_floor)
+    root_n = np.sqrt(max(n_inliers, 1))
+    s_rot = max(cfg.sigma_rot_floor_rad, px / focal / root_n)
+    rel = cfg.sigma_trans_floor_rel if flow_px is None else \
+        max(cfg.sigma_trans_floor_rel, px / max(flow_px, 1e-3) / root_n)
+    s_trans = abs(scale) * rel
+    return np.array([s_rot] * 3 + [max(s_trans, 1e-6)] * 3)
 
 
 @dataclass

@@ -228,8 +228,8 @@ def test_yaml_preset_mirrors_the_dataclass_defaults():
     ({"kernel": "tukey"}, "unknown robust kernel 'tukey'"),
     ({"windw": 10}, "unknown option 'windw' for GtsamBackendConfig"),
     ({"window": "20"}, "wrong type"),
-    ({"window": 1}, "at least 2 frames"),
-    ({"kernel_param": 0.0}, "must be positive"),
+    ({"window": 1}, "window must be >= 2"),
+    ({"kernel_param": 0.0}, "kernel_param must be > 0"),
 ])
 def test_bad_options_raise_one_line_input_errors(options, match):
     with pytest.raises(InputError, match=match) as err:

@@ -13,8 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from vo_core.configs import config_path
-from vo_core.errors import InputError
-from vo_core.presets import load_preset_config
+from vo_core.presets import at_least, load_preset_config, non_negative, one_of, positive
 
 __all__ = ["GtsamBAConfig", "BA_KERNELS", "DEFAULT_BA_YAML", "load_ba_config"]
 
@@ -67,22 +66,13 @@ class GtsamBAConfig:
     scale_ratio_steps: int = 0
 
     def __post_init__(self):
-        if self.kernel not in BA_KERNELS:
-            raise InputError(f"unknown robust kernel {self.kernel!r}", f"choose one of: {', '.join(BA_KERNELS)}")
-        if self.fixed_keyframes < 1 or self.window_keyframes < self.fixed_keyframes + 1:
-            raise InputError(f"need window_keyframes > fixed_keyframes >= 1, got {self.window_keyframes} and "
-                             f"{self.fixed_keyframes}", "fix options in the --backend-config YAML")
-        ints = ("keyframe_every", "max_iterations", "max_landmarks")
-        if (any(getattr(self, n) < 1 for n in ints) or self.min_observations < 2
-                or min(self.frozen_keyframes, self.scale_ratio_steps) < 0):
-            raise InputError(f"{', '.join(ints)} must be >= 1, min_observations >= 2, frozen_keyframes and "
-                             "scale_ratio_steps >= 0",
-                             "fix options in the --backend-config YAML")
-        positive = ("min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px", "min_depth_baselines",
-                    "odometry_sigma_rot", "odometry_sigma_trans_rel")
-        bad = [n for n in positive if not getattr(self, n) > 0]
-        if bad:
-            raise InputError(f"back-end options {', '.join(bad)} must be positive", "fix the --backend-config YAML")
+        one_of(self, "kernel", choices=BA_KERNELS, what="robust kernel")
+        at_least(self, 1, "fixed_keyframes", "keyframe_every", "max_iterations", "max_landmarks")
+        at_least(self, self.fixed_keyframes + 1, "window_keyframes")
+        at_least(self, 2, "min_observations")
+        non_negative(self, "frozen_keyframes", "scale_ratio_steps")
+        positive(self, "min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px", "min_depth_baselines",
+                 "odometry_sigma_rot", "odometry_sigma_trans_rel")
 
 
 def load_ba_config(config: Any = None, **overrides) -> GtsamBAConfig:

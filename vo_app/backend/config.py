@@ -12,9 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from vo_core.errors import InputError
 from vo_core.configs import config_path
-from vo_core.presets import load_preset_config
+from vo_core.presets import at_least, load_preset_config, non_negative, one_of, positive
 
 __all__ = ["GtsamBackendConfig", "KERNELS", "DEFAULT_BACKEND_YAML", "load_backend_config"]
 
@@ -60,18 +59,11 @@ class GtsamBackendConfig:
     extra_iterations: int = 1
 
     def __post_init__(self):
-        if self.kernel not in KERNELS:
-            raise InputError(f"unknown robust kernel {self.kernel!r}", f"choose one of: {', '.join(KERNELS)}")
-        if self.window < 2:
-            raise InputError(f"back-end window must be at least 2 frames, got {self.window}",
-                             "set options.window in the --backend-config YAML")
-        if self.max_gap < 0 or self.extra_iterations < 0:
-            raise InputError("max_gap and extra_iterations must be >= 0", "fix the --backend-config YAML")
-        positive = ("kernel_param", "sigma_floor_rot", "sigma_floor_trans", "prior_sigma", "bridge_sigma_rot",
-                    "bridge_sigma_trans", "sim3_scale_sigma", "sim3_known_scale_sigma", "relinearize_threshold")
-        bad = [name for name in positive if not getattr(self, name) > 0]
-        if bad:
-            raise InputError(f"back-end options {', '.join(bad)} must be positive", "fix the --backend-config YAML")
+        one_of(self, "kernel", choices=KERNELS, what="robust kernel")
+        at_least(self, 2, "window", fix="set options.window in the --backend-config YAML")
+        non_negative(self, "max_gap", "extra_iterations")
+        positive(self, "kernel_param", "sigma_floor_rot", "sigma_floor_trans", "prior_sigma", "bridge_sigma_rot",
+                 "bridge_sigma_trans", "sim3_scale_sigma", "sim3_known_scale_sigma", "relinearize_threshold")
 
 
 def load_backend_config(config: Any = None, **overrides) -> GtsamBackendConfig:

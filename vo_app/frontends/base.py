@@ -21,7 +21,7 @@ from vo_core.errors import InputError
 from vo_core.frame import Frame
 from vo_core.frontend import FrontEnd, ProgressFn, RunResult, StepResult
 from vo_core.pose import invert
-from vo_core.presets import load_preset_config
+from vo_core.presets import at_least, in_range, load_preset_config, non_negative, one_of, positive
 from .depth_scale import anchored_scale, implied_depth_ratio
 from .network_runner import ENGINES, PRECISIONS, GeometryProvider, NetworkRunner
 
@@ -63,16 +63,9 @@ class NetworkFrontEndConfig:
 
     def __post_init__(self):
         check_network_options(self)
-        if not 0.0 <= self.scale_anchor <= 1.0:
-            raise InputError(f"scale_anchor must be in [0, 1], got {self.scale_anchor!r}",
-                             "fix the value in the --config YAML (0: pure chain, 1: trust every frame's depth)")
-        for name in ("scale_grid_step_px", "scale_min_points"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"front-end option {name} must be > 0, got {getattr(self, name)!r}",
-                                 "fix the value in the --config YAML")
-        if not self.scale_depth_margin >= 1.0:
-            raise InputError(f"scale_depth_margin must be >= 1, got {self.scale_depth_margin!r}",
-                             "fix the value in the --config YAML (e.g. 1.5)")
+        in_range(self, 0.0, 1.0, "scale_anchor", fix="0: pure chain, 1: trust every frame's depth")
+        positive(self, "scale_grid_step_px", "scale_min_points")
+        at_least(self, 1.0, "scale_depth_margin")
 
 
 def _thumbnail(frame: Frame) -> np.ndarray:
@@ -80,20 +73,13 @@ def _thumbnail(frame: Frame) -> np.ndarray:
     return cv2.resize(frame.gray, (64, 20), interpolation=cv2.INTER_AREA).astype(np.float32)
 
 
-def check_network_options(cfg, who: str = "") -> None:
-    """The options every network front end's config has: ``precision``, ``engine``, ``torch_threads`` and the
-    PoseNet standard deviations; ``who`` prefixes the messages (``"hybrid: "``)."""
-    if cfg.precision not in PRECISIONS:
-        raise InputError(f"{who}unknown precision {cfg.precision!r}", f"choose one of: {', '.join(PRECISIONS)}")
-    if cfg.engine not in ENGINES:
-        raise InputError(f"{who}unknown engine {cfg.engine!r}", f"choose one of: {', '.join(ENGINES)}")
-    if cfg.torch_threads < 0:
-        raise InputError(f"{who}torch_threads must be >= 0, got {cfg.torch_threads!r}",
-                         "use 0 (keep the process setting) or e.g. 1")
-    for name in ("posenet_sigma_rot_rad", "posenet_sigma_trans_rel"):
-        if not getattr(cfg, name) > 0:
-            raise InputError(f"{who}option {name} must be > 0, got {getattr(cfg, name)!r}",
-                             "fix the value in the --config YAML")
+def check_network_options(cfg: Any) -> None:
+    """The options every network front end's config has: ``precision``, ``engine``, ``torch_threads``
+    and the PoseNet standard deviations."""
+    one_of(cfg, "precision", choices=PRECISIONS)
+    one_of(cfg, "engine", choices=ENGINES)
+    non_negative(cfg, "torch_threads", fix="use 0 (keep the process setting) or e.g. 1")
+    positive(cfg, "posenet_sigma_rot_rad", "posenet_sigma_trans_rel")
 
 
 def posenet_sigmas(T_i_j: np.ndarray, sigma_rot_rad: float, sigma_trans_rel: float, factor: float = 1.0) -> np.ndarray:

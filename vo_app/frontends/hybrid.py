@@ -42,16 +42,16 @@ and PoseNet frames.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import cv2
 import numpy as np
 
 from baselines.opencv_vo import Features, KltConfig, KltFrontEnd, _Keyframe, _PairEstimate, load_config
-from baselines.two_view import depth_scale_ratio, fit_ground_plane
-from vo_core.errors import InputError
+from baselines.two_view import depth_scale_ratio, fit_ground_plane, measurement_sigmas
 from vo_core.frame import Frame
 from vo_core.pose import invert, make_pose
+from vo_core.presets import at_least, in_range, non_negative, one_of, positive, require
 from .base import check_network_options, open_provider, posenet_sigmas
 from .depth_scale import back_project, sample_nearest
 from .network_runner import GeometryProvider
@@ -102,7 +102,7 @@ class HybridConfig(KltConfig):
     #: The reference height: ``chain`` (the median road height of the first ``ground_calibration``
     #: road measurements, in trajectory units) or ``depth`` (DepthNet's road height at the keyframe,
     #: the same pixels every frame). Ignored when ``camera_height_m`` is given.
-    ground_reference: str = "chain"
+    ground_reference: Literal["chain", "depth"] = "chain"
     ground_calibration: int = 10
     #: Camera height above the road (m) when known: the trajectory is then in metres (0: unknown).
     camera_height_m: float = 0.0
@@ -123,35 +123,20 @@ class HybridConfig(KltConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        check_network_options(self, "hybrid: ")
-        positive = ["flow_fb_threshold_px", "keyframe_parallax_px", "min_depth_points", "pnp_threshold_px",
-                    "pnp_min_inliers", "pnp_iterations"]
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise InputError(f"hybrid: option {name} must be > 0, got {getattr(self, name)!r}",
-                                 "fix the value in the --config YAML")
-        if not self.anchor_gate > 0:
-            raise InputError(f"hybrid: anchor_gate must be > 0, got {self.anchor_gate!r}", "use e.g. 0.2")
-        if not 0.0 < self.keyframe_track_ratio < 1.0:
-            raise InputError(f"hybrid: keyframe_track_ratio must be in (0, 1), got {self.keyframe_track_ratio!r}",
-                             "fix the value in the --config YAML")
-        if not 0.0 <= self.depth_anchor <= 1.0 or not 0.0 <= self.depth_top_crop < 1.0:
-            raise InputError(f"hybrid: depth_anchor must be in [0, 1] and depth_top_crop in [0, 1), got "
-                             f"{self.depth_anchor!r} and {self.depth_top_crop!r}", "fix the values in the --config YAML")
-        if not 0.0 <= self.ground_anchor <= 1.0 or self.depth_anchor + self.ground_anchor > 1.0:
-            raise InputError(f"hybrid: ground_anchor must be in [0, 1] and depth_anchor + ground_anchor <= 1, got "
-                             f"{self.ground_anchor!r} and {self.depth_anchor!r}", "fix the values in the --config YAML")
-        if self.camera_height_m < 0 or not 0.0 < self.road_top < 1.0 or not 0.0 < self.road_half_width <= 0.5 \
-                or self.ground_min_points < 3:
-            raise InputError("hybrid: need camera_height_m >= 0, road_top in (0, 1), road_half_width in (0, 0.5] "
-                             "and ground_min_points >= 3", "fix the values in the --config YAML")
-        if self.ground_reference not in ("chain", "depth") or self.ground_calibration < 1:
-            raise InputError(f"hybrid: ground_reference must be chain or depth and ground_calibration >= 1, got "
-                             f"{self.ground_reference!r} and {self.ground_calibration!r}",
-                             "fix the values in the --config YAML")
-        if not self.depth_margin >= 1.0 or self.min_parallax_px < 0:
-            raise InputError(f"hybrid: depth_margin must be >= 1 and min_parallax_px >= 0, got "
-                             f"{self.depth_margin!r} and {self.min_parallax_px!r}", "fix the values in the --config YAML")
+        check_network_options(self)
+        positive(self, "flow_fb_threshold_px", "keyframe_parallax_px", "min_depth_points", "pnp_threshold_px",
+                 "pnp_min_inliers", "pnp_iterations", "anchor_gate")
+        in_range(self, 0.0, 1.0, "keyframe_track_ratio", "road_top", bounds="()")
+        in_range(self, 0.0, 1.0, "depth_anchor", "ground_anchor")
+        in_range(self, 0.0, 1.0, "depth_top_crop", bounds="[)")
+        in_range(self, 0.0, 0.5, "road_half_width", bounds="(]")
+        require(self.depth_anchor + self.ground_anchor <= 1.0,
+                f"hybrid: depth_anchor + ground_anchor must be <= 1, got {self.depth_anchor!r} + {self.ground_anchor!r}")
+        non_negative(self, "camera_height_m", "min_parallax_px")
+        at_least(self, 3, "ground_min_points")
+        at_least(self, 1, "ground_calibration")
+        at_least(self, 1.0, "depth_margin")
+        one_of(self, "ground_reference")
 
 
 @dataclass
@@ -459,7 +444,7 @@ class HybridFrontEnd(KltFrontEnd):
                              reprojection_px=reproj, scale=step, scale_source="pnp", n_scale_points=len(inl),
                              kf_ids=kf_ids, cur_pts=cur_pts, cur_ids=cur_ids[use][inl][front],
                              cur_pts_struct=x_j[inl][front], cur_depth=X_j[front, 2],
-                             sigmas=self._sigmas(len(inl), reproj, max(est.flow_px, 1.0), step, frame.camera.fx),
+                             sigmas=measurement_sigmas(cfg, len(inl), reproj, step, frame.camera.fx, max(est.flow_px, 1.0)),
                              parallax_px=est.parallax_px, pose_source="pnp")
 
     def _posenet(self, kf: _Keyframe, frame: Frame, est: _PairEstimate) -> _PairEstimate:

@@ -24,10 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vo_core.errors import InputError
 from vo_core.frame import Frame
 from vo_core.frontend import RelativePoseMeasurement, StepResult
 from vo_core.pose import invert
+from vo_core.presets import at_least, one_of
 from .base import FrameState, NetworkFrontEnd, NetworkFrontEndConfig
 
 __all__ = ["LearnedConfig", "LearnedFrontEnd"]
@@ -46,10 +46,8 @@ class LearnedConfig(NetworkFrontEndConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.depth_every < 1:
-            raise InputError(f"learned: depth_every must be >= 1, got {self.depth_every!r}", "use 1 (every frame)")
-        if self.mode not in MODES:
-            raise InputError(f"learned: unknown mode {self.mode!r}", f"choose one of: {', '.join(MODES)}")
+        at_least(self, 1, "depth_every", fix="use 1 (every frame)")
+        one_of(self, "mode", choices=MODES)
 
 
 class LearnedFrontEnd(NetworkFrontEnd):
