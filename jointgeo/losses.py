@@ -34,7 +34,8 @@ from .masks import dynamic_mask, occlusion_masks, validity_mask
 
 __all__ = ["photometric_error", "smoothness_loss", "depth_consistency_error",
            "depth_flow_consistency_error", "flow_direction_consistency_error", "epipolar_loss",
-           "masked_mean", "Predictions", "LossOutput", "TERM_NAMES", "total_loss", "flow_at_size"]
+           "masked_mean", "Predictions", "LossOutput", "TERM_NAMES", "DIRECTIONS", "computed_terms", "total_loss",
+           "flow_at_size"]
 
 #: The terms of the total loss in the order of the paper's weight vector
 #: ``λ = [λ_ph^d, λ_ph^f, λ_c^d, λ_c^f, λ_c^df, λ_s^d, λ_s^f, λ_g]``.
@@ -177,6 +178,20 @@ def masked_mean(values: torch.Tensor, mask: torch.Tensor, min_count: float = 1.0
 
 
 # --- the total loss -----------------------------------------------------------------------------
+#
+# Three steps, as monodepth2 splits generate_images_pred → compute_reprojection_loss → compute_losses:
+#
+# 1. :func:`_warp_scale`: per scale and direction, once, everything the terms share — the
+#    depth-pose reprojection, the rigid flow, the network flow at that size, both reconstructions
+#    and their photometric errors, the validity masks;
+# 2. :func:`_scale_masks`: the occlusion and dynamic masks from those, and the three products the
+#    equation multiplies the terms by;
+# 3. :func:`_scale_terms` (+ :func:`_epipolar_term` at the finest scale): each term's value;
+#    :func:`total_loss` sums ``λ · term`` over the named terms in one loop.
+
+#: The two directions of a triplet: ``bwd`` is ``t → t−1``, ``fwd`` is ``t → t+1``.
+DIRECTIONS = ("bwd", "fwd")
+
 
 @dataclass
 class Predictions:
@@ -233,6 +248,243 @@ def _disparity_normalised(depth: torch.Tensor) -> torch.Tensor:
     return disp / disp.mean((2, 3), keepdim=True).clamp_min(1e-7)
 
 
+@dataclass
+class _DirectionWarp:
+    """One direction (``t → t−1`` or ``t → t+1``) at one ``h×w`` scale; every map of frame ``t``'s pixels.
+
+    Attributes:
+        pose: ``B×4×4`` PoseNet's ``T_t_{t±1}``.
+        source_depth: ``B×1×h×w`` DepthNet's depth of the other frame at this scale.
+        pixels_dp: ``B×2×h×w`` depth-pose correspondences ``p^dp`` in the other frame.
+        depth_dp: ``B×1×h×w`` depth of the back-projected points in the other camera.
+        rigid: ``B×2×h×w`` rigid flow ``p^dp − p``.
+        flow: ``B×2×h×w`` network flow at this size (:func:`flow_at_size`).
+        error_dp, error_flow: ``B×1×h×w`` photometric errors of the depth-pose and the flow
+            reconstruction of ``I_t``.
+        valid_dp, valid_flow: ``B×1×h×w`` ``M_v`` of the two correspondences.
+    """
+
+    pose: torch.Tensor
+    source_depth: torch.Tensor
+    pixels_dp: torch.Tensor
+    depth_dp: torch.Tensor
+    rigid: torch.Tensor
+    flow: torch.Tensor
+    error_dp: torch.Tensor
+    error_flow: torch.Tensor
+    valid_dp: torch.Tensor
+    valid_flow: torch.Tensor
+
+
+@dataclass
+class _ScaleWarp:
+    """Scale ``index`` of the loss: DepthNet's ``index``-th resolution ``h×w``.
+
+    Attributes:
+        index: the scale ``s`` (0 = finest).
+        K: ``B×3×3`` intrinsics of ``h×w``.
+        target: ``B×3×h×w`` ``I_t`` area-resized.
+        depth: ``B×1×h×w`` DepthNet's depth of ``I_t``.
+        dirs: the two :class:`_DirectionWarp`, by :data:`DIRECTIONS`.
+    """
+
+    index: int
+    K: torch.Tensor
+    target: torch.Tensor
+    depth: torch.Tensor
+    dirs: dict[str, _DirectionWarp]
+
+
+@dataclass
+class _ScaleMasks:
+    """The masks of one scale, per direction (each ``B×1×h×w``, 1 = use; no gradient).
+
+    Attributes:
+        occlusion_dp, occlusion_flow: ``M_o`` for the depth-pose terms and from the flow's errors.
+        static: ``M_d`` (all ones when the dynamic mask is off).
+        depth: ``M_v M_o M_d`` of ``L_ph^d`` and ``L_c^d``.
+        flow: ``M_v M_o`` of ``L_ph^f`` (``M_v`` alone when ``config.occlusion_mask_flow`` is off).
+        cross: ``M_v^dp M_v^f M_o^f M_d`` of ``L_c^df`` and ``L_g``.
+    """
+
+    occlusion_dp: dict[str, torch.Tensor]
+    occlusion_flow: dict[str, torch.Tensor]
+    static: dict[str, torch.Tensor]
+    depth: dict[str, torch.Tensor]
+    flow: dict[str, torch.Tensor]
+    cross: dict[str, torch.Tensor]
+
+
+def _warp_direction(target: torch.Tensor, source: torch.Tensor, depth: torch.Tensor,
+                    source_depth: torch.Tensor, K: torch.Tensor, pose: torch.Tensor,
+                    flow: torch.Tensor, grid: torch.Tensor, config: LossConfig) -> _DirectionWarp:
+    """Both reconstructions of ``target`` (``B×3×h×w``) from ``source`` (``B×3×h×w``): by ``depth``
+    (``B×1×h×w``) and ``pose`` (``B×4×4``) through ``K`` (``B×3×3``), and by ``flow`` (``B×2×h×w``);
+    ``grid`` is the ``1×2×h×w`` :func:`pixel_grid`."""
+    h, w = target.shape[-2:]
+    pixels_dp, depth_dp = reproject(depth, K, pose)
+    rigid = pixels_dp - grid
+    warped_dp, _ = sample_at(source, pixels_dp)
+    error_dp = photometric_error(warped_dp, target, config.beta1, config.beta2)
+    warped_flow, _ = warp_with_flow(source, flow)
+    error_flow = photometric_error(warped_flow, target, config.beta1, config.beta2)
+    return _DirectionWarp(pose=pose, source_depth=source_depth, pixels_dp=pixels_dp, depth_dp=depth_dp,
+                          rigid=rigid, flow=flow, error_dp=error_dp, error_flow=error_flow,
+                          valid_dp=validity_mask(pixels_dp, h, w, depth_dp),
+                          valid_flow=validity_mask(grid + flow, h, w))
+
+
+def _warp_scale(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], K: torch.Tensor,
+                pred: Predictions, s: int, config: LossConfig) -> _ScaleWarp:
+    """Step 1 at scale ``s``: images (``B×3×H×W``) area-resized to DepthNet's ``s``-th size, ``K``
+    (``B×3×3`` of ``H×W``) rescaled, and :func:`_warp_direction` for both directions."""
+    prev, cur, nxt = images
+    H, W = cur.shape[-2:]
+    depth = pred.depth_cur[s]
+    h, w = depth.shape[-2:]
+    K_s = scale_intrinsics(K, w / W, h / H)
+    target = resize_image(cur, (h, w), mode="area")
+    sources = {"bwd": resize_image(prev, (h, w), mode="area"), "fwd": resize_image(nxt, (h, w), mode="area")}
+    flows = {"bwd": flow_at_size(pred.flow_bwd, (h, w)), "fwd": flow_at_size(pred.flow_fwd, (h, w))}
+    source_depths = {"bwd": pred.depth_prev[s], "fwd": pred.depth_next[s]}
+    poses = {"bwd": pred.pose_bwd, "fwd": pred.pose_fwd}
+    grid = pixel_grid(h, w, dtype=cur.dtype, device=cur.device)
+    dirs = {d: _warp_direction(target, sources[d], depth, source_depths[d], K_s, poses[d], flows[d], grid, config)
+            for d in DIRECTIONS}
+    return _ScaleWarp(index=s, K=K_s, target=target, depth=depth, dirs=dirs)
+
+
+def _occlusion_by_direction(error_bwd: torch.Tensor, error_fwd: torch.Tensor,
+                            config: LossConfig) -> dict[str, torch.Tensor]:
+    """:func:`jointgeo.masks.occlusion_masks` of two ``B×1×h×w`` errors (detached), by direction."""
+    masks = occlusion_masks(error_bwd.detach(), error_fwd.detach(), config.occlusion_delta,
+                            config.occlusion_temperature)
+    return dict(zip(DIRECTIONS, masks))
+
+
+def _scale_masks(scale: _ScaleWarp, config: LossConfig, use_dynamic_mask: bool) -> _ScaleMasks:
+    """Step 2: ``M_o`` from the detached errors of both directions, ``M_d`` of rigid vs. network
+    flow, and the products each term is masked by (see :func:`total_loss`)."""
+    b, f = scale.dirs["bwd"], scale.dirs["fwd"]
+    occ_flow = _occlusion_by_direction(b.error_flow, f.error_flow, config)
+    occ_dp = (occ_flow if config.depth_occlusion_from == "flow"
+              else _occlusion_by_direction(b.error_dp, f.error_dp, config))
+    static = {}
+    for d, w in scale.dirs.items():
+        static[d] = (dynamic_mask(w.rigid.detach(), w.flow.detach(), config.dynamic_alpha1, config.dynamic_alpha2)
+                     if use_dynamic_mask else torch.ones_like(w.valid_dp))
+    dirs = scale.dirs
+    return _ScaleMasks(
+        occlusion_dp=occ_dp, occlusion_flow=occ_flow, static=static,
+        depth={d: w.valid_dp * occ_dp[d] * static[d] for d, w in dirs.items()},
+        flow={d: w.valid_flow * (occ_flow[d] if config.occlusion_mask_flow else 1.0) for d, w in dirs.items()},
+        cross={d: w.valid_dp * w.valid_flow * occ_flow[d] * static[d] for d, w in dirs.items()})
+
+
+def _masked_mean_both(maps: dict[str, torch.Tensor], masks: dict[str, torch.Tensor]) -> torch.Tensor:
+    """:func:`masked_mean` over both directions at once (``B×1×h×w`` maps and masks by direction):
+    the mean over all pixels either direction keeps, a scalar."""
+    return masked_mean(torch.cat([maps[d] for d in DIRECTIONS], 1), torch.cat([masks[d] for d in DIRECTIONS], 1))
+
+
+def _scale_terms(scale: _ScaleWarp, masks: _ScaleMasks, config: LossConfig,
+                 computed: dict[str, bool]) -> dict[str, torch.Tensor]:
+    """Step 3 at one scale: the scalar value of each computed term except ``epipolar``, in
+    :data:`TERM_NAMES` order (smoothness already weighted by ``1/2^s``)."""
+    dirs, s = scale.dirs, scale.index
+    terms: dict[str, torch.Tensor] = {}
+    if computed["photometric_depth"]:
+        terms["photometric_depth"] = _masked_mean_both({d: w.error_dp for d, w in dirs.items()}, masks.depth)
+    if computed["photometric_flow"]:
+        terms["photometric_flow"] = _masked_mean_both({d: w.error_flow for d, w in dirs.items()}, masks.flow)
+    if computed["depth_consistency"]:
+        errors = {d: depth_consistency_error(sample_at(w.source_depth, w.pixels_dp)[0], w.depth_dp.clamp_min(1e-3))
+                  for d, w in dirs.items()}
+        terms["depth_consistency"] = _masked_mean_both(errors, masks.depth)
+    if computed["flow_consistency"]:
+        error = flow_direction_consistency_error(dirs["fwd"].flow, dirs["bwd"].flow, config.flow_consistency_form)
+        terms["flow_consistency"] = masked_mean(error, masks.static["bwd"] * masks.static["fwd"])
+    if computed["depth_flow_consistency"]:
+        errors = {d: depth_flow_consistency_error(w.flow, w.rigid, config.depth_flow_consistency_form,
+                                                  config.depth_flow_consistency_detach) for d, w in dirs.items()}
+        terms["depth_flow_consistency"] = _masked_mean_both(errors, masks.cross)
+    if computed["smooth_depth"]:
+        terms["smooth_depth"] = smoothness_loss(_disparity_normalised(scale.depth), scale.target,
+                                                config.smooth_alpha) / 2 ** s
+    if computed["smooth_flow"]:
+        terms["smooth_flow"] = 0.5 * (smoothness_loss(dirs["fwd"].flow, scale.target, config.smooth_alpha)
+                                      + smoothness_loss(dirs["bwd"].flow, scale.target, config.smooth_alpha)) / 2 ** s
+    return terms
+
+
+def _epipolar_term(scale: _ScaleWarp, masks: _ScaleMasks, config: LossConfig,
+                   generator: torch.Generator | None) -> tuple[torch.Tensor, dict[str, float]]:
+    """``L_g`` at ``scale`` (the finest): the mean over the samples and directions where RANSAC
+    found a model (none found: a zero), and the stats ``epipolar_found``, ``epipolar_fallback``."""
+    losses, n_found, n_fallback = [], 0, 0
+    batch = scale.target.shape[0]
+    for d, w in scale.dirs.items():
+        # F_est's points: static (M_d), non-occluded, valid. Where the pose is badly wrong, M_d
+        # flags nearly everything as moving — exactly when L_g is needed; a sample with fewer than
+        # epipolar_min_points static pixels then uses all valid, non-occluded ones (RANSAC rejects
+        # the moving objects as outliers), counted in the stats.
+        sel = masks.cross[d]
+        few = sel.flatten(1).sum(1) < config.epipolar_min_points
+        if bool(few.any()):
+            sel = torch.where(few[:, None, None, None], w.valid_flow * masks.occlusion_flow[d], sel)
+            n_fallback += int(few.sum())
+        loss_d, found = epipolar_loss(w.flow, sel, w.pose, scale.K, max_points=config.epipolar_max_points,
+                                      threshold_px=config.epipolar_threshold_px,
+                                      confidence=config.epipolar_confidence,
+                                      max_iters=config.epipolar_max_iters, generator=generator)
+        losses.append(loss_d)
+        n_found += int(found.sum())
+    stats = {"epipolar_found": n_found / (2.0 * batch), "epipolar_fallback": n_fallback / (2.0 * batch)}
+    return torch.cat(losses).sum() / max(n_found, 1), stats
+
+
+def _finest_diagnostics(scale: _ScaleWarp, masks: _ScaleMasks, pred: Predictions
+                        ) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
+    """The finest scale's masks (:attr:`LossOutput.masks`) and the fraction of pixels they keep,
+    with what a collapse to zero motion drives to zero (px of the finest scale, m of PoseNet's scale)."""
+    out: dict[str, torch.Tensor] = {}
+    for d, w in scale.dirs.items():
+        out.update({f"valid_dp_{d}": w.valid_dp, f"valid_flow_{d}": w.valid_flow,
+                    f"occlusion_dp_{d}": masks.occlusion_dp[d], f"occlusion_flow_{d}": masks.occlusion_flow[d],
+                    f"static_{d}": masks.static[d]})
+    b, f = scale.dirs["bwd"], scale.dirs["fwd"]
+    stats = {"keep_depth": float(torch.cat(list(masks.depth.values())).mean()),
+             "keep_flow": float(torch.cat(list(masks.flow.values())).mean()),
+             "static": float(torch.cat(list(masks.static.values())).mean()),
+             "flow_px": float(torch.cat([b.flow, f.flow], 1).detach().norm(dim=1).mean()) / 2 ** 0.5,
+             "rigid_px": float(torch.cat([b.rigid, f.rigid], 1).detach().norm(dim=1).mean()) / 2 ** 0.5,
+             "pose_t": float(torch.cat([pred.pose_bwd[:, :3, 3], pred.pose_fwd[:, :3, 3]]).detach().norm(dim=1).mean())}
+    return out, stats
+
+
+def _check_inputs(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], pred: Predictions,
+                  num_scales: int) -> None:
+    """ValueError for a caller's mistake: not three ``B×3×H×W`` images of one shape, or fewer depth
+    maps than loss scales."""
+    if len(images) != 3:
+        raise ValueError(f"total_loss takes the triplet (I_t-1, I_t, I_t+1), got {len(images)} images")
+    shapes = {tuple(im.shape) for im in images}
+    cur = images[1]
+    if len(shapes) != 1 or cur.dim() != 4 or cur.shape[1] != 3:
+        raise ValueError(f"images must be three B×3×H×W tensors of one shape, got {sorted(shapes)}")
+    for name in ("depth_prev", "depth_cur", "depth_next"):
+        if len(getattr(pred, name)) < num_scales:
+            raise ValueError(f"pred.{name} has {len(getattr(pred, name))} maps, the loss uses {num_scales} scales")
+
+
+def computed_terms(config: LossConfig, weights: LossWeights) -> dict[str, bool]:
+    """Which terms :func:`total_loss` computes: ``λ > 0`` and not switched off in ``config``."""
+    computed = {name: getattr(weights, name) > 0 for name in TERM_NAMES}
+    computed["flow_consistency"] &= config.flow_direction_consistency
+    computed["epipolar"] &= config.epipolar
+    return computed
+
+
 def total_loss(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], K: torch.Tensor,
                pred: Predictions, config: LossConfig, weights: LossWeights,
                use_dynamic_mask: bool = True, generator: torch.Generator | None = None) -> LossOutput:
@@ -266,132 +518,39 @@ def total_loss(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], K: torch
       product of both directions' ``M_d`` (it compares the two flows of one pixel).
 
     Scales: scale ``s`` works at DepthNet's ``s``-th resolution ``≈ H/2^s × W/2^s``: images are
-    area-resized, ``K`` rescaled, the flow taken from :func:`flow_at_size`. The per-scale totals are
+    area-resized, ``K`` rescaled, the flow taken from :func:`flow_at_size`. The per-scale terms are
     averaged, the smoothness terms of scale ``s`` weighted by ``1/2^s`` (monodepth2: coarse maps are
     smoother per pixel already). ``L_g`` is computed once, at the finest scale: a fundamental matrix
     is a global quantity and the RANSAC is the costliest step.
-    """
-    prev, cur, nxt = images
-    B, _, H, W = cur.shape
-    sw = weights
-    computed = {name: getattr(sw, name) > 0 for name in TERM_NAMES}
-    computed["flow_consistency"] &= config.flow_direction_consistency
-    computed["epipolar"] &= config.epipolar
-    use_md = use_dynamic_mask and config.dynamic_mask
 
-    sums = {name: cur.new_zeros(()) for name in TERM_NAMES if computed[name] and name != "epipolar"}
-    scaled_total = cur.new_zeros(())
+    A term whose ``λ`` is 0 or whose switch is off (:func:`computed_terms`) is not computed: it is
+    absent from :attr:`LossOutput.terms` (the training log writes it as None), never a zero.
+    """
+    _check_inputs(images, pred, config.num_scales)
+    computed = computed_terms(config, weights)
+    use_md = use_dynamic_mask and config.dynamic_mask
+    n_scales = config.num_scales
+    sums: dict[str, torch.Tensor] = {}
     epipolar = None
     masks_out: dict[str, torch.Tensor] = {}
     stats: dict[str, float] = {}
-    n_scales = config.num_scales
     for s in range(n_scales):
-        depth_t = pred.depth_cur[s]
-        h, w = depth_t.shape[-2:]
-        K_s = scale_intrinsics(K, w / W, h / H)
-        tgt = resize_image(cur, (h, w), mode="area")
-        srcs = {"bwd": resize_image(prev, (h, w), mode="area"), "fwd": resize_image(nxt, (h, w), mode="area")}
-        src_depth = {"bwd": pred.depth_prev[s], "fwd": pred.depth_next[s]}
-        poses = {"bwd": pred.pose_bwd, "fwd": pred.pose_fwd}
-        flows = {"bwd": flow_at_size(pred.flow_bwd, (h, w)), "fwd": flow_at_size(pred.flow_fwd, (h, w))}
-        grid = pixel_grid(h, w, dtype=cur.dtype, device=cur.device)
-
-        err_dp, err_f, valid_dp, valid_f, z_dp, pix_dp, rigid = {}, {}, {}, {}, {}, {}, {}
-        for d in ("bwd", "fwd"):
-            pix_dp[d], z_dp[d] = reproject(depth_t, K_s, poses[d])
-            rigid[d] = pix_dp[d] - grid
-            warped_dp, _ = sample_at(srcs[d], pix_dp[d])
-            valid_dp[d] = validity_mask(pix_dp[d], h, w, z_dp[d])
-            err_dp[d] = photometric_error(warped_dp, tgt, config.beta1, config.beta2)
-            warped_f, _ = warp_with_flow(srcs[d], flows[d])
-            valid_f[d] = validity_mask(grid + flows[d], h, w)
-            err_f[d] = photometric_error(warped_f, tgt, config.beta1, config.beta2)
-        occ_f = dict(zip(("bwd", "fwd"), occlusion_masks(err_f["bwd"].detach(), err_f["fwd"].detach(),
-                                                         config.occlusion_delta, config.occlusion_temperature)))
-        if config.depth_occlusion_from == "flow":
-            occ_dp = occ_f
-        else:
-            occ_dp = dict(zip(("bwd", "fwd"), occlusion_masks(err_dp["bwd"].detach(), err_dp["fwd"].detach(),
-                                                              config.occlusion_delta, config.occlusion_temperature)))
-        static = {d: (dynamic_mask(rigid[d].detach(), flows[d].detach(), config.dynamic_alpha1,
-                                   config.dynamic_alpha2) if use_md else torch.ones_like(valid_dp[d]))
-                  for d in ("bwd", "fwd")}
-        m_depth = {d: valid_dp[d] * occ_dp[d] * static[d] for d in ("bwd", "fwd")}
-        m_flow = {d: valid_f[d] * (occ_f[d] if config.occlusion_mask_flow else 1.0) for d in ("bwd", "fwd")}
-        m_cross = {d: valid_dp[d] * valid_f[d] * occ_f[d] * static[d] for d in ("bwd", "fwd")}
-
-        def both(maps, masks):
-            return masked_mean(torch.cat([maps["bwd"], maps["fwd"]], 1),
-                               torch.cat([masks["bwd"], masks["fwd"]], 1))
-
-        terms_s: dict[str, torch.Tensor] = {}
-        if computed["photometric_depth"]:
-            terms_s["photometric_depth"] = both(err_dp, m_depth)
-        if computed["photometric_flow"]:
-            terms_s["photometric_flow"] = both(err_f, m_flow)
-        if computed["depth_consistency"]:
-            dc = {}
-            for d in ("bwd", "fwd"):
-                sampled, _ = sample_at(src_depth[d], pix_dp[d])
-                dc[d] = depth_consistency_error(sampled, z_dp[d].clamp_min(1e-3))
-            terms_s["depth_consistency"] = both(dc, m_depth)
-        if computed["flow_consistency"]:
-            fc = flow_direction_consistency_error(flows["fwd"], flows["bwd"], config.flow_consistency_form)
-            terms_s["flow_consistency"] = masked_mean(fc, static["bwd"] * static["fwd"])
-        if computed["depth_flow_consistency"]:
-            dfc = {d: depth_flow_consistency_error(flows[d], rigid[d], config.depth_flow_consistency_form,
-                                                   config.depth_flow_consistency_detach) for d in ("bwd", "fwd")}
-            terms_s["depth_flow_consistency"] = both(dfc, m_cross)
-        if computed["smooth_depth"]:
-            terms_s["smooth_depth"] = smoothness_loss(_disparity_normalised(depth_t), tgt,
-                                                      config.smooth_alpha) / 2 ** s
-        if computed["smooth_flow"]:
-            terms_s["smooth_flow"] = 0.5 * (smoothness_loss(flows["fwd"], tgt, config.smooth_alpha)
-                                            + smoothness_loss(flows["bwd"], tgt, config.smooth_alpha)) / 2 ** s
-        if computed["epipolar"] and s == 0:
-            losses, n_found, n_fallback = [], 0, 0
-            for d in ("bwd", "fwd"):
-                # F_est's points: static (M_d), non-occluded, valid. Where the pose is badly wrong,
-                # M_d flags nearly everything as moving — exactly when L_g is needed; a sample with
-                # fewer than epipolar_min_points static pixels then uses all valid, non-occluded
-                # ones (RANSAC rejects the moving objects as outliers), counted in the stats.
-                sel = m_cross[d]
-                few = sel.flatten(1).sum(1) < config.epipolar_min_points
-                if bool(few.any()):
-                    sel = torch.where(few[:, None, None, None], valid_f[d] * occ_f[d], sel)
-                    n_fallback += int(few.sum())
-                loss_d, found = epipolar_loss(flows[d], sel, poses[d], K_s,
-                                              max_points=config.epipolar_max_points,
-                                              threshold_px=config.epipolar_threshold_px,
-                                              confidence=config.epipolar_confidence,
-                                              max_iters=config.epipolar_max_iters, generator=generator)
-                losses.append(loss_d)
-                n_found += int(found.sum())
-            # Mean over the samples where RANSAC found a model (none found: a zero, and stats say so).
-            epipolar = torch.cat(losses).sum() / max(n_found, 1)
-            stats["epipolar_found"] = n_found / (2.0 * B)
-            stats["epipolar_fallback"] = n_fallback / (2.0 * B)
-
-        for name, value in terms_s.items():
-            sums[name] = sums[name] + value
-            scaled_total = scaled_total + getattr(sw, name) * value
-
+        scale = _warp_scale(images, K, pred, s, config)
+        masks = _scale_masks(scale, config, use_md)
+        for name, value in _scale_terms(scale, masks, config, computed).items():
+            sums[name] = sums[name] + value if name in sums else value
         if s == 0:
-            for d in ("bwd", "fwd"):
-                masks_out.update({f"valid_dp_{d}": valid_dp[d], f"valid_flow_{d}": valid_f[d],
-                                  f"occlusion_dp_{d}": occ_dp[d], f"occlusion_flow_{d}": occ_f[d],
-                                  f"static_{d}": static[d]})
-            stats.update({f"keep_{k}": float(v.mean()) for k, v in
-                          (("depth", torch.cat(list(m_depth.values()))), ("flow", torch.cat(list(m_flow.values())))) })
-            stats["static"] = float(torch.cat(list(static.values())).mean())
-            # What a collapse to zero motion drives to zero (px of the finest scale, m of PoseNet's scale):
-            stats["flow_px"] = float(torch.cat([flows["bwd"], flows["fwd"]], 1).detach().norm(dim=1).mean()) / 2 ** 0.5
-            stats["rigid_px"] = float(torch.cat([rigid["bwd"], rigid["fwd"]], 1).detach().norm(dim=1).mean()) / 2 ** 0.5
-            stats["pose_t"] = float(torch.cat([pred.pose_bwd[:, :3, 3], pred.pose_fwd[:, :3, 3]]).detach().norm(dim=1).mean())
+            if computed["epipolar"]:
+                epipolar, epipolar_stats = _epipolar_term(scale, masks, config, generator)
+                stats.update(epipolar_stats)
+            masks_out, finest_stats = _finest_diagnostics(scale, masks, pred)
+            stats.update(finest_stats)
 
     terms = {name: value / n_scales for name, value in sums.items()}
-    total = scaled_total / n_scales
     if epipolar is not None:
         terms["epipolar"] = epipolar
-        total = total + sw.epipolar * epipolar
+    total = images[1].new_zeros(())
+    for name in TERM_NAMES:
+        if name in terms:
+            total = total + getattr(weights, name) * terms[name]
     return LossOutput(total=total, terms=terms, masks=masks_out, stats=stats)

@@ -1,6 +1,7 @@
 """jointgeo.losses: every term at (or near) its minimum at the synthetic world's ground truth and
 growing under perturbation; the epipolar term; which network each term's gradient reaches."""
 
+import dataclasses
 import math
 
 import pytest
@@ -340,3 +341,143 @@ def test_depth_terms_take_their_occlusion_mask_from_the_flow_errors(truth):
     assert flow_wrong - flow_right > 3 * (own_wrong - own_right)
     with pytest.raises(Exception, match="depth_occlusion_from"):
         LossConfig(depth_occlusion_from="pose")
+
+
+# --- the total loss's structure: which input each term reads, λ, masks -------------------------
+
+@pytest.fixture(scope="module")
+def small_truth():
+    return render_truth(index=8, width=128, height=64, num_frames=12)
+
+
+def _perturbed(t, part):
+    """GT predictions with one part wrong: the current depth, the poses or the flows."""
+    g = torch.Generator().manual_seed(9)
+    pred = truth_predictions(t)
+    if part == "depth":
+        pred.depth_cur = [d * (1 + 0.2 * torch.rand(d.shape, generator=g)) for d in pred.depth_cur]
+    elif part == "pose":
+        pred.pose_bwd, pred.pose_fwd = rotated(pred.pose_bwd, 1.0), rotated(pred.pose_fwd, -1.0)
+    elif part == "flow":
+        pred.flow_bwd = [f + torch.randn(f.shape, generator=g) for f in pred.flow_bwd]
+        pred.flow_fwd = [f + torch.randn(f.shape, generator=g) for f in pred.flow_fwd]
+    return pred
+
+
+READS = {  # term → the predictions it depends on (M_o from each framework's own errors, no M_d)
+    "photometric_depth": {"depth", "pose"},
+    "photometric_flow": {"flow"},
+    "depth_consistency": {"depth", "pose"},
+    "flow_consistency": {"flow"},
+    "depth_flow_consistency": {"depth", "pose", "flow"},
+    "smooth_depth": {"depth"},
+    "smooth_flow": {"flow"},
+    "epipolar": {"pose", "flow"},
+}
+
+
+@pytest.mark.parametrize("part", ["depth", "pose", "flow"])
+def test_each_term_reacts_to_the_predictions_it_reads_and_to_no_other(small_truth, part):
+    cfg = LossConfig(depth_occlusion_from="depth", depth_flow_consistency_detach="none")
+
+    def run(pred):
+        return total_loss(small_truth.images, small_truth.K, pred, cfg, ALL_ON, use_dynamic_mask=False,
+                          generator=torch.Generator().manual_seed(0)).terms
+    gt, wrong = run(truth_predictions(small_truth)), run(_perturbed(small_truth, part))
+    assert set(gt) == set(wrong) == set(TERM_NAMES)
+    for name in TERM_NAMES:
+        changed = abs(float(wrong[name]) - float(gt[name])) > 1e-6 * max(abs(float(gt[name])), 1e-6)
+        assert changed == (part in READS[name]), (name, float(gt[name]), float(wrong[name]))
+        if changed and name != "epipolar":  # the wrong prediction costs more
+            assert float(wrong[name]) > float(gt[name]), name
+
+
+def test_total_is_the_weighted_sum_and_a_zero_weight_term_is_absent_not_zero(small_truth):
+    pred = truth_predictions(small_truth)
+    g = lambda: torch.Generator().manual_seed(0)  # noqa: E731
+    full = total_loss(small_truth.images, small_truth.K, pred, LossConfig(), ALL_ON, generator=g())
+    assert float(full.total) == pytest.approx(sum(getattr(ALL_ON, k) * float(v) for k, v in full.terms.items()),
+                                              rel=1e-6)
+    for name in TERM_NAMES:
+        without = dataclasses.replace(ALL_ON, **{name: 0.0})
+        out = total_loss(small_truth.images, small_truth.K, pred, LossConfig(), without, generator=g())
+        assert name not in out.terms and set(out.terms) == set(TERM_NAMES) - {name}
+        for other, value in out.terms.items():  # the others are not affected by one λ
+            assert float(value) == pytest.approx(float(full.terms[other]), rel=1e-6, abs=1e-9), (name, other)
+        assert float(out.total) == pytest.approx(float(full.total) - getattr(ALL_ON, name) * float(full.terms[name]),
+                                                 rel=1e-5, abs=1e-7), name
+        # Twice the λ: the term itself unchanged, counted twice.
+        doubled = dataclasses.replace(ALL_ON, **{name: 2 * getattr(ALL_ON, name)})
+        twice = total_loss(small_truth.images, small_truth.K, pred, LossConfig(), doubled, generator=g())
+        assert float(twice.terms[name]) == pytest.approx(float(full.terms[name]), rel=1e-6)
+        assert float(twice.total) == pytest.approx(float(full.total) + getattr(ALL_ON, name) * float(full.terms[name]),
+                                                   rel=1e-5, abs=1e-7), name
+
+
+def test_nothing_computed_gives_a_zero_total_and_no_terms(small_truth):
+    none = LossWeights.from_value([0.0] * 8)
+    out = total_loss(small_truth.images, small_truth.K, truth_predictions(small_truth), LossConfig(), none)
+    assert out.terms == {} and float(out.total) == 0.0
+    assert set(out.masks) == {f"{m}_{d}" for m in ("valid_dp", "valid_flow", "occlusion_dp", "occlusion_flow", "static")
+                              for d in ("bwd", "fwd")}
+
+
+def _finest_maps(t, pred):
+    """Per-pixel errors of the finest scale from the equations (both directions), ``B×1×H×W`` each."""
+    grid_maps = {}
+    for d, src, depth_src, pose, flow in (("bwd", t.images[0], pred.depth_prev[0], pred.pose_bwd, pred.flow_bwd[0]),
+                                          ("fwd", t.images[2], pred.depth_next[0], pred.pose_fwd, pred.flow_fwd[0])):
+        pix, z = reproject(pred.depth_cur[0], t.K, pose)
+        warped_dp, _ = sample_at(src, pix)
+        warped_f, _ = warp_with_flow(src, flow)
+        sampled, _ = sample_at(depth_src, pix)
+        rigid = rigid_flow(pred.depth_cur[0], t.K, pose)
+        grid_maps[d] = {"photometric_depth": photometric_error(warped_dp, t.images[1]),
+                        "photometric_flow": photometric_error(warped_f, t.images[1]),
+                        "depth_consistency": depth_consistency_error(sampled, z.clamp_min(1e-3)),
+                        "depth_flow_consistency": depth_flow_consistency_error(flow, rigid, "relative")}
+    return grid_maps
+
+
+@pytest.mark.parametrize("occlusion_mask_flow", [True, False])
+def test_each_term_is_the_mean_under_its_masks_of_the_equation(small_truth, occlusion_mask_flow):
+    """At one scale: L_ph^d and L_c^d under M_v M_o M_d, L_ph^f under M_v M_o (M_v alone when
+    switched off), L_c^df under both M_v, the flow's M_o and M_d; the masks are those exported."""
+    t = small_truth
+    pred = _perturbed(t, "depth")  # not the truth: the masks keep a mixture
+    cfg = LossConfig(num_scales=1, occlusion_mask_flow=occlusion_mask_flow)
+    out = total_loss(t.images, t.K, pred, cfg, ALL_ON, generator=torch.Generator().manual_seed(0))
+    m = out.masks
+    assert float(m["static_fwd"].mean()) < 0.99 and float(m["valid_dp_fwd"].mean()) < 1.0  # masks do mask
+    maps = _finest_maps(t, pred)
+    masks = {
+        "photometric_depth": {d: m[f"valid_dp_{d}"] * m[f"occlusion_dp_{d}"] * m[f"static_{d}"] for d in maps},
+        "photometric_flow": {d: m[f"valid_flow_{d}"] * (m[f"occlusion_flow_{d}"] if occlusion_mask_flow else 1.0)
+                             for d in maps},
+        "depth_flow_consistency": {d: m[f"valid_dp_{d}"] * m[f"valid_flow_{d}"] * m[f"occlusion_flow_{d}"]
+                                   * m[f"static_{d}"] for d in maps},
+    }
+    masks["depth_consistency"] = masks["photometric_depth"]
+    for name, by_dir in masks.items():
+        expected = masked_mean(torch.cat([maps["bwd"][name], maps["fwd"][name]], 1),
+                               torch.cat([by_dir["bwd"], by_dir["fwd"]], 1))
+        unmasked = torch.cat([maps["bwd"][name], maps["fwd"][name]], 1).mean()
+        assert float(out.terms[name]) == pytest.approx(float(expected), rel=1e-5), name
+        assert float(out.terms[name]) != pytest.approx(float(unmasked), rel=1e-3), name
+    fc = flow_direction_consistency_error(pred.flow_fwd[0], pred.flow_bwd[0])
+    assert float(out.terms["flow_consistency"]) == pytest.approx(
+        float(masked_mean(fc, m["static_bwd"] * m["static_fwd"])), rel=1e-5)
+    assert out.stats["keep_depth"] == pytest.approx(float(torch.cat(list(masks["photometric_depth"].values())).mean()))
+    assert out.stats["keep_flow"] == pytest.approx(float(torch.cat(list(masks["photometric_flow"].values())).mean()))
+
+
+def test_total_loss_rejects_malformed_inputs_as_a_programmer_error(small_truth):
+    t = small_truth
+    pred = truth_predictions(t)
+    with pytest.raises(ValueError, match="triplet"):
+        total_loss(t.images[:2], t.K, pred, LossConfig(), ALL_ON)
+    with pytest.raises(ValueError, match="B×3×H×W"):
+        total_loss((t.images[0], t.images[1][:, :1], t.images[2]), t.K, pred, LossConfig(), ALL_ON)
+    pred.depth_cur = pred.depth_cur[:2]
+    with pytest.raises(ValueError, match="4 scales"):
+        total_loss(t.images, t.K, pred, LossConfig(), ALL_ON)
