@@ -294,3 +294,27 @@ def test_bad_model_config_raises_input_error(call, match):
     with pytest.raises(InputError, match=match) as err:
         call()
     assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("call,match", [
+    (lambda: jointgeo.nets.attention.MotionAttention(256, (2, 4), dim=100), "multiple"),
+    (lambda: jointgeo.nets.attention.MotionAttention(8, (2, 2), dim=16)(torch.zeros(1, 8, 4, 4)), "B×N×C×h×w"),
+    (lambda: jointgeo.nets.normalize_image(torch.zeros(1, 1, 8, 8)), "B×3×H×W"),
+    (lambda: jointgeo.nets.normalize_image(np.zeros((1, 3, 8, 8))), "torch.Tensor"),
+    (lambda: jointgeo.DepthNet()(torch.zeros(3, 64, 64)), "B×3×H×W"),
+    (lambda: jointgeo.FlowNet(lite=True)(torch.zeros(1, 3, 64, 64), torch.zeros(1, 3, 64, 96)), "differ in shape"),
+    (lambda: jointgeo.PoseNet().pairwise(torch.zeros(1, 3, 64, 64), torch.zeros(2, 3, 64, 64)), "differ in shape"),
+])
+def test_a_wrong_shape_or_argument_from_code_is_a_programmer_error(call, match):
+    """What code passes the networks (a tensor, a module argument) is not the user's input: a
+    ValueError/TypeError, never the InputError that the CLIs report as the user's mistake (exit 2)."""
+    with pytest.raises((ValueError, TypeError), match=match) as err:
+        call()
+    assert not isinstance(err.value, InputError)
+
+
+def test_pose_config_checks_the_attention_grid_only_with_attention():
+    with pytest.raises(InputError, match="multiple"):
+        PoseNetConfig(attention_dim=100)
+    assert PoseNetConfig(attention=False, attention_dim=100).attention_dim == 100
+    assert jointgeo.PoseNet(attention=False, attention_dim=100).attention is None

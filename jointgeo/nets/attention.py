@@ -24,8 +24,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from vo_core.errors import InputError
-
 __all__ = ["MotionAttention"]
 
 
@@ -37,8 +35,7 @@ class MotionAttention(nn.Module):
         super().__init__()
         p, q = pool_size
         if p < 1 or q < 1 or dim % (p * q) != 0:
-            raise InputError(f"attention_dim {dim} is not a multiple of the pooled grid {p}×{q}",
-                             "choose model pose.attention_dim divisible by the product of attention_pool")
+            raise ValueError(f"attention dim {dim} is not a multiple of the pooled grid {p}×{q}")
         self.pool_size = (p, q)
         self.dim = dim
         flat = in_channels * p * q
@@ -68,6 +65,8 @@ class MotionAttention(nn.Module):
         return A, A @ v
 
     def forward(self, motions: torch.Tensor) -> torch.Tensor:
+        if motions.dim() != 5:
+            raise ValueError(f"motion maps must be B×N×C×h×w, got shape {tuple(motions.shape)}")
         B, N = motions.shape[:2]
         _, fused = self.attention_weights(motions)
         p, q = self.pool_size

@@ -19,7 +19,8 @@ __all__ = ["DepthNetConfig", "DepthNet", "disp_to_depth"]
 @dataclass(frozen=True)
 class DepthNetConfig:
     """Mirrors ``configs/model/*.yaml`` section ``depth``. Depth range in metres (monodepth2's KITTI
-    defaults); the scale is only meaningful up to the monocular ambiguity."""
+    defaults); the scale is only meaningful up to the monocular ambiguity. A bad value is the user's
+    config: :class:`~vo_core.errors.InputError`."""
 
     min_depth: float = 0.1
     max_depth: float = 100.0

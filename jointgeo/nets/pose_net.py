@@ -46,7 +46,8 @@ __all__ = ["PoseNetConfig", "PoseEncoder", "PoseNet"]
 
 @dataclass(frozen=True)
 class PoseNetConfig:
-    """Mirrors ``configs/model/*.yaml`` section ``pose``."""
+    """Mirrors ``configs/model/*.yaml`` section ``pose``; a bad value is the user's config, an
+    :class:`~vo_core.errors.InputError` (the modules below raise ValueError for code's mistakes)."""
 
     attention: bool = True
     attention_pool: tuple[int, int] = (2, 4)
@@ -60,6 +61,10 @@ class PoseNetConfig:
             raise InputError(f"pose config attention_pool={self.attention_pool}, "
                              f"output_scale={self.output_scale} is invalid",
                              "give attention_pool as [rows, cols] and a positive output_scale")
+        p, q = self.attention_pool
+        if self.attention and (p < 1 or q < 1 or self.attention_dim % (p * q) != 0):
+            raise InputError(f"attention_dim {self.attention_dim} is not a multiple of the pooled grid {p}×{q}",
+                             "choose model pose.attention_dim divisible by the product of attention_pool")
 
 
 class PoseEncoder(nn.Module):
@@ -99,6 +104,9 @@ class PoseNet(nn.Module):
 
     def motion_vectors(self, pairs: list[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
         """``B×N×6`` pose vectors ``[t, w]`` of ``T_a_b`` for N image pairs ``(a, b)`` (``B×3×H×W`` each)."""
+        shapes = sorted({tuple(x.shape) for pair in pairs for x in pair})
+        if len(shapes) > 1:
+            raise ValueError(f"PoseNet's images differ in shape: {shapes}")
         B, N = pairs[0][0].shape[0], len(pairs)
         stacked = torch.cat([torch.cat([normalize_image(a), normalize_image(b)], dim=1) for a, b in pairs], dim=0)
         motion_maps = self.encoder(stacked)                                  # (N·B)×C×h×w

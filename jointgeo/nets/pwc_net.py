@@ -33,7 +33,7 @@ from vo_core.errors import InputError
 
 from ..geometry.warping import resize_flow, warp_with_flow
 from .correlation import cost_volume
-from .normalize import normalize_image
+from .normalize import check_images, normalize_image
 
 __all__ = ["FlowNetConfig", "FeaturePyramid", "DenseFlowEstimator", "ContextNetwork", "FlowNet"]
 
@@ -45,7 +45,7 @@ CONTEXT_DILATIONS = (1, 2, 4, 8, 16, 1)
 
 @dataclass(frozen=True)
 class FlowNetConfig:
-    """Mirrors ``configs/model/*.yaml`` section ``flow``."""
+    """Mirrors ``configs/model/*.yaml`` section ``flow`` (a bad value is the user's config: InputError)."""
 
     lite: bool = False
     search_range: int = 4
@@ -117,6 +117,14 @@ class ContextNetwork(nn.Module):
         return self.layers(x)
 
 
+def _check_pair(img1: torch.Tensor, img2: torch.Tensor) -> None:
+    """ValueError unless both images are ``B×3×H×W`` of one shape (a caller's mistake)."""
+    check_images(img1, "img1")
+    check_images(img2, "img2")
+    if img1.shape != img2.shape:
+        raise ValueError(f"flow images differ in shape: {tuple(img1.shape)} vs {tuple(img2.shape)}")
+
+
 class FlowNet(nn.Module):
     """Optical flow ``img1 → img2`` (``B×3×H×W`` RGB in [0, 1]) at 5 scales, finest first.
 
@@ -177,11 +185,13 @@ class FlowNet(nn.Module):
         return [finest] + [per_level[lv] for lv in (2, 3, 4, 5)]
 
     def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> list[torch.Tensor]:
+        _check_pair(img1, img2)
         return self.decode(self.features(img1), self.features(img2), img1.shape[-2:])
 
     def bidirectional(self, img1: torch.Tensor, img2: torch.Tensor
                       ) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
         """``(flows 1→2, flows 2→1)`` with one pyramid per image and one batched decoding."""
+        _check_pair(img1, img2)
         B = img1.shape[0]
         pyr = self.features(torch.cat([img1, img2], dim=0))
         swapped = [torch.cat([p[B:], p[:B]], dim=0) for p in pyr]
