@@ -1,21 +1,20 @@
 """Typed defaults of the metric protocol, mirroring ``configs/eval/metrics.yaml``.
 
-``load_metrics_config(path)`` reads a YAML with any subset of the keys; unknown keys are an
+``load_metrics_config(path)`` reads a YAML with any subset of the keys through the one config loader
+(:func:`vo_core.presets.build_config`): unknown keys and ill-typed values are an
 :class:`~vo_core.errors.InputError` (a typo must not silently fall back to a default).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import yaml
-
-from vo_core.errors import InputError
 from vo_core.configs import config_path
+from vo_core.errors import InputError
+from vo_core.presets import build_config, one_of, read_yaml, require
 
 from .alignment import ALIGN_MODES
-from .files import read_text
 
 __all__ = ["TrajectoryMetricsConfig", "FlowMetricsConfig", "DepthMetricsConfig", "MetricsConfig",
            "DEFAULT_METRICS_YAML", "load_metrics_config"]
@@ -32,15 +31,15 @@ class TrajectoryMetricsConfig:
     tum_max_time_diff_s: float = 0.01
 
     def __post_init__(self):
-        if self.align not in ALIGN_MODES:
-            raise InputError(f"unknown alignment {self.align!r}", f"choose one of: {', '.join(ALIGN_MODES)}")
+        one_of(self, "align", choices=ALIGN_MODES, what="alignment")
+        # Code may pass lists or ints; the protocol holds tuples of its types.
         object.__setattr__(self, "segment_lengths_m", tuple(float(x) for x in self.segment_lengths_m))
         object.__setattr__(self, "snippet_sizes", tuple(int(x) for x in self.snippet_sizes))
-        if not self.segment_lengths_m or min(self.segment_lengths_m) <= 0 or self.segment_step_frames < 1:
-            raise InputError("segment lengths must be positive and the segment step at least 1 frame",
-                             "fix trajectory.segment_lengths_m / segment_step_frames")
-        if any(n < 2 for n in self.snippet_sizes):
-            raise InputError("snippet sizes must be at least 2 frames", "fix trajectory.snippet_sizes")
+        require(bool(self.segment_lengths_m) and min(self.segment_lengths_m) > 0 and self.segment_step_frames >= 1,
+                "segment lengths must be positive and the segment step at least 1 frame",
+                "fix trajectory.segment_lengths_m / segment_step_frames")
+        require(all(n >= 2 for n in self.snippet_sizes), "snippet sizes must be at least 2 frames",
+                "fix trajectory.snippet_sizes")
 
 
 @dataclass(frozen=True)
@@ -67,29 +66,12 @@ class MetricsConfig:
         return self if align is None else replace(self, trajectory=replace(self.trajectory, align=align))
 
 
-def _section(cls, data, where: str):
-    if data is None:
-        return cls()
-    if not isinstance(data, dict):
-        raise InputError(f"{where} must be a mapping", "see configs/eval/metrics.yaml")
-    names = {f.name for f in fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise InputError(f"unknown key(s) {unknown} in {where}", f"valid keys: {', '.join(sorted(names))}")
-    return cls(**data)
-
-
-def metrics_config_from_dict(data: dict | None, where: str = "metrics config") -> MetricsConfig:
-    data = data or {}
-    if not isinstance(data, dict):
-        raise InputError(f"{where} must be a mapping", "see configs/eval/metrics.yaml")
-    unknown = sorted(set(data) - {"trajectory", "flow", "depth"})
-    if unknown:
-        raise InputError(f"unknown section(s) {unknown} in {where}", "valid sections: trajectory, flow, depth")
-    return MetricsConfig(
-        trajectory=_section(TrajectoryMetricsConfig, data.get("trajectory"), f"{where}: trajectory"),
-        flow=_section(FlowMetricsConfig, data.get("flow"), f"{where}: flow"),
-        depth=_section(DepthMetricsConfig, data.get("depth"), f"{where}: depth"))
+def metrics_config_from_dict(data: dict | None, file: str | Path | None = None) -> MetricsConfig:
+    """A :class:`MetricsConfig` of a mapping of sections; an empty (null) section keeps its defaults."""
+    if data is not None and not isinstance(data, dict):
+        raise InputError(f"{file or 'metrics config'} must be a mapping", "see configs/eval/metrics.yaml")
+    sections = {key: val for key, val in (data or {}).items() if val is not None}
+    return build_config(MetricsConfig, sections, file=file)
 
 
 def load_metrics_config(path: Path | str | None = None) -> MetricsConfig:
@@ -98,11 +80,5 @@ def load_metrics_config(path: Path | str | None = None) -> MetricsConfig:
         if not DEFAULT_METRICS_YAML.is_file():  # installed without the configs folder
             return MetricsConfig()
         path = DEFAULT_METRICS_YAML
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"metrics config not found: {path}", "pass an existing YAML (see configs/eval/metrics.yaml)")
-    try:
-        data = yaml.safe_load(read_text(path, "metrics config"))
-    except yaml.YAMLError as err:
-        raise InputError(f"{path} is not valid YAML ({str(err).splitlines()[0]})", "fix the file") from None
-    return metrics_config_from_dict(data, str(path))
+    data = read_yaml(path, "metrics config", missing_fix="pass an existing YAML (see configs/eval/metrics.yaml)")
+    return metrics_config_from_dict(data, path)

@@ -21,12 +21,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
-
-import yaml
+from typing import Any
 
 from vo_core.errors import InputError
-
-from .files import read_text
+from vo_core.presets import build_config, read_yaml
 
 from .config import MetricsConfig, load_metrics_config
 from .suite import MethodSpec, SuiteSequence, parse_methods
@@ -37,7 +35,20 @@ __all__ = ["SuiteConfig", "load_suite_config", "SOURCE_KEYS", "PATH_KEYS"]
 SOURCE_KEYS = {"video", "images", "kitti", "kitti_raw", "euroc", "tum", "seq", "times", "gt", "calib", "cam",
                "fov", "stride", "max_frames", "resize", "synthetic"}
 PATH_KEYS = {"video", "images", "kitti", "kitti_raw", "euroc", "tum", "times", "gt", "calib"}
-_TOP_KEYS = {"name", "data_root", "methods", "backends", "metrics", "align", "options", "sequences"}
+
+
+@dataclass(frozen=True)
+class SuiteFile:
+    """The top level of a suite YAML, checked by the one config loader; each sequence's keys below."""
+
+    name: str | None = None
+    data_root: str = "."
+    methods: list[str] | str | None = None
+    backends: list[str] | str | None = None
+    metrics: str | None = None
+    align: str | None = None
+    options: dict[str, Any] | None = None
+    sequences: list[Any] | None = None
 
 
 @dataclass
@@ -61,26 +72,16 @@ def _open(spec: dict):
 
 def load_suite_config(path, data_root: Path | None = None) -> SuiteConfig:
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"suite config not found: {path}", "pass a YAML such as configs/eval/clips.yaml")
-    try:
-        data = yaml.safe_load(read_text(path, "suite config")) or {}
-    except yaml.YAMLError as err:
-        raise InputError(f"{path} is not valid YAML ({str(err).splitlines()[0]})", "fix the file") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path} must be a mapping", "see configs/eval/clips.yaml")
-    unknown = sorted(set(data) - _TOP_KEYS)
-    if unknown:
-        raise InputError(f"unknown key(s) {unknown} in {path}", f"valid keys: {', '.join(sorted(_TOP_KEYS))}")
+    top = build_config(SuiteFile, read_yaml(path, "suite config",
+                                             missing_fix="pass a YAML such as configs/eval/clips.yaml"), file=path)
     base = path.resolve().parent
-    root = Path(data_root) if data_root is not None else (base / data.get("data_root", ".")).resolve()
-    metrics = load_metrics_config(base / data["metrics"] if data.get("metrics") else None)
-    metrics = metrics.with_align(data.get("align"))
-    seqs = data.get("sequences") or []
-    if not isinstance(seqs, list) or not seqs:
+    root = Path(data_root) if data_root is not None else (base / top.data_root).resolve()
+    metrics = load_metrics_config(base / top.metrics if top.metrics else None)
+    metrics = metrics.with_align(top.align)
+    if not top.sequences:
         raise InputError(f"{path} lists no sequences", "add a 'sequences:' list")
     sequences = []
-    for k, s in enumerate(seqs):
+    for k, s in enumerate(top.sequences):
         if not isinstance(s, dict) or "name" not in s:
             raise InputError(f"sequence {k} of {path} needs a 'name'", "give each sequence a name")
         bad = sorted(set(s) - SOURCE_KEYS - {"name"})
@@ -90,5 +91,5 @@ def load_suite_config(path, data_root: Path | None = None) -> SuiteConfig:
         spec = {key: (str(root / val) if key in PATH_KEYS and not Path(str(val)).is_absolute() else val)
                 for key, val in s.items() if key != "name"}
         sequences.append(SuiteSequence(str(s["name"]), partial(_open, spec)))
-    methods = parse_methods(data.get("methods") or [], data.get("backends") or ["none"], data.get("options"))
-    return SuiteConfig(str(data.get("name", path.stem)), sequences, methods, metrics)
+    methods = parse_methods(top.methods or [], top.backends or ["none"], top.options)
+    return SuiteConfig(top.name if top.name is not None else path.stem, sequences, methods, metrics)

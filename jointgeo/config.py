@@ -17,18 +17,16 @@ back to a default silently.
 
 from __future__ import annotations
 
-import collections.abc
 import copy
 import dataclasses
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Literal, Mapping
 
-import yaml
-
-from vo_core.errors import InputError
 from vo_core.configs import config_path
+from vo_core.presets import (at_least, build_config, deep_merge, in_range, non_negative, one_of, positive, read_yaml,
+                             require)
 
 __all__ = ["LossWeights", "LossConfig", "AugmentConfig", "DataConfig", "ValidationConfig",
            "OptimConfig", "LogConfig", "StageConfig", "ResolvedStage", "TrainConfig",
@@ -54,28 +52,19 @@ class LossWeights:
     smooth_depth: float = 10.0
     smooth_flow: float = 0.5
     epipolar: float = 0.0
+    #: The YAML list form: the fields in this order (:func:`vo_core.presets.build_config`).
+    sequence_form: typing.ClassVar[str] = "[ph_d, ph_f, c_d, c_f, c_df, s_d, s_f, g]"
 
     def __post_init__(self):
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if not v >= 0.0:
-                raise InputError(f"loss weight {f.name} = {v} is negative or not a number",
-                                 "give every λ as a number >= 0")
+        non_negative(self, *(f.name for f in dataclasses.fields(self)), fix="give every λ as a number >= 0")
 
     def as_vector(self) -> list[float]:
         return [getattr(self, f.name) for f in dataclasses.fields(self)]
 
     @classmethod
     def from_value(cls, value) -> "LossWeights":
-        if isinstance(value, LossWeights):
-            return value
-        if isinstance(value, (list, tuple)):
-            names = [f.name for f in dataclasses.fields(cls)]
-            if len(value) != len(names):
-                raise InputError(f"loss weights list has {len(value)} entries, the paper's λ has 8",
-                                 "write [ph_d, ph_f, c_d, c_f, c_df, s_d, s_f, g]")
-            value = dict(zip(names, value))
-        return _build(cls, value, "loss.weights")
+        """The weights of an instance, the 8-vector or a mapping of the field names."""
+        return build_config(cls, value, where="loss.weights")
 
 
 @dataclass(frozen=True)
@@ -98,7 +87,7 @@ class LossConfig:
     dynamic_alpha1: float = 0.01
     dynamic_alpha2: float = 0.5
     #: "unit" (|F_f/‖F_f‖ + F_b/‖F_b‖|) or "paper" (|F_f/‖F_f‖² + F_b/‖F_b‖²|); see losses.py.
-    flow_consistency_form: str = "unit"
+    flow_consistency_form: Literal["unit", "paper"] = "unit"
     num_scales: int = 4
     #: L_c^df (losses.depth_flow_consistency_error): "paper" (px, as printed) or "relative"
     #: (normalised by the two flows' magnitudes); ``detach``: the side that is a fixed target
@@ -124,8 +113,8 @@ class LossConfig:
     #: relative/flow keeps the motion (flow 0.8 -> 1.1 px, |t| 0.0074 -> 0.0059) but the depth
     #: follows that wrong flow (AbsRel 0.41 -> 1.57 at λ = 1, 0.72 at λ = 0.1). The fix stops the
     #: collapse; the joint stage helps depth only once FlowNet's flow is a better target than it.
-    depth_flow_consistency_form: str = "relative"
-    depth_flow_consistency_detach: str = "flow"
+    depth_flow_consistency_form: Literal["paper", "relative"] = "relative"
+    depth_flow_consistency_detach: Literal["none", "flow", "rigid"] = "flow"
     #: Apply M_o to the flow photometric term (the paper does). M_o keeps at most one direction per
     #: pixel (δ < 0.5); depth is shared by both directions, but each flow direction is free per
     #: pixel, so the direction M_o drops there is left unsupervised. Measured on the synthetic drive
@@ -139,7 +128,7 @@ class LossConfig:
     #: one of them, and M_o hid the other on every pixel (time reversal cannot break that: the constant
     #: stays right for one neighbour). The
     #: flow's errors depend on FlowNet alone, so both of PoseNet's motions must be right.
-    depth_occlusion_from: str = "flow"
+    depth_occlusion_from: Literal["flow", "depth"] = "flow"
     # --- ablation switches (the paper's contributions; attention is model.pose.attention) ---
     dynamic_mask: bool = True
     flow_direction_consistency: bool = True
@@ -159,7 +148,7 @@ class LossConfig:
     gt_pose_weight: float = 1.0
     #: "silog": Eigen et al.'s scale-invariant log error with their λ = 0.5; "inv_l1": L1 on
     #: inverse depth (monodepth2's disparity space).
-    gt_depth_form: str = "silog"
+    gt_depth_form: Literal["silog", "inv_l1"] = "silog"
     gt_silog_lambda: float = 0.5
     #: The scale of the targets. "network" (default): per sample, the GT depth and both GT
     #: translations are multiplied by the one factor that matches the GT depth to the predicted one
@@ -169,39 +158,25 @@ class LossConfig:
     #: metres. Measured on the smoke drive (lr 1e-3, 15 iterations): metric targets spend the whole
     #: stage moving DepthNet from its initial 0.2 m towards the world's ~10 m (silog 9.7 → 2.1,
     #: AbsRel unchanged 0.513), into the sigmoid's flat end.
-    gt_scale: str = "network"
+    gt_scale: Literal["network", "metric"] = "network"
     #: Depth GT beyond this (m) is not supervised (the Eigen cap; the synthetic sky has none).
     gt_max_depth: float = 80.0
     #: PWC-Net's multi-scale weights, finest first (its α of levels 2..6); FlowNet's outputs beyond
     #: the list are not supervised.
-    gt_flow_level_weights: tuple = (0.32, 0.08, 0.02, 0.01, 0.005)
+    gt_flow_level_weights: tuple[float, ...] = (0.32, 0.08, 0.02, 0.01, 0.005)
     #: Rotation vector error (rad) weighted against translation (m): a frame's rotation is ~100x
     #: smaller than its translation (DeepVO weights it by κ = 100 on the squared error: 10 on L1).
     gt_rotation_weight: float = 10.0
 
     def __post_init__(self):
-        _require(self.depth_flow_consistency_form in ("paper", "relative"),
-                 f"loss.depth_flow_consistency_form {self.depth_flow_consistency_form!r} is unknown",
-                 "use 'paper' or 'relative'")
-        _require(self.depth_flow_consistency_detach in ("none", "flow", "rigid"),
-                 f"loss.depth_flow_consistency_detach {self.depth_flow_consistency_detach!r} is unknown",
-                 "use 'none', 'flow' or 'rigid'")
-        _require(self.gt_scale in ("network", "metric"),
-                 f"loss.gt_scale {self.gt_scale!r} is unknown", "use 'network' or 'metric'")
-        _require(self.gt_depth_form in ("silog", "inv_l1"),
-                 f"loss.gt_depth_form {self.gt_depth_form!r} is unknown", "use 'silog' or 'inv_l1'")
-        _require(min(self.gt_depth_weight, self.gt_flow_weight, self.gt_pose_weight, self.gt_rotation_weight) >= 0
-                 and 0.0 <= self.gt_silog_lambda <= 1.0 and self.gt_max_depth > 0,
-                 "loss.gt_* weights must be >= 0, gt_silog_lambda in [0, 1], gt_max_depth > 0")
-        _require(self.flow_consistency_form in ("unit", "paper"),
-                 f"loss.flow_consistency_form {self.flow_consistency_form!r} is unknown", "use 'unit' or 'paper'")
-        _require(self.depth_occlusion_from in ("flow", "depth"),
-                 f"loss.depth_occlusion_from {self.depth_occlusion_from!r} is unknown", "use 'flow' or 'depth'")
-        _require(1 <= self.num_scales <= 4, f"loss.num_scales {self.num_scales} is outside 1..4",
-                 "DepthNet predicts 4 scales; use 4 (the paper) or fewer")
-        _require(0.0 < self.occlusion_delta < 1.0 and self.occlusion_temperature > 0,
-                 "loss.occlusion_delta must be in (0, 1) and occlusion_temperature > 0")
-        _require(self.dynamic_alpha1 >= 0 and self.dynamic_alpha2 >= 0, "loss.dynamic_alpha1/2 must be >= 0")
+        one_of(self, "flow_consistency_form", "depth_flow_consistency_form", "depth_flow_consistency_detach",
+               "depth_occlusion_from", "gt_depth_form", "gt_scale")
+        non_negative(self, "gt_depth_weight", "gt_flow_weight", "gt_pose_weight", "gt_rotation_weight",
+                     "dynamic_alpha1", "dynamic_alpha2")
+        in_range(self, 0.0, 1.0, "gt_silog_lambda")
+        positive(self, "gt_max_depth", "occlusion_temperature")
+        in_range(self, 1, 4, "num_scales", fix="DepthNet predicts 4 scales; use 4 (the paper) or fewer")
+        in_range(self, 0.0, 1.0, "occlusion_delta", bounds="()")
 
 
 @dataclass(frozen=True)
@@ -231,7 +206,7 @@ class ValidationConfig:
     """Held-back frames with ground truth, scored before training and after each stage."""
 
     #: Source specs as in :class:`DataConfig` (default: a synthetic drive with another seed).
-    sources: tuple = ({"synthetic": {"seed": 1000, "num_frames": 40}},)
+    sources: tuple[dict[str, Any], ...] = ({"synthetic": {"seed": 1000, "num_frames": 40}},)
     #: At most this many triplets, evenly spread over the sources' triplets.
     max_triplets: int = 20
     #: Also validate every N iterations (0: only before training and at the end of each stage).
@@ -251,7 +226,7 @@ class DataConfig:
 
     width: int = 416
     height: int = 128
-    sources: tuple = ({"synthetic": {"seed": 0, "num_frames": 200}},)
+    sources: tuple[dict[str, Any], ...] = ({"synthetic": {"seed": 0, "num_frames": 200}},)
     #: Drop triplets whose median sparse (LK) flow between t−1 and t+1 is below this (px at the
     #: training resolution): a camera standing still teaches depth nothing. 0 disables.
     static_flow_px: float = 1.0
@@ -260,13 +235,12 @@ class DataConfig:
     cache_frames: bool = True
     #: Frames of the supervised warm-start stages (``supervised: true``): a source with exact depth,
     #: flows, occlusions and poses — the synthetic world (another drive than validation's seed 1000).
-    warm_start_sources: tuple = ({"synthetic": {"seed": 0, "num_frames": 200}},)
+    warm_start_sources: tuple[dict[str, Any], ...] = ({"synthetic": {"seed": 0, "num_frames": 200}},)
 
     def __post_init__(self):
-        _require(self.width >= 64 and self.height >= 32,
-                 f"data size {self.width}x{self.height} is too small",
-                 "use at least 64x32 (PWC-Net's 6 pyramid levels), e.g. 416x128")
-        _require(len(self.sources) > 0, "data.sources is empty", "name at least one frame source")
+        require(self.width >= 64 and self.height >= 32, f"data size {self.width}x{self.height} is too small",
+                "use at least 64x32 (PWC-Net's 6 pyramid levels), e.g. 416x128")
+        require(len(self.sources) > 0, "data.sources is empty", "name at least one frame source")
 
 
 @dataclass(frozen=True)
@@ -274,9 +248,9 @@ class OptimConfig:
     """Adam (β = (0.9, 0.999)), lr 1e-4 → 1e-5 after 200 K iterations (the paper)."""
 
     lr: float = 1e-4
-    betas: tuple = (0.9, 0.999)
+    betas: tuple[float, float] = (0.9, 0.999)
     #: Global iterations at which the lr is multiplied by ``lr_gamma``.
-    lr_milestones: tuple = (200000,)
+    lr_milestones: tuple[int, ...] = (200000,)
     lr_gamma: float = 0.1
     batch_size: int = 4
     weight_decay: float = 0.0
@@ -297,9 +271,9 @@ class OptimConfig:
     weight_ramp_iterations: int = 2000
 
     def __post_init__(self):
-        _require(self.lr > 0 and self.batch_size >= 1, "optim.lr must be > 0 and optim.batch_size >= 1")
-        _require(self.depth_frozen_iterations >= 0, "optim.depth_frozen_iterations must be >= 0")
-        _require(self.weight_ramp_iterations >= 0, "optim.weight_ramp_iterations must be >= 0")
+        positive(self, "lr")
+        at_least(self, 1, "batch_size")
+        non_negative(self, "depth_frozen_iterations", "weight_ramp_iterations")
 
 
 @dataclass(frozen=True)
@@ -331,7 +305,7 @@ class StageConfig:
     supervised: bool = False
 
     def __post_init__(self):
-        _require(self.iterations >= 1, f"stage {self.name!r} has {self.iterations} iterations", "give >= 1")
+        require(self.iterations >= 1, f"stage {self.name!r} has {self.iterations} iterations", "give >= 1")
 
 
 @dataclass(frozen=True)
@@ -365,7 +339,7 @@ class TrainConfig:
     loss: LossConfig = field(default_factory=LossConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     log: LogConfig = field(default_factory=LogConfig)
-    stages: tuple = field(default_factory=_paper_stages)
+    stages: tuple[StageConfig, ...] = field(default_factory=_paper_stages)
     seed: int = 0
     #: CPU threads of torch and OpenCV (0: their defaults). On a shared machine 1 is much faster than
     #: 2: with more threads than free cores, OpenMP's spinning workers wait on descheduled ones.
@@ -375,9 +349,9 @@ class TrainConfig:
     root: str = "."
 
     def __post_init__(self):
-        _require(len(self.stages) >= 1, "the training config has no stages", "list at least one under stages:")
+        require(len(self.stages) >= 1, "the training config has no stages", "list at least one under stages:")
         names = [s.name for s in self.stages]
-        _require(len(set(names)) == len(names), f"stage names {names} repeat", "give each stage its own name")
+        require(len(set(names)) == len(names), f"stage names {names} repeat", "give each stage its own name")
         for i in range(len(self.stages)):
             self.stage(i)  # every override must be valid before training starts
 
@@ -387,8 +361,9 @@ class TrainConfig:
 
     def stage(self, index: int) -> ResolvedStage:
         s = self.stages[index]
-        loss = _build(LossConfig, deep_merge(_as_dict(self.loss), dict(s.loss)), f"stages[{s.name}].loss")
-        optim = _build(OptimConfig, deep_merge(_as_dict(self.optim), dict(s.optim)), f"stages[{s.name}].optim")
+        loss = build_config(LossConfig, deep_merge(_as_dict(self.loss), dict(s.loss)), where=f"stages[{s.name}].loss")
+        optim = build_config(OptimConfig, deep_merge(_as_dict(self.optim), dict(s.optim)),
+                             where=f"stages[{s.name}].optim")
         return ResolvedStage(index, s.name, s.iterations, loss, optim, s.supervised)
 
     def model_config(self) -> dict:
@@ -407,11 +382,12 @@ class TrainConfig:
         return d
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], root: str | Path = ".") -> "TrainConfig":
+    def from_dict(cls, data: Mapping[str, Any], root: str | Path = ".", file: str | Path | None = None) -> "TrainConfig":
+        """The config of a mapping of sections (``file``: the YAML it was read from, named in errors)."""
         data = dict(data)
         data.pop("base", None)
         data.setdefault("root", str(root))
-        return _build(cls, data, "config")
+        return build_config(cls, data, file=file)
 
     @classmethod
     def from_stored(cls, data: Mapping[str, Any], root: str | Path = ".") -> "TrainConfig":
@@ -438,45 +414,13 @@ def load_train_config(path: str | Path) -> TrainConfig:
     path = Path(path)
     if path.suffix not in (".yaml", ".yml") and not path.exists():
         path = TRAIN_CONFIG_DIR / f"{path}.yaml"
-    data = _read_with_bases(path, seen=())
-    return TrainConfig.from_dict(data, root=str(path.resolve().parent))
+    presets = sorted(p.stem for p in TRAIN_CONFIG_DIR.glob("*.yaml"))
+    data = read_yaml(path, "training config", missing_fix=f"pass a YAML file or one of {presets}",
+                     bases=True, prepare=_absolutise_sources)
+    return TrainConfig.from_dict(data, root=str(path.resolve().parent), file=path)
 
 
 # --- helpers ------------------------------------------------------------------------------------
-
-def deep_merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict:
-    """``base`` with ``override`` merged in: nested mappings merge, everything else is replaced."""
-    out = copy.deepcopy(dict(base))
-    for k, v in override.items():
-        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
-            out[k] = deep_merge(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
-
-
-def _read_with_bases(path: Path, seen: tuple) -> dict:
-    if not path.is_file():
-        presets = sorted(p.stem for p in TRAIN_CONFIG_DIR.glob("*.yaml"))
-        raise InputError(f"training config not found: {path}", f"pass a YAML file or one of {presets}")
-    if path.resolve() in seen:
-        raise InputError(f"training config {path} inherits itself through 'base:'", "break the cycle")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except OSError as err:
-        raise InputError(f"cannot read training config {path} ({err.strerror or type(err).__name__})",
-                         "make it readable, or pass another --config") from None
-    except yaml.YAMLError as err:
-        raise InputError(f"{path} is not valid YAML ({str(err).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise InputError(f"training config {path} must be a mapping of sections")
-    base = data.pop("base", None)
-    data = _absolutise_sources(data, path.resolve().parent)
-    if base is None:
-        return data
-    parent = _read_with_bases((path.parent / base), seen + (path.resolve(),))
-    return deep_merge(parent, data)
-
 
 _PATH_KEYS = ("images", "kitti", "kitti_raw", "video", "euroc", "tum", "calib", "times", "gt",
               "source_config", "kitti_raw_split", "data_root")
@@ -517,60 +461,3 @@ def _as_dict(obj) -> dict:
             v = copy.deepcopy(dict(v))
         out[f.name] = v
     return out
-
-
-def _require(ok: bool, problem: str, fix: str = "fix the training config") -> None:
-    if not ok:
-        raise InputError(problem, fix)
-
-
-def _build(cls, values, where: str):
-    """Dataclass ``cls`` from a mapping, recursively, with key and type checks."""
-    if dataclasses.is_dataclass(values) and isinstance(values, cls):
-        return values
-    if not isinstance(values, Mapping):
-        raise InputError(f"{where} must be a mapping, got {type(values).__name__}", "check the training config")
-    hints = typing.get_type_hints(cls)
-    known = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - set(known))
-    if unknown:
-        raise InputError(f"unknown key(s) {unknown} in {where}", f"valid keys are {sorted(known)}")
-    kwargs = {}
-    for key, value in values.items():
-        kwargs[key] = _coerce(hints[key], value, f"{where}.{key}")
-    try:
-        return cls(**kwargs)
-    except TypeError as err:
-        raise InputError(f"{where}: {err}", "check the training config") from None
-
-
-def _coerce(hint, value, where: str):
-    if hint is LossWeights:
-        return LossWeights.from_value(value)
-    if dataclasses.is_dataclass(hint):
-        return _build(hint, value, where)
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise InputError(f"{where} = {value!r} is not true/false", "write true or false")
-        return value
-    if hint in (int, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(f"{where} = {value!r} is not a number", "write a number")
-        if hint is int and float(value) != int(value):
-            raise InputError(f"{where} = {value!r} is not an integer", "write an integer")
-        return hint(value)
-    if hint is str:
-        if not isinstance(value, str):
-            raise InputError(f"{where} = {value!r} is not a string")
-        return value
-    if hint is tuple:
-        if where.endswith("stages"):
-            return tuple(_build(StageConfig, s, f"{where}[{i}]") for i, s in enumerate(value or ()))
-        if not isinstance(value, (list, tuple)):
-            raise InputError(f"{where} = {value!r} is not a list", "write a YAML list")
-        return tuple(value)
-    if typing.get_origin(hint) in (Mapping, collections.abc.Mapping) or hint is Mapping:
-        if not isinstance(value, Mapping):
-            raise InputError(f"{where} must be a mapping", "check the training config")
-        return dict(value)
-    return value

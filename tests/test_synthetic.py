@@ -58,8 +58,8 @@ def test_yaml_preset_mirrors_the_dataclass_defaults(repo_root):
 
 
 def test_config_from_dict_types_and_nested_yaml(tmp_path):
-    cfg = SyntheticConfig.from_dict({"seed": 3, "num_frames": "12", "fov_deg": 70})
-    assert (cfg.seed, cfg.num_frames, cfg.fov_deg) == (3, 12, 70.0)
+    cfg = SyntheticConfig.from_dict({"seed": 3, "num_frames": 12, "fov_deg": 70})
+    assert (cfg.seed, cfg.num_frames, cfg.fov_deg) == (3, 12, 70.0) and type(cfg.fov_deg) is float
     path = tmp_path / "scene.yaml"
     path.write_text("synthetic:\n  seed: 5\n  width: 320\n")
     assert SyntheticConfig.from_yaml(path) == SyntheticConfig(seed=5, width=320)
@@ -70,6 +70,7 @@ def test_config_from_dict_types_and_nested_yaml(tmp_path):
     ({"fov_deg": 200}, "fov_deg"),
     ({"num_frames": 1}, "num_frames"),
     ({"num_frames": 2.5}, "num_frames"),
+    ({"num_frames": "12"}, "num_frames"),  # a quoted number in a YAML is a string, not a number
     ({"speed": "fast"}, "speed"),
     ({"curvature": 0.5}, "curvature"),
     ({"width": 4}, "too small"),

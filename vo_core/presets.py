@@ -11,7 +11,7 @@ where a format allows it (the training configs). Every problem is an
 :class:`~vo_core.errors.InputError` of one line naming the file, the key, what is wrong and the fix:
 a typo in a YAML must never fall back to a default silently.
 
-The helpers :func:`positive`, :func:`non_negative`, :func:`at_least`, :func:`in_range`,
+The helpers :func:`positive`, :func:`non_negative`, :func:`above`, :func:`at_least`, :func:`in_range`,
 :func:`one_of` and :func:`require` are the checks of the dataclasses' ``__post_init__``, so that a
 config states its constraints in a few declarative lines and every message names the field.
 
@@ -38,7 +38,7 @@ import numpy as np
 from .errors import InputError
 
 __all__ = ["build_config", "read_yaml", "deep_merge", "load_preset_config", "read_preset",
-           "positive", "non_negative", "at_least", "in_range", "one_of", "require"]
+           "positive", "non_negative", "above", "at_least", "in_range", "one_of", "require"]
 
 T = TypeVar("T")
 
@@ -333,8 +333,13 @@ def _values(cfg: Any, names: Iterable[str]):
 
 def positive(cfg: Any, *names: str, fix: str = _FIX_VALUE) -> None:
     """Each named field of ``cfg`` is > 0 (NaN is not)."""
+    above(cfg, 0, *names, fix=fix)
+
+
+def above(cfg: Any, lo: float, *names: str, fix: str = _FIX_VALUE) -> None:
+    """Each named field of ``cfg`` is > ``lo`` (NaN is not)."""
     for name, v in _values(cfg, names):
-        require(v > 0, f"{name} must be > 0, got {v!r}", fix)
+        require(v > lo, f"{name} must be > {lo}, got {v!r}", fix)
 
 
 def non_negative(cfg: Any, *names: str, fix: str = _FIX_VALUE) -> None:

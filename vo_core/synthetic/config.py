@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import yaml
-
-from ..errors import InputError
+from ..presets import above, at_least, build_config, in_range, non_negative, positive, read_yaml, require
 
 __all__ = ["SyntheticConfig"]
 
@@ -66,26 +64,19 @@ class SyntheticConfig:
     occlusion_tolerance: float = 0.01
 
     def __post_init__(self):
-        _check(self.num_frames >= 2, f"num_frames must be >= 2, got {self.num_frames}")
-        _check(self.width >= 8 and self.height >= 8,
-               f"synthetic image size {self.width}x{self.height} is too small", "use at least 8x8, e.g. 416x128")
-        _check(10.0 < self.fov_deg < 170.0, f"fov_deg {self.fov_deg:g} is outside (10, 170)")
-        _check(self.speed > 0.0, f"speed must be > 0 m/frame, got {self.speed:g}")
-        _check(0.0 <= self.curvature <= 0.04, f"curvature {self.curvature:g} is outside [0, 0.04] 1/m",
-               "use e.g. 0.01 (100 m turn radius)")
-        _check(self.camera_height > 0.2, f"camera_height must be > 0.2 m, got {self.camera_height:g}")
-        _check(self.fps > 0.0, f"fps must be > 0, got {self.fps:g}")
-        _check(self.num_moving_objects >= 0, f"num_moving_objects must be >= 0, got {self.num_moving_objects}")
-        _check(self.far > 50.0, f"far must be > 50 m, got {self.far:g}")
-        _check(min(self.buildings_per_100m, self.poles_per_100m, self.parked_cars_per_100m,
-                   self.hedges_per_100m) >= 0.0,
-               "object densities (per 100 m) must be >= 0")
-        _check(0.5 <= self.texture_filter_px <= 8.0,
-               f"texture_filter_px {self.texture_filter_px:g} is outside [0.5, 8]")
-        _check(0.0 < self.occlusion_tolerance < 0.5,
-               f"occlusion_tolerance {self.occlusion_tolerance:g} is outside (0, 0.5)")
-        _check(self.lead_speed_ratio > 1.0, f"lead_speed_ratio must be > 1 (the lead car pulls away), "
-               f"got {self.lead_speed_ratio:g}")
+        at_least(self, 2, "num_frames", fix=_FIX)
+        require(self.width >= 8 and self.height >= 8,
+                f"synthetic image size {self.width}x{self.height} is too small", "use at least 8x8, e.g. 416x128")
+        in_range(self, 10.0, 170.0, "fov_deg", bounds="()", fix=_FIX)
+        in_range(self, 0.0, 0.04, "curvature", fix="use e.g. 0.01 (100 m turn radius)")
+        positive(self, "speed", "fps", fix=_FIX)
+        above(self, 0.2, "camera_height", fix=_FIX)
+        non_negative(self, "num_moving_objects", "buildings_per_100m", "poles_per_100m", "parked_cars_per_100m",
+                     "hedges_per_100m", fix=_FIX)
+        above(self, 50.0, "far", fix=_FIX)
+        in_range(self, 0.5, 8.0, "texture_filter_px", fix=_FIX)
+        in_range(self, 0.0, 0.5, "occlusion_tolerance", bounds="()", fix=_FIX)
+        above(self, 1.0, "lead_speed_ratio", fix="the lead car must pull away: use e.g. 1.5")
 
     @property
     def length_m(self) -> float:
@@ -99,40 +90,17 @@ class SyntheticConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, values: dict) -> "SyntheticConfig":
-        names = {f.name: f for f in fields(cls)}
-        unknown = sorted(set(values) - set(names))
-        if unknown:
-            raise InputError(f"unknown synthetic scene parameter(s) {', '.join(unknown)}",
-                             f"use only: {', '.join(names)}")
-        typed = {}
-        for key, value in values.items():
-            kind = int if names[key].type == "int" else float
-            try:
-                if kind is int and float(value) != int(value):
-                    raise ValueError
-                typed[key] = kind(value)
-            except (TypeError, ValueError):
-                raise InputError(f"synthetic scene parameter {key}={value!r} is not a {kind.__name__}") from None
-        return cls(**typed)
+    def from_dict(cls, values: dict, file: str | Path | None = None) -> "SyntheticConfig":
+        """The scene of a mapping of fields (names and types checked, :func:`vo_core.presets.build_config`)."""
+        return build_config(cls, values, file=file, noun="synthetic scene parameter")
 
     @classmethod
     def from_yaml(cls, path) -> "SyntheticConfig":
         """Read a YAML mapping of the fields (flat, or under a top-level ``synthetic:`` key)."""
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(f"synthetic scene file not found: {path}", "check the path")
-        try:
-            data = yaml.safe_load(path.read_text()) or {}
-        except yaml.YAMLError as err:
-            raise InputError(f"{path} is not valid YAML ({str(err).splitlines()[0]})") from None
-        if not isinstance(data, dict):
-            raise InputError(f"{path} must hold a mapping of scene parameters")
+        data = read_yaml(path, "synthetic scene file")
         if isinstance(data.get("synthetic"), dict):
             data = data["synthetic"]
-        return cls.from_dict(data)
+        return cls.from_dict(data, file=path)
 
 
-def _check(ok: bool, problem: str, fix: str = "fix the synthetic scene parameters") -> None:
-    if not ok:
-        raise InputError(problem, fix)
+_FIX = "fix the synthetic scene parameters"
