@@ -39,7 +39,7 @@ from stage_profiler import StageProfiler
 
 from eval.alignment import fit_alignment
 from vo_core.errors import InputError
-from vo_app.registry import FRONTENDS, frontend_class
+from vo_app.registry import frontend_class, frontend_names
 from vo_core.sources.base import SourceOptions
 from vo_core.sources.images import ImageFolderSource
 from vo_core.threads import configure_threads
@@ -126,7 +126,7 @@ def main(argv=None) -> int:
         print(f"bench_frontends: {data / CLIP} not found; pass --data or set MONOVO_SHARED_DATA", file=sys.stderr)
         return 2
     threads = configure_threads(args.threads)
-    specs = args.frontends or [n for n in FRONTENDS if frontend_class(n).online]
+    specs = args.frontends or [n for n in frontend_names() if frontend_class(n).online]
 
     frames, decode_ms = load_frames(data, args.frames)
     w, h = frames[0].camera.width, frames[0].camera.height

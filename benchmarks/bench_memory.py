@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from vo_app.registry import FRONTENDS, frontend_class
+from vo_app.registry import frontend_class, frontend_names
 from vo_core.sources.synthetic import SyntheticSource
 from vo_core.synthetic import SyntheticConfig
 from vo_core.threads import configure_threads
@@ -58,7 +58,7 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=0)
     args = p.parse_args(argv)
     threads = configure_threads(args.threads)
-    names = args.frontends or [n for n in FRONTENDS if frontend_class(n).online]
+    names = args.frontends or [n for n in frontend_names() if frontend_class(n).online]
     print(f"rendering {args.frames} synthetic frames (416x128) ...", file=sys.stderr, flush=True)
     frames = list(SyntheticSource(SyntheticConfig(num_frames=args.frames, seed=7)))
     print(f"synthetic drive, {args.frames} frames at 416x128, {threads} thread(s); RSS from /proc/self/statm, "

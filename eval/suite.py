@@ -1,16 +1,13 @@
-"""Suites: every method on every sequence through the same front-end interface, one row each.
+"""Suites as data: what to run (:class:`MethodSpec`), on what (:class:`SuiteSequence`), and the scored rows.
 
 A suite is a list of :class:`SuiteSequence` (a frame source with ground truth, or a ground-truth file
-for already-computed trajectories) and a list of :class:`MethodSpec` (front-end name from
-:mod:`vo_app.registry`, back end ``none``, ``gtsam`` (pose graph) or ``gtsam-ba`` (bundle
-adjustment over the front end's tracks)). :func:`run_suite` runs each method on each source and
-evaluates it with :func:`~eval.evaluate.evaluate_trajectory`; :func:`evaluate_traj_dir` evaluates
-existing results laid out as ``DIR/<method>/<seq>.txt`` (KITTI 12- or 13-column files, the layout
-``run_suite`` itself writes, so a suite can be re-scored without re-running it).
-
-Methods whose front end (or back end) does not import in this build are rows with status
-``unavailable``; a method that fails on a sequence with an :class:`InputError` is a ``failed`` row
-with the message. Neither stops the suite.
+for already-computed trajectories) and a list of :class:`MethodSpec` (a front-end name of
+:mod:`vo_app.registry`, a back end ``none``, ``gtsam`` (pose graph) or ``gtsam-ba`` (bundle
+adjustment over the front end's tracks)). Running them is the application's (:func:`vo_app.suite.run_suite`
+drives each method through :func:`vo_app.pipeline.run`); this module scores what comes out:
+:func:`evaluate_run` one estimate against its source's ground truth, :func:`evaluate_traj_dir` existing
+results laid out as ``DIR/<method>/<seq>.txt`` (KITTI 12- or 13-column files, the layout a suite run
+writes, so a suite can be re-scored without re-running it).
 
 Frames are paired by their position among the frames the source yields (so with ``stride`` > 1
 "consecutive" means consecutive yielded frames). A front end may supply per-window pose predictions
@@ -21,8 +18,6 @@ window's N frames.
 
 from __future__ import annotations
 
-import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -37,10 +32,8 @@ from .evaluate import TrajectoryEvaluation, evaluate_trajectory
 from .matching import match_by_frame_index
 from .trajectory_files import match_files, read_for_eval
 
-__all__ = ["MethodSpec", "SuiteSequence", "SuiteRow", "parse_methods", "unavailable_reason", "run_method",
-           "evaluate_run", "run_suite", "evaluate_traj_dir", "BACKENDS"]
-
-BACKENDS = ("none", "gtsam", "gtsam-ba")
+__all__ = ["MethodSpec", "SuiteSequence", "SuiteRow", "parse_methods", "evaluate_run", "evaluate_traj_dir",
+           "scored_file_note"]
 
 
 @dataclass(frozen=True)
@@ -56,14 +49,15 @@ class MethodSpec:
 
 def parse_methods(methods: str | list[str], backends: str | list[str] = "none",
                   options: dict | None = None) -> list[MethodSpec]:
-    """``"orb,klt"`` × ``"none,gtsam"`` → method specs (front-end names are checked later, per row)."""
+    """``"orb,klt"`` × ``"none,gtsam"`` → method specs. Names are checked by the runner
+    (:func:`vo_app.suite.run_suite`), which knows the front ends and back ends of this build, before
+    its first run."""
     names = [m.strip() for m in (methods.split(",") if isinstance(methods, str) else methods) if m.strip()]
     bks = [b.strip() for b in (backends.split(",") if isinstance(backends, str) else backends) if b.strip()]
     if not names:
         raise InputError("no method given", "pass e.g. --methods orb,klt")
-    bad = [b for b in bks if b not in BACKENDS]
-    if bad or not bks:
-        raise InputError(f"unknown back end {bad[0] if bad else '(none)'}", f"choose from: {', '.join(BACKENDS)}")
+    if not bks:
+        raise InputError("no back end given", "pass e.g. --backend none,gtsam")
     options = options or {}
     return [MethodSpec(n, b, dict(options.get(n, {}))) for n in names for b in bks]
 
@@ -95,90 +89,8 @@ class SuiteRow:
     fallback_frames: int | None = None
 
 
-def unavailable_reason(method: MethodSpec) -> str | None:
-    """Why ``method`` cannot run in this build (its front end or back end does not import), else None.
-
-    An unknown front-end *name* is not "unavailable" but a user error (InputError from the registry).
-    """
-    from vo_app.registry import FRONTENDS, frontend_class
-
-    if method.frontend not in FRONTENDS:
-        frontend_class(method.frontend)  # raises the registry's "unknown front end" InputError
-    try:
-        cls = frontend_class(method.frontend)
-    except InputError as err:
-        return str(err).split(" — ")[0]  # the registry's fix ("choose another --frontend") is vo-run's
-    if method.backend != "none" and not cls.online:
-        return f"{method.frontend} is offline (whole-sequence SfM); an online back end does not apply"
-    if method.backend == "gtsam-ba" and getattr(cls, "persistent_track_ids", None) is False:
-        # Known before running (orb's keypoint ids are per frame); a front end that does not say is
-        # run, and the back end's InputError names what is missing.
-        return f"{method.frontend} reports no feature tracks; bundle adjustment does not apply"
-    if method.backend != "none":
-        try:
-            from vo_app.backend import build_backend  # noqa: F401
-        except ImportError as err:
-            return f"back end {method.backend!r} is not available in this build ({err})"
-    return None
-
-
 def _position_map(indices) -> dict[int, int]:
     return {int(i): k for k, i in enumerate(indices)}
-
-
-def run_method(method: MethodSpec, source, progress_bar: bool = True):
-    """Run one method on one source: (estimate trajectory, fps, RunResult).
-
-    The estimate carries source frame indices in ``meta["frame_index"]``; fps counts the frames the
-    source yielded over the wall time of front end plus back end.
-    """
-    from tqdm import tqdm
-
-    from vo_app.registry import build_frontend
-
-    reason = unavailable_reason(method)
-    if reason is not None:
-        raise InputError(reason)
-    frontend = build_frontend(method.frontend, **method.options)
-    backend = None
-    if method.backend != "none":
-        from vo_app.backend import build_backend
-
-        if not frontend.online:
-            raise InputError(f"--backend {method.backend} needs an online front end; {method.frontend} is offline",
-                             "drop the back end for this method")
-        backend = build_backend(None, kind=method.backend, frontend=method.frontend)
-    bar = tqdm(total=len(source), unit="frame", desc=f"{method.label}", file=sys.stderr, leave=False,
-               disable=not progress_bar, dynamic_ncols=True)
-
-    fed: list = []  # the steps the back end saw, in its order (its poses come back in this order)
-
-    def progress(step):
-        if backend is not None:
-            backend.add(step)
-            fed.append(step)
-        bar.update(1)
-
-    t0 = time.perf_counter()
-    try:
-        result = frontend.run(source, progress=progress)
-        refined = backend.finish() if backend is not None else None
-    finally:
-        bar.close()
-    seconds = time.perf_counter() - t0
-    if not result.steps:
-        raise InputError(f"{method.label} posed no frame")
-    if refined is None:
-        est = tr.from_poses(result.poses, result.timestamps, result.posed_indices, method.label)
-    else:
-        # Pair refined poses with the steps the back end received, not with result.steps (a front end
-        # may drop steps from its result after the fact).
-        posed = set(result.posed_indices)
-        keep = [k for k, st in enumerate(fed) if st.index in posed]
-        est = tr.from_poses(np.asarray(refined.poses)[keep], [fed[k].timestamp for k in keep],
-                            [fed[k].index for k in keep], method.label)
-    fps = len(result.frame_indices) / seconds if seconds > 0 else None
-    return est, fps, result
 
 
 def _pose_windows_on_grid(result, pos: dict[int, int]) -> dict | None:
@@ -205,51 +117,6 @@ def evaluate_run(source, est, config: TrajectoryMetricsConfig, result=None) -> T
                              [pos[int(i)] for i in tr.frame_indices(est)], est.name)
     matched = match_by_frame_index(gt_traj, est_grid)
     return evaluate_trajectory(matched, config, _pose_windows_on_grid(result, pos))
-
-
-def run_suite(sequences: list[SuiteSequence], methods: list[MethodSpec], config: TrajectoryMetricsConfig,
-              out_dir: Path | None = None, progress_bar: bool = True) -> list[SuiteRow]:
-    """Run and evaluate every method on every sequence; writes ``out_dir/<method>/<seq>.txt``."""
-    from tqdm import tqdm
-
-    rows: list[SuiteRow] = []
-    jobs = [(s, m) for s in sequences for m in methods]
-    bar = tqdm(jobs, desc="vo-eval suite", unit="run", file=sys.stderr, disable=not progress_bar,
-               dynamic_ncols=True)
-    sources: dict[str, object] = {}
-    open_errors: dict[str, InputError] = {}
-    for seq, method in bar:
-        bar.set_postfix_str(f"{seq.name} {method.label}")
-        row = SuiteRow(seq.name, method.label, method.frontend, method.backend, "failed")
-        rows.append(row)
-        reason = unavailable_reason(method)
-        if reason is not None:
-            row.status, row.note = "unavailable", reason
-            continue
-        if seq.name not in sources and seq.name not in open_errors:
-            try:
-                sources[seq.name] = seq.open_source()
-            except InputError as err:
-                open_errors[seq.name] = err
-        if seq.name in open_errors:
-            row.note = f"sequence not opened: {open_errors[seq.name]}"
-            continue
-        source = sources[seq.name]
-        try:
-            est, row.fps, result = run_method(method, source, progress_bar)
-            row.lost_frames = len(result.tracking_lost_frames)
-            row.fallback_frames = int((result.notes or {}).get("fallback_frames", 0))
-            if out_dir is not None:
-                row.trajectory_file = Path(out_dir) / method.label / f"{seq.name}.txt"
-                # 13-column "index + 12" whenever the poses are not simply frames 0..N-1 (missing frames, stride).
-                plain = np.array_equal(tr.frame_indices(est), np.arange(est.num_poses))
-                tr.write_kitti(row.trajectory_file, est, with_index=not plain)
-            row.evaluation = evaluate_run(source, est, config, result)
-            row.status = "ok"
-            row.note = row.evaluation.reasons_line()
-        except InputError as err:
-            row.note = str(err)
-    return rows
 
 
 def evaluate_traj_dir(traj_dir: Path, sequences: list[SuiteSequence], methods: list[str] | None,

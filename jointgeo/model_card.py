@@ -23,7 +23,8 @@ from typing import Any
 import torch
 import yaml
 
-from vo_core.errors import InputError
+from vo_core.atomic import atomic_write_text
+from vo_core.errors import EXIT_USER_ERROR, InputError, error_line
 
 from .checkpoint import export_half, load_checkpoint, load_networks
 from .config import ValidationConfig
@@ -239,11 +240,11 @@ def main(argv: list[str] | None = None) -> int:
         note = Path(args.note).read_text() if args.note else ""
         card = render_model_card(load_checkpoint(weights), args.name, size, unseen, comparison, source=str(src),
                                  note=note, data_root=args.data_root)
-        (out / "MODEL_CARD.md").write_text(card)
-        (out / "unseen_metrics.json").write_text(json.dumps(unseen, indent=1, default=float))
+        atomic_write_text(out / "MODEL_CARD.md", card)
+        atomic_write_text(out / "unseen_metrics.json", json.dumps(unseen, indent=1, default=float))
     except InputError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return InputError.exit_code
+        print(error_line("jointgeo.model_card", err), file=sys.stderr)
+        return EXIT_USER_ERROR
     print(yaml.safe_dump({"weights": str(weights), "size_mb": round(size / 1e6, 2),
                           "card": str(out / "MODEL_CARD.md")}, sort_keys=False), end="")
     return 0

@@ -51,6 +51,7 @@ from vo_core.errors import InputError
 from .checkpoint import load_checkpoint, load_networks, remove_stale_temporaries, save_checkpoint, save_weights
 from .config import TrainConfig
 from .data import TripletDataset
+from .device import resolve_device
 from .factory import build_networks
 from .losses import TERM_NAMES, Predictions, total_loss
 from .supervised import supervised_loss
@@ -191,9 +192,7 @@ class Trainer:
     def __init__(self, config: TrainConfig, out_dir: str | Path, device: str | torch.device = "cpu",
                  resume: bool = False, progress: bool = True, init: str | Path | None = None,
                  first_stage: str | None = None):
-        device = torch.device(device)
-        if device.type == "cuda" and not torch.cuda.is_available():
-            raise InputError("--device cuda was asked for but no CUDA device is available", "use --device cpu")
+        device = resolve_device(device)
         self.config = config
         self.out_dir = Path(out_dir)
         self.dist = _Distributed(device)

@@ -31,7 +31,8 @@ import torch
 from eval.depth_metrics import evaluate_depth_image
 from eval.flow_metrics import flow_errors
 from eval.snippet_ate import snippet_ate_from_windows
-from vo_core.errors import InputError
+from vo_core.atomic import atomic_write_text
+from vo_core.errors import EXIT_USER_ERROR, InputError, error_line
 
 from .config import ValidationConfig
 from .data import FrameStore, open_sources
@@ -408,11 +409,11 @@ def main(argv=None) -> int:
         cache: dict = {}
         results = [real_scores(c, args.data_root, frames=args.frames, cache=cache) for c in args.checkpoint]
     except InputError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return InputError.exit_code
+        print(error_line("jointgeo.validation", err), file=sys.stderr)
+        return EXIT_USER_ERROR
     text = json.dumps(results, indent=1)
     if args.json:
-        Path(args.json).write_text(text)
+        atomic_write_text(args.json, text)
     print(text)
     return 0
 

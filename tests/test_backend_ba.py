@@ -183,7 +183,7 @@ def test_vo_run_writes_raw_and_bundle_adjusted(tmp_path, capsys):
     import json
 
     from vo_core import trajectory as tr
-    from vo_app.cli import main
+    from vo_app.cli.run import main
 
     out = tmp_path / "ba"
     code = main(["--max-frames", "20", "--frontend", "klt", "--backend", "gtsam-ba", "--out", str(out)])
@@ -200,10 +200,10 @@ def test_vo_run_writes_raw_and_bundle_adjusted(tmp_path, capsys):
 def test_vo_run_refuses_an_offline_front_end_in_one_line(tmp_path, capsys):
     """(A front end without tracks is refused by the back end itself, see
     test_a_front_end_without_tracks_is_a_one_line_error; vo-run prints any InputError as one line.)"""
-    from vo_app.cli import main
+    from vo_app.cli.run import main
 
     out = tmp_path / "colmap"
-    words = ("offline", "klt or hybrid")
+    words = ("offline", "klt", "hybrid")
     code = main(["--max-frames", "15", "--frontend", "colmap", "--backend", "gtsam-ba", "--out", str(out)])
     err = capsys.readouterr().err
     lines = [ln for ln in err.strip().splitlines() if ln.startswith("vo-run: error:")]
@@ -232,7 +232,8 @@ def test_klt_plus_bundle_adjustment_beats_klt_on_the_synthetic_drive():
 
 def test_suite_rows_are_named_plus_gtsam_ba():
     pytest.importorskip("vo_core.sources.synthetic")
-    from eval.suite import MethodSpec, parse_methods, run_method, unavailable_reason
+    from eval.suite import MethodSpec, parse_methods
+    from vo_app.suite import run_method, unavailable_reason
     from vo_core.sources.synthetic import SyntheticSource
     from vo_core.synthetic import SyntheticConfig
 
@@ -240,6 +241,8 @@ def test_suite_rows_are_named_plus_gtsam_ba():
     assert [m.label for m in methods] == ["klt", "klt+gtsam-ba", "colmap", "colmap+gtsam-ba"]
     assert "offline" in unavailable_reason(MethodSpec("colmap", "gtsam-ba"))
     assert unavailable_reason(MethodSpec("klt", "gtsam-ba")) is None
-    est, fps, result = run_method(MethodSpec("klt", "gtsam-ba"), SyntheticSource(SyntheticConfig(num_frames=12)),
-                                  progress_bar=False)
-    assert est.name == "klt+gtsam-ba" and est.num_poses == 12 and fps > 0
+    outcome = run_method(MethodSpec("klt", "gtsam-ba"), SyntheticSource(SyntheticConfig(num_frames=12)),
+                         progress_bar=False)
+    est = outcome.final
+    assert est.name == "klt+gtsam-ba" and est.num_poses == 12 and outcome.fps > 0
+    assert outcome.raw.name == "klt" and outcome.raw.num_poses == 12

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vo_core import trajectory as tr
-from vo_app.cli import main
+from vo_app.cli.run import main
 from vo_app.run_outputs import OUTPUT_FILES
 
 
@@ -133,7 +133,7 @@ def test_stride_run_keeps_true_frame_indices_and_vo_eval_scores_it_as_written(tm
     """vo-run --stride/--max-frames writes the 13-column form with the source's frame indices and the
     ground truth of exactly its frames; vo-eval against the clip's full poses.txt gives the ATE
     vo-run reported, with no hand edits."""
-    from eval.cli import main as vo_eval
+    from vo_app.cli.evaluate import main as vo_eval
 
     clip = shared_data / "kitti00_f000-150_gray"
     out = tmp_path / "run"

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from eval.cli import main
+from vo_app.cli.evaluate import main
 from eval.evaluate import METRIC_KEYS
 
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import eval.suite
-from eval.cli import main
+import vo_app.suite
+from vo_app.cli.evaluate import main
 from eval.evaluate import METRIC_KEYS
 
 NUMERIC = [k for k in METRIC_KEYS if k not in ("align", "protocol")]
@@ -90,7 +91,7 @@ def test_bad_extras_are_refused_before_any_work(poses_only_root, peer, tmp_path,
 
 
 def test_unwritable_out_is_refused_before_any_method_runs(poses_only_root, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(eval.suite, "run_suite", lambda *a, **k: pytest.fail("a method ran"))
+    monkeypatch.setattr(vo_app.suite, "run_suite", lambda *a, **k: pytest.fail("a method ran"))
     afile = tmp_path / "afile"
     afile.write_text("x")
     assert main(["--seq", "09", "--kitti", str(poses_only_root), "--methods", "orb", "--out", str(afile)]) == 2
@@ -115,7 +116,7 @@ def test_unwritable_out_is_refused_before_any_method_runs(poses_only_root, tmp_p
 def test_each_method_keeps_its_colour_in_every_figure(tmp_path, monkeypatch):
     from matplotlib.figure import Figure
 
-    from eval.cli import write_suite_outputs
+    from vo_app.cli.evaluate import write_suite_outputs
     from eval.config import TrajectoryMetricsConfig
     from eval.evaluate import evaluate_trajectory
     from eval.matching import match_by_frame_index

@@ -2,7 +2,7 @@
 
 import csv
 
-from eval.cli import main
+from vo_app.cli.evaluate import main
 
 
 def _kitti_root(shared_data, tmp_path):

@@ -8,7 +8,7 @@ import pathlib
 import numpy as np
 import pytest
 
-from eval.cli import main
+from vo_app.cli.evaluate import main
 from eval.trajectory_files import read_for_eval
 from vo_core import trajectory as tr
 from vo_core.errors import InputError

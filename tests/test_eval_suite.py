@@ -9,8 +9,9 @@ import pytest
 from eval.config import TrajectoryMetricsConfig
 from eval.evaluate import evaluate_trajectory
 from eval.matching import match_by_frame_index
-from eval.suite import MethodSpec, SuiteSequence, evaluate_traj_dir, parse_methods, run_suite
+from eval.suite import MethodSpec, SuiteSequence, evaluate_traj_dir, parse_methods
 from vo_app import registry
+from vo_app.suite import run_suite, unavailable_reason
 from vo_core.camera import Camera
 from vo_core.errors import InputError
 from vo_core.frontend import FrontEnd, RelativePoseMeasurement, StepResult
@@ -72,20 +73,15 @@ class HalfScaleFrontEnd(FrontEnd):
 
 
 @pytest.fixture
-def fake_frontends(monkeypatch, registered_fakes):
-    monkeypatch.setitem(sys.modules, "vo_app.backend", None)  # a build without the GTSAM back end
-
-
-@pytest.fixture
 def registered_fakes(monkeypatch):
     mod = types.ModuleType("monovo_test_frontends")
     mod.HalfScaleFrontEnd = HalfScaleFrontEnd
     monkeypatch.setitem(sys.modules, "monovo_test_frontends", mod)
-    monkeypatch.setitem(registry.FRONTENDS, "halfscale", "monovo_test_frontends:HalfScaleFrontEnd")
-    monkeypatch.setitem(registry.FRONTENDS, "notbuilt", "monovo_no_such_module:Nothing")
+    monkeypatch.setitem(registry.BUILTIN_FRONTENDS, "halfscale", "monovo_test_frontends:HalfScaleFrontEnd")
+    monkeypatch.setitem(registry.BUILTIN_FRONTENDS, "notbuilt", "monovo_no_such_module:Nothing")
 
 
-def test_run_suite_evaluates_through_the_front_end_interface(fake_frontends, tmp_path):
+def test_run_suite_evaluates_through_the_front_end_interface(registered_fakes, tmp_path):
     seqs = [SuiteSequence("drive", lambda: DriveSource()),
             SuiteSequence("strided", lambda: DriveSource(options=SourceOptions(stride=2)))]
     methods = parse_methods("halfscale,notbuilt", "none,gtsam")
@@ -100,7 +96,7 @@ def test_run_suite_evaluates_through_the_front_end_interface(fake_frontends, tmp
     # the written trajectory names its frames (13 columns) and re-scores identically
     back = read_kitti(ok.trajectory_file)
     assert 5 not in back.meta["frame_index"] and back.num_poses == 147
-    assert by[("drive", "halfscale+gtsam")].status == "unavailable"
+    assert by[("drive", "halfscale+gtsam")].status == "ok"  # the same pipeline, with the pose graph
     assert "not available" in by[("drive", "notbuilt")].note
     # with stride 2 the grid is the yielded frames: 75 frames, every odd source index dropped
     st = by[("strided", "halfscale")].evaluation
@@ -118,7 +114,7 @@ def test_gtsam_back_end_rows_pair_refined_poses_with_their_frames(registered_fak
     assert refined.evaluation.ate_rmse_m < 1e-6 and refined.evaluation.t_err_pct < 1e-4
 
 
-def test_sources_that_fail_to_open_and_unknown_names(fake_frontends):
+def test_sources_that_fail_to_open_and_unknown_names(registered_fakes):
     def broken():
         raise InputError("KITTI root not found: /nowhere")
 
@@ -127,8 +123,9 @@ def test_sources_that_fail_to_open_and_unknown_names(fake_frontends):
     assert rows[0].status == "failed" and "not found" in rows[0].note
     with pytest.raises(InputError, match="unknown front end"):
         run_suite([SuiteSequence("x", broken)], [MethodSpec("orbb")], TrajectoryMetricsConfig(), progress_bar=False)
-    with pytest.raises(InputError, match="unknown back end"):
-        parse_methods("orb", "ceres")
+    with pytest.raises(InputError, match="unknown back end"):  # a typo stops the suite before any run
+        run_suite([SuiteSequence("x", broken)], parse_methods("halfscale", "none,ceres"), TrajectoryMetricsConfig(),
+                  progress_bar=False)
 
 
 def test_traj_dir_layout(shared_data, tmp_path):
@@ -150,7 +147,5 @@ def test_traj_dir_layout(shared_data, tmp_path):
 
 
 def test_online_back_end_after_an_offline_front_end_is_unavailable_not_failed():
-    from eval.suite import MethodSpec, unavailable_reason
-
     assert "offline" in unavailable_reason(MethodSpec("colmap", "gtsam"))
     assert unavailable_reason(MethodSpec("orb", "gtsam")) is None

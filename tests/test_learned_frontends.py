@@ -20,7 +20,8 @@ from vo_core.frame import Frame
 from vo_app.frontends import network_runner
 from vo_app.frontends.hybrid import FALLBACKS, HybridConfig, HybridFrontEnd
 from vo_app.frontends.learned import LearnedConfig, LearnedFrontEnd
-from vo_app.frontends.network_runner import NetworkRunner, resolve_device
+from jointgeo.device import resolve_device
+from vo_app.frontends.network_runner import NetworkRunner
 from vo_app.testing.oracle import OracleProvider
 from vo_app.testing.oracle import rigid_flow as oracle_rigid_flow
 from vo_core.pose import invert, relative_pose, rotation_angle_deg

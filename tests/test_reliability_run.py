@@ -13,7 +13,7 @@ import pytest
 
 import vo_app.run_outputs as ro
 import vo_core.trajectory as tr
-from vo_app.cli import main
+from vo_app.cli.run import main
 from vo_core.sources.base import FrameSource
 from vo_core.threads import default_threads
 

@@ -17,7 +17,7 @@ import yaml
 
 import jointgeo.config
 from jointgeo.checkpoint import export_half, load_checkpoint, load_networks, save_checkpoint
-from jointgeo.cli import main as vo_train
+from vo_app.cli.train import main as vo_train
 from jointgeo.config import TRAIN_CONFIG_DIR, TrainConfig, deep_merge
 from jointgeo.data import TripletDataset
 from jointgeo.model_card import render_model_card

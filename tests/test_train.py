@@ -15,7 +15,7 @@ import torch
 import yaml
 
 from jointgeo.checkpoint import export_half, load_checkpoint, load_networks, save_checkpoint
-from jointgeo.cli import main as vo_train
+from vo_app.cli.train import main as vo_train
 from jointgeo.config import (TRAIN_CONFIG_DIR, LossWeights, TrainConfig, deep_merge, load_train_config)
 from jointgeo.data import (FrameStore, TripletDataset, augment_triplet, flip_intrinsics,
                            is_static_triplet, open_training_source)
@@ -426,7 +426,7 @@ def test_cli_errors_exit_2_with_one_line(tmp_path, capsys):
 # --- the real presets (slow) --------------------------------------------------------------------
 
 def _cli(*args) -> list[str]:
-    return [sys.executable, "-m", "jointgeo.cli", *args]
+    return [sys.executable, "-m", "vo_app.cli.train", *args]
 
 
 @pytest.mark.slow
@@ -488,7 +488,7 @@ def test_torchrun_two_processes_train_one_model(tmp_path, repo_root):
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text(yaml.safe_dump({"base": str(TRAIN_CONFIG_DIR / "base.yaml"), **TINY}))
     torchrun = Path(sys.executable).with_name("torchrun")
-    proc = subprocess.run([str(torchrun), "--nproc_per_node", "2", "--master_port", "29517", "-m", "jointgeo.cli",
+    proc = subprocess.run([str(torchrun), "--nproc_per_node", "2", "--master_port", "29517", "-m", "vo_app.cli.train",
                            "--config", str(cfg), "--out", str(tmp_path / "ddp"), "--device", "cpu", "--no-progress"],
                           cwd=repo_root, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -13,11 +13,12 @@ import re
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Callable, Iterable
+from typing import Callable, ClassVar, Iterable
 
 import numpy as np
 
 from .frame import Frame
+from .pose import relative_pose
 from .prefetch import prefetched
 
 
@@ -167,6 +168,13 @@ class FrontEnd(ABC):
     online: bool = True
     #: Frames :meth:`run` reads ahead in a background thread (decode overlaps the work; 0: none).
     prefetch: int = 2
+    #: Whether keyframe observations carry track ids that persist across keyframes (what bundle
+    #: adjustment needs); None: the front end does not say, and a back end finds out when it runs.
+    persistent_track_ids: ClassVar[bool | None] = None
+    #: The keyword options, besides ``config``, this front end takes from the command line
+    #: (``vo-run`` passes these and refuses a flag that is not among them): ``gt_scale``, ``device``,
+    #: ``weights``, ``camera_height_m``, ``work_dir``, ``clean``, ``verbose``.
+    cli_options: ClassVar[frozenset[str]] = frozenset()
 
     @abstractmethod
     def reset(self) -> None:
@@ -192,8 +200,6 @@ class FrontEnd(ABC):
 
 def constant_velocity(prev_T_world: np.ndarray, prev_prev_T_world: np.ndarray | None) -> np.ndarray:
     """Extrapolate the next ``T_world_cam`` assuming the last relative motion repeats."""
-    from .pose import relative_pose
-
     if prev_prev_T_world is None:
         return prev_T_world.copy()
     return prev_T_world @ relative_pose(prev_prev_T_world, prev_T_world)

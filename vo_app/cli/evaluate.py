@@ -28,7 +28,8 @@ index first); a suite run writes that same layout into ``--out``. Suite outputs:
 Exit codes: 0 when at least one number was computed (metrics that could not be are ``n/a`` with a
 one-line reason on stderr), 2 when nothing could be computed (one ``error:`` line, no traceback).
 Thin: parsing and printing only; the work is in :mod:`eval.evaluate`, :mod:`eval.suite`,
-:mod:`eval.extra`, :mod:`eval.report`, :mod:`eval.paper_table`.
+:mod:`eval.extra`, :mod:`eval.report`, :mod:`eval.paper_table`, and the runs in :mod:`vo_app.suite`
+(through :func:`vo_app.pipeline.run`, as ``vo-run``).
 """
 
 from __future__ import annotations
@@ -39,15 +40,15 @@ import os
 import sys
 from pathlib import Path
 
-from vo_core.errors import InputError
+from vo_core.errors import EXIT_USER_ERROR, InputError, error_line
 
 PROG = "vo-eval"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .alignment import ALIGN_MODES
-    from .paper_table import DEFAULT_COLUMNS, TABLE_FORMATS
-    from .single_plot import PLOT_MODES
+    from eval.alignment import ALIGN_MODES
+    from eval.paper_table import DEFAULT_COLUMNS, TABLE_FORMATS
+    from eval.single_plot import PLOT_MODES
 
     p = argparse.ArgumentParser(prog=PROG, description=(
         "Evaluate VO trajectories: KITTI devkit t_err/r_err, ATE, RPE and SfMLearner snippet ATE, each "
@@ -113,20 +114,20 @@ def main(argv: list[str] | None = None) -> int:
         if args.suite is not None or args.seq is not None:
             return run_suites(args)
         raise InputError("nothing to evaluate", "pass --gt/--est, --seq with --kitti or --traj-dir, or --suite")
-    except InputError as err:
-        print(f"{PROG}: error: {err}", file=sys.stderr)
-        return InputError.exit_code
+    except (InputError, PermissionError) as err:
+        print(error_line(PROG, err), file=sys.stderr)
+        return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
 
 
 def run_single(args) -> int:
-    from .config import load_metrics_config
-    from .evaluate import evaluate_trajectory
-    from .files import check_output_file, write_text_atomic
-    from .report import metrics_table
-    from .trajectory_files import match_files, read_for_eval
+    from eval.config import load_metrics_config
+    from eval.evaluate import evaluate_trajectory
+    from eval.files import check_output_file, write_text_atomic
+    from eval.report import metrics_table
+    from eval.trajectory_files import match_files, read_for_eval
 
     if args.gt is None or args.est is None:
         raise InputError("one-trajectory mode needs both --gt and --est; nothing was computed", "pass both files")
@@ -157,7 +158,7 @@ def run_single(args) -> int:
         if ev.est_aligned is None:
             warnings.append(f"no plot written: {ev.not_computed.get('ate_rmse_m', 'alignment failed')}")
         else:
-            from .single_plot import plot_aligned
+            from eval.single_plot import plot_aligned
 
             plot_aligned(args.plot, ev, args.plot_mode, f"{Path(*args.est.parts[-2:])} against {Path(*args.gt.parts[-2:])}")
             print(f"{PROG}: plot written to {args.plot}")
@@ -168,14 +169,14 @@ def run_single(args) -> int:
         print(f"{PROG}: warning: {w}", file=sys.stderr)
     if not ev.anything_computed:
         print(f"{PROG}: error: no metric could be computed", file=sys.stderr)
-        return InputError.exit_code
+        return EXIT_USER_ERROR
     return 0
 
 
 def _kitti_sequences(args) -> list:
     from functools import partial
 
-    from .suite import SuiteSequence
+    from eval.suite import SuiteSequence
 
     seqs = []
     for s in args.seq:
@@ -208,10 +209,11 @@ DEFAULT_METHODS = "orb,klt"
 
 
 def run_suites(args) -> int:
-    from .config import load_metrics_config
-    from .extra import check_extras, evaluate_extras, parse_extras
-    from .files import check_output_dir
-    from .suite import evaluate_traj_dir, parse_methods, run_suite
+    from eval.config import load_metrics_config
+    from eval.extra import check_extras, evaluate_extras, parse_extras
+    from eval.files import check_output_dir
+    from eval.suite import evaluate_traj_dir, parse_methods
+    from vo_app.suite import run_suite
 
     if args.out is None:
         stem = args.suite.stem if args.suite is not None else (
@@ -220,7 +222,7 @@ def run_suites(args) -> int:
         print(f"{PROG}: no --out given: writing to {args.out}/", file=sys.stderr)
     check_output_dir(args.out, "--out")  # before any method runs
     if args.suite is not None:
-        from .suite_config import load_suite_config
+        from eval.suite_config import load_suite_config
 
         sc = load_suite_config(args.suite, args.data_root)
         metrics = sc.metrics if args.metrics_config is None else load_metrics_config(args.metrics_config)
@@ -268,7 +270,7 @@ def run_suites(args) -> int:
 
 
 def _table_columns(args, cfg=None):
-    from .paper_table import parse_columns
+    from eval.paper_table import parse_columns
 
     return parse_columns(args.table_columns, cfg.snippet_sizes if cfg is not None else (5, 3))
 
@@ -281,8 +283,8 @@ def _in_fixed_order(rows, sequence_order):
 
 def write_suite_outputs(out: Path, rows, cfg, title: str, threads: int | None = None, table: str | None = None,
                         columns=None) -> int:
-    from .files import write_text_atomic
-    from .report import method_colors, plot_errors, plot_trajectories, results_markdown, write_results_csv
+    from eval.files import write_text_atomic
+    from eval.report import method_colors, plot_errors, plot_trajectories, results_markdown, write_results_csv
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -300,7 +302,7 @@ def write_suite_outputs(out: Path, rows, cfg, title: str, threads: int | None = 
         written.append(f"{seq}_errors.png")
     printed = md
     if table is not None and rows:
-        from .paper_table import records_from_rows, render_table
+        from eval.paper_table import records_from_rows, render_table
 
         printed = render_table(records_from_rows(rows), table, columns, cfg.align, cfg.segment_lengths_m,
                                cfg.segment_step_frames, threads)
@@ -316,15 +318,15 @@ def write_suite_outputs(out: Path, rows, cfg, title: str, threads: int | None = 
     print(f"{PROG}: wrote {', '.join(written)} to {out}/")
     if not any(r.evaluation is not None and r.evaluation.anything_computed for r in rows):
         print(f"{PROG}: error: no method produced a number on any sequence", file=sys.stderr)
-        return InputError.exit_code
+        return EXIT_USER_ERROR
     return 0
 
 
 def run_retabulate(args) -> int:
     """``--results results.csv --table FMT``: the paper table of an earlier suite, nothing re-run."""
-    from .config import load_metrics_config
-    from .files import check_output_dir, write_text_atomic
-    from .paper_table import records_from_results_csv, render_table
+    from eval.config import load_metrics_config
+    from eval.files import check_output_dir, write_text_atomic
+    from eval.paper_table import records_from_results_csv, render_table
 
     if args.table is None:
         raise InputError("--results only re-tabulates", "add --table md, latex or csv")

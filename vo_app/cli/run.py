@@ -1,7 +1,8 @@
 """``vo-run``: run a front end (and optionally a GTSAM back end) on a frame source.
 
-Thin: parse, build the source and the front end from the registry, drive the frames with a
-progress bar, write the outputs (:mod:`vo_app.run_outputs`). Nothing imports this module.
+Thin: parse, build the source and the front end from the registry, drive the frames through
+:func:`vo_app.pipeline.run` with a progress bar, write the outputs (:mod:`vo_app.run_outputs`).
+Nothing imports this module.
 """
 
 from __future__ import annotations
@@ -14,11 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from vo_core.errors import InputError
+from vo_core.errors import EXIT_USER_ERROR, InputError, error_line
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .registry import FRONTENDS
+    from vo_app.pipeline import BACKEND_CHOICES
+    from vo_app.registry import frontend_names
     from vo_core.sources.factory import add_source_arguments
 
     p = argparse.ArgumentParser(
@@ -26,9 +28,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Monocular visual odometry on a video, an image folder, a KITTI/EuRoC/TUM "
                     "sequence or (no input given) the embedded synthetic drive.")
     add_source_arguments(p, with_gt=True)
-    p.add_argument("--frontend", default="orb", help=f"front end: {', '.join(FRONTENDS)} (default orb)")
+    p.add_argument("--frontend", default="orb", help=f"front end: {', '.join(frontend_names())} (default orb)")
     p.add_argument("--config", type=Path, help="YAML overriding the front end's defaults")
-    p.add_argument("--backend", default="none", choices=["none", "gtsam", "gtsam-ba"],
+    p.add_argument("--backend", default="none", choices=BACKEND_CHOICES,
                    help="back end: gtsam (pose graph over the front end's relative poses) or gtsam-ba "
                         "(sliding-window bundle adjustment over its feature tracks: klt, hybrid)")
     p.add_argument("--backend-config", type=Path,
@@ -49,28 +51,57 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: What each front-end option is called on the command line (vo-run's flags), and how to read it off args.
+_OPTION_FLAGS = {
+    "gt_scale": ("--gt-scale", lambda args, out: True if args.gt_scale else None),
+    "device": ("--device", lambda args, out: args.device),
+    "weights": ("--weights", lambda args, out: args.weights),
+    "camera_height_m": ("--camera-height", lambda args, out: args.camera_height),
+    "work_dir": (None, lambda args, out: out / "colmap_work"),
+    "clean": ("--clean", lambda args, out: args.clean),
+    "verbose": ("--verbose", lambda args, out: args.verbose),
+}
+#: Flags with a default that are the front end's only when the user sets them.
+_DEFAULTS = {"--device": "cpu", "--clean": False, "--verbose": False}
+
+
 def frontend_options(args, name: str, out_dir: Path) -> dict:
-    """The keyword options the chosen front end takes, from the command line."""
+    """The keyword options the chosen front end takes from the command line: those it declares in
+    ``cli_options``. A flag it does not take is an error when the user set it (not silently ignored)."""
+    from vo_app.registry import frontend_class
+
+    takes = frontend_class(name).cli_options
     opts: dict = {}
     if args.config is not None:
         opts["config"] = args.config
-    if name in ("orb", "klt") and args.gt_scale:
-        opts["gt_scale"] = True
-    if name in ("learned", "hybrid"):
-        opts["device"] = args.device
-        if args.weights is not None:
-            opts["weights"] = args.weights
-    if name == "colmap":
-        opts.update(work_dir=out_dir / "colmap_work", clean=args.clean, verbose=args.verbose)
-    if getattr(args, "camera_height", None) is not None:
-        if name != "hybrid":
-            raise InputError(f"--camera-height sets the road-plane scale of hybrid, not of {name}",
-                             "use --frontend hybrid, or drop --camera-height")
-        if not args.camera_height > 0:
-            raise InputError(f"--camera-height must be > 0 metres, got {args.camera_height}",
-                             "give the camera's height above the road, e.g. 1.65 for KITTI")
-        opts["camera_height_m"] = float(args.camera_height)
+    for option, (flag, read) in _OPTION_FLAGS.items():
+        value = read(args, out_dir)
+        if option in takes:
+            if value is not None:
+                opts[option] = value
+        elif flag is not None and value is not None and value != _DEFAULTS.get(flag):
+            takers = [n for n in _frontends_taking(option)]
+            raise InputError(f"{flag} is not an option of {name}",
+                             f"use it with {' or '.join(takers) or 'another front end'}, or drop {flag}")
+    if "camera_height_m" in opts and not opts["camera_height_m"] > 0:
+        raise InputError(f"--camera-height must be > 0 metres, got {opts['camera_height_m']}",
+                         "give the camera's height above the road, e.g. 1.65 for KITTI")
+    if "camera_height_m" in opts:
+        opts["camera_height_m"] = float(opts["camera_height_m"])
     return opts
+
+
+def _frontends_taking(option: str) -> list[str]:
+    from vo_app.registry import frontend_class, frontend_names
+
+    names = []
+    for n in frontend_names():
+        try:
+            if option in frontend_class(n).cli_options:
+                names.append(n)
+        except InputError:
+            continue
+    return names
 
 
 #: Flags (argparse dest names) naming files or folders vo-run reads.
@@ -98,13 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return run(args)
-    except InputError as err:
-        print(f"vo-run: error: {err}", file=sys.stderr)
-        return InputError.exit_code
-    except PermissionError as err:  # a read no check above foresaw (a file inside a data set): still one line
-        print(f"vo-run: error: permission denied: {err.filename or err} — make it readable (or writable) for "
-              "this user, or pass another path", file=sys.stderr)
-        return InputError.exit_code
+    except (InputError, PermissionError) as err:
+        print(error_line("vo-run", err), file=sys.stderr)
+        return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print("vo-run: interrupted; no new outputs written (--out is as it was)", file=sys.stderr)
         return 130
@@ -114,7 +141,7 @@ def evaluate(gt_traj, trajs: dict, final_name: str, gt_name, summary: dict, warn
     """Metrics of ``trajs`` into ``summary``; what cannot be computed goes to ``warnings``, saying
     whose fault it is. Returns the evaluations (label → result) and, when the plot cannot draw the
     ground truth, why."""
-    from . import run_outputs as ro
+    from vo_app import run_outputs as ro
     from vo_core import trajectory as tr
 
     still = ro.still_ground_truth(tr.poses_of(gt_traj), gt_name)
@@ -137,10 +164,12 @@ def evaluate(gt_traj, trajs: dict, final_name: str, gt_name, summary: dict, warn
 def run(args) -> int:
     from tqdm import tqdm
 
-    from . import run_outputs as ro
+    from vo_app import run_outputs as ro
     from vo_core import trajectory as tr
     from vo_core.calib import fov_warning
-    from .registry import build_frontend
+    from vo_app.pipeline import build_backend
+    from vo_app.pipeline import run as run_pipeline
+    from vo_app.registry import build_frontend
     from vo_core.sources.factory import source_from_args
     from vo_core.threads import configure_threads
 
@@ -175,14 +204,7 @@ def run(args) -> int:
                              "pass the ground truth of the same sequence")
         gt_poses = tr.poses_of(tr.rebase_to_first(tr.from_poses(gt_all[source.indices])))
 
-    backend = None
-    if args.backend != "none":
-        if not frontend.online:
-            fix = "klt or hybrid" if args.backend == "gtsam-ba" else "orb, klt, learned or hybrid"
-            raise InputError(f"--backend {args.backend} needs an online front end; {name} is offline",
-                             f"drop --backend or choose {fix}")
-        from .backend import build_backend
-        backend = build_backend(args.backend_config, kind=args.backend, frontend=frontend.name)
+    backend = build_backend(args.backend, frontend, args.backend_config)
 
     n = len(source)
     if n < 2:
@@ -197,21 +219,15 @@ def run(args) -> int:
     def progress(step):
         nonlocal lost
         lost += bool(step.tracking_lost)
-        if backend is not None:
-            backend.add(step)
         bar.update(1)
         bar.set_postfix(lost=lost, refresh=False)
 
-    t0 = time.perf_counter()
-    result = frontend.run(source, progress=progress)
-    bar.close()
-    refined = backend.finish() if backend is not None else None
-    seconds = time.perf_counter() - t0
-    if not result.steps:
-        raise InputError(f"{frontend.name} posed no frame of {source.name}",
-                         "check the input (texture, motion) or try another front end")
+    try:
+        outcome = run_pipeline(source, frontend, backend, progress=progress)
+    finally:
+        bar.close()
+    result, raw, refined = outcome.result, outcome.raw, outcome.refined
 
-    raw = tr.from_poses(result.poses, result.timestamps, result.posed_indices, frontend.name)
     warnings = list(source.warnings())
     summary = {
         "input": source.describe(),
@@ -220,7 +236,7 @@ def run(args) -> int:
         "frames": len(result.frame_indices),
         "frames_posed": len(result.steps),
         "frames_missing": len(result.missing_frames),
-        "fps": len(result.frame_indices) / seconds if seconds > 0 else None,
+        "fps": outcome.fps,
         "threads": threads,
         "tracking_lost_frames": len(result.tracking_lost_frames),
         "tracking_lost_indices": result.tracking_lost_frames,
@@ -242,12 +258,11 @@ def run(args) -> int:
                         "frames whose motion could not be measured)")
     if args.gt_scale:
         summary["scale_source"] = "ground_truth (DIAGNOSIS ONLY: not a monocular result)"
-    trajs = {f"{frontend.name} (raw)" if refined is not None else frontend.name: raw}
-    final = raw
+    final = outcome.final
     if refined is not None:
-        final = tr.from_poses(refined.poses, result.timestamps, result.posed_indices, f"{frontend.name}+{args.backend}")
-        trajs[final.name] = final
-        summary["backend_diagnostics"] = refined.diagnostics
+        raw.name = f"{frontend.name} (raw)"
+        summary["backend_diagnostics"] = outcome.backend_diagnostics
+    trajs = {t.name: t for t in ((raw, refined) if refined is not None else (raw,))}
 
     evaluations, no_plot_reason = {}, "no ground truth"
     if gt_poses is not None:

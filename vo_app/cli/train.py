@@ -5,7 +5,7 @@
     vo-train --config configs/train/smoke.yaml --out runs/smoke
     vo-train --out runs/cpu_hour --resume                                       # the run's own config
     vo-train --config my_data.yaml --out runs/mine --init vo_app/weights/default.pt
-    torchrun --nproc_per_node 4 -m jointgeo.cli --config configs/train/paper.yaml --out runs/paper --device cuda
+    torchrun --nproc_per_node 4 -m vo_app.cli.train --config configs/train/paper.yaml --out runs/paper --device cuda
 
 Without ``--config``, ``--video``/``--images`` train on that clip with the ``finetune`` preset (with
 ``--init``) or ``cpu_hour`` (from scratch), the clip's last ``--holdout`` frames held back for
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import yaml
 
-from vo_core.errors import InputError
+from vo_core.errors import EXIT_USER_ERROR, InputError, error_line
 
 __all__ = ["main", "build_parser"]
 
@@ -70,7 +70,7 @@ def _default_weights() -> Path:
 
 def _clip_config(args, cwd: Path):
     """The no-YAML config: a preset with the clip's frames as data and its end as validation."""
-    from .config import TRAIN_CONFIG_DIR, TrainConfig, deep_merge, load_train_config
+    from jointgeo.config import TRAIN_CONFIG_DIR, TrainConfig, deep_merge, load_train_config
 
     if args.holdout < 3:
         raise InputError(f"--holdout {args.holdout} leaves no validation triplet", "hold back at least 3 frames")
@@ -92,7 +92,7 @@ def _clip_config(args, cwd: Path):
 
 
 def _run_config(out: Path):
-    from .config import TrainConfig
+    from jointgeo.config import TrainConfig
 
     path = out / "config.yaml"
     if not path.is_file():
@@ -115,7 +115,7 @@ def _resume_command(args) -> str:
 
 
 def _config(args):
-    from .config import load_train_config
+    from jointgeo.config import load_train_config
 
     clip = args.video or args.images
     if args.config is not None:
@@ -135,13 +135,10 @@ def _config(args):
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        import torch
+        from jointgeo.device import resolve_device
+        from jointgeo.train import Trainer, TrainingInterrupted
 
-        from vo_app.frontends.network_runner import resolve_device
-
-        from .train import Trainer, TrainingInterrupted
-
-        device = resolve_device(args.device or ("cuda" if torch.cuda.is_available() else "cpu"))
+        device = resolve_device(args.device or "auto")
         config = _config(args)
         if args.threads is not None:
             if args.threads < 0:
@@ -153,13 +150,9 @@ def main(argv: list[str] | None = None) -> int:
         for name, size in trainer.removed_temporaries:
             print(f"{PROG}: removed {name} ({size / 1e6:.0f} MB), left by a save that was killed", file=sys.stderr)
         summary = trainer.run()
-    except InputError as err:
-        print(f"{PROG}: error: {err}", file=sys.stderr)
-        return InputError.exit_code
-    except PermissionError as err:  # any file a source or library opened without a check of its own
-        print(f"{PROG}: error: permission denied: {err.filename} — make it readable, or leave it out",
-              file=sys.stderr)
-        return InputError.exit_code
+    except (InputError, PermissionError) as err:  # PermissionError: a file opened without a check of its own
+        print(error_line(PROG, err), file=sys.stderr)
+        return EXIT_USER_ERROR
     except TrainingInterrupted as stop:
         print(f"{PROG}: {stop}\nresume with: {_resume_command(args)}", file=sys.stderr)
         return 130

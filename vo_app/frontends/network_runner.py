@@ -26,11 +26,15 @@ import cv2
 import numpy as np
 import torch
 
+from jointgeo.checkpoint import load_networks
+from jointgeo.device import resolve_device
 from vo_core.camera import Camera
 from vo_core.errors import InputError
 from vo_core.frame import Frame
 
-__all__ = ["DEFAULT_WEIGHTS", "ENGINES", "GeometryProvider", "NetworkRunner", "resolve_device", "image_to_tensor"]
+from .onnx_engine import OnnxNetworks, file_sha256, onnx_available
+
+__all__ = ["DEFAULT_WEIGHTS", "ENGINES", "GeometryProvider", "NetworkRunner", "image_to_tensor"]
 
 PRECISIONS = ("fp32", "bf16")
 #: Inference engines: ``torch`` (eager, channels-last), ``onnx`` (ONNX Runtime for DepthNet and
@@ -44,30 +48,11 @@ def resolve_engine(engine: str, device: torch.device, precision: str, cacheable:
     """The engine ``auto`` stands for here (other names unchanged, checked by the runner)."""
     if engine != "auto":
         return engine
-    from .onnx_engine import onnx_available
-
     fits = device.type == "cpu" and precision == "fp32" and cacheable
     return "onnx" if fits and onnx_available() else "torch"
 
 #: The checkpoint shipped with monovo (``vo-run --frontend learned|hybrid`` without ``--weights``).
 DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "default.pt"
-
-
-def resolve_device(device: str | torch.device) -> torch.device:
-    """``"cpu"``, ``"cuda"``, ``"cuda:1"`` → a usable ``torch.device``, or :class:`InputError`."""
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError):
-        raise InputError(f"--device {device!r} is not a torch device", "use cpu, cuda or cuda:N") from None
-    if dev.type == "cuda":
-        if not torch.cuda.is_available():
-            raise InputError(f"--device {device} was asked for but no CUDA GPU is visible", "use --device cpu")
-        if dev.index is not None and dev.index >= torch.cuda.device_count():
-            raise InputError(f"--device {device}: only {torch.cuda.device_count()} CUDA device(s) are visible",
-                             "use --device cuda:0")
-    elif dev.type != "cpu":
-        raise InputError(f"--device {device!r} is not supported", "use cpu, cuda or cuda:N")
-    return dev
 
 
 def image_to_tensor(image: np.ndarray, size: tuple[int, int], device: torch.device) -> torch.Tensor:
@@ -177,7 +162,6 @@ class NetworkRunner(GeometryProvider):
             if self.device.type != "cpu" or precision != "fp32":
                 raise InputError(f"engine onnx runs on the CPU in fp32 (asked: {self.device}, {precision})",
                                  "use engine: torch for a GPU or bf16")
-            from .onnx_engine import OnnxNetworks
             self._onnx = OnnxNetworks(self.depth_net, self.pose_net, self.input_size, engine_key)
         self.cache_frames = int(cache_frames)
         self._cache: OrderedDict[int, dict] = OrderedDict()
@@ -194,12 +178,9 @@ class NetworkRunner(GeometryProvider):
                                  "train them with vo-train or pass --weights CHECKPOINT.pt")
             raise InputError(f"checkpoint not found: {path}", "check the --weights path")
         dev = resolve_device(device)
-        from jointgeo.checkpoint import load_networks
-
         depth_net, pose_net, flow_net, metadata = load_networks(path, dev)
         key = None
         if resolve_engine(engine, dev, precision, cacheable=True) == "onnx":
-            from .onnx_engine import file_sha256
             key = file_sha256(path)
         return cls(depth_net, pose_net, flow_net, checkpoint_input_size(metadata, path), dev,
                    metadata={"path": str(path), **metadata}, precision=precision, threads=threads,
