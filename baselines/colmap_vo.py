@@ -173,6 +173,7 @@ class ColmapFrontEnd(FrontEnd):
 
     name = "colmap"
     online = False
+    cli_options = frozenset({"work_dir", "clean", "verbose"})
 
     def __init__(self, config: Any = None, work_dir: Path | str | None = None, clean: bool = False,
                  verbose: bool = False, **overrides):

@@ -24,7 +24,7 @@ from vo_core.errors import InputError
 from vo_core.frontend import FrontEnd
 
 __all__ = ["BUILTIN_FRONTENDS", "ENTRY_POINT_GROUP", "frontend_names", "frontend_targets", "frontend_class",
-           "is_available", "build_frontend"]
+           "is_available", "frontends_taking", "build_frontend"]
 
 BUILTIN_FRONTENDS: dict[str, str] = {
     "orb": "baselines.opencv_vo:OrbFrontEnd",
@@ -73,6 +73,18 @@ def is_available(name: str) -> bool:
         return True
     except InputError:
         return False
+
+
+def frontends_taking(option: str) -> list[str]:
+    """The front ends (available in this build) that declare ``option`` in their ``cli_options``."""
+    names = []
+    for name in frontend_names():
+        try:
+            if option in frontend_class(name).cli_options:
+                names.append(name)
+        except InputError:  # not importable here: it takes nothing
+            continue
+    return names
 
 
 def build_frontend(name: str, **options) -> FrontEnd:

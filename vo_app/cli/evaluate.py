@@ -4,7 +4,7 @@ Modes::
 
     vo-eval --gt GT --est EST [--format kitti|tum] [--align MODE] [--json OUT] [--plot OUT.png [--plot-mode xz]]
     vo-eval --gt KITTI_GT --gt-times times.txt --est KEYFRAMES.tum      # TUM estimate paired with KITTI by time
-    vo-eval --seq 09 10 --kitti ROOT [--methods orb,klt,colmap,learned,hybrid] [--backend none,gtsam] [--out DIR]
+    vo-eval --seq 09 10 --kitti ROOT [--methods orb,klt,...] [--backend none,gtsam,gtsam-ba] [--out DIR]
     vo-eval --seq 09 10 (--kitti ROOT | --gt-dir DIR) --traj-dir RESULTS [--methods a,b] --out DIR
     vo-eval --suite configs/eval/clips.yaml --out DIR [--data-root DIR]
     vo-eval --results DIR/results.csv --table md|latex|csv [--table-columns LIST]   # re-tabulate, nothing run
@@ -47,6 +47,8 @@ PROG = "vo-eval"
 
 def build_parser() -> argparse.ArgumentParser:
     from eval.alignment import ALIGN_MODES
+    from vo_app.pipeline import BACKEND_CHOICES
+    from vo_app.registry import frontend_names
     from eval.paper_table import DEFAULT_COLUMNS, TABLE_FORMATS
     from eval.single_plot import PLOT_MODES
 
@@ -72,8 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--kitti", type=Path, metavar="ROOT", help="KITTI odometry root (sequences/NN, poses/NN.txt)")
     s.add_argument("--gt-dir", type=Path, help="folder of ground-truth NN.txt (with --traj-dir, instead of --kitti)")
     s.add_argument("--traj-dir", type=Path, help="existing results as DIR/<method>/<seq>.txt (nothing is run)")
-    s.add_argument("--methods", help="comma-separated front ends (orb,klt,colmap,learned,hybrid)")
-    s.add_argument("--backend", default="none", help="comma-separated back ends: none,gtsam (default none)")
+    s.add_argument("--methods", help=f"comma-separated front ends ({','.join(frontend_names())})")
+    s.add_argument("--backend", default="none",
+                   help=f"comma-separated back ends: {','.join(BACKEND_CHOICES)} (default none)")
     s.add_argument("--suite", type=Path, help="suite YAML (configs/eval/*.yaml) over any source with ground truth")
     s.add_argument("--data-root", type=Path, help="override the suite YAML's data_root")
     s.add_argument("--device", default="cpu", help="torch device for learned/hybrid (default cpu)")
@@ -213,6 +216,7 @@ def run_suites(args) -> int:
     from eval.extra import check_extras, evaluate_extras, parse_extras
     from eval.files import check_output_dir
     from eval.suite import evaluate_traj_dir, parse_methods
+    from vo_app.registry import frontends_taking
     from vo_app.suite import run_suite
 
     if args.out is None:
@@ -256,7 +260,7 @@ def run_suites(args) -> int:
             if args.methods is None and not args.extra and args.kitti is not None:
                 args.methods = DEFAULT_METHODS
                 print(f"{PROG}: no --methods given: running {DEFAULT_METHODS}", file=sys.stderr)
-            options = {n: {"device": args.device} for n in ("learned", "hybrid")}
+            options = {n: {"device": args.device} for n in frontends_taking("device")}
             if args.methods is None and not args.extra:
                 raise InputError("nothing to evaluate against --gt-dir", "pass --extra NAME=DIR or --traj-dir DIR")
             methods = parse_methods(args.methods, args.backend, options) if args.methods else []

@@ -59,16 +59,16 @@ _OPTION_FLAGS = {
     "camera_height_m": ("--camera-height", lambda args, out: args.camera_height),
     "work_dir": (None, lambda args, out: out / "colmap_work"),
     "clean": ("--clean", lambda args, out: args.clean),
-    "verbose": ("--verbose", lambda args, out: args.verbose),
+    "verbose": (None, lambda args, out: args.verbose),  # logging, not a method option: never refused
 }
 #: Flags with a default that are the front end's only when the user sets them.
-_DEFAULTS = {"--device": "cpu", "--clean": False, "--verbose": False}
+_DEFAULTS = {"--device": "cpu", "--clean": False}
 
 
 def frontend_options(args, name: str, out_dir: Path) -> dict:
     """The keyword options the chosen front end takes from the command line: those it declares in
     ``cli_options``. A flag it does not take is an error when the user set it (not silently ignored)."""
-    from vo_app.registry import frontend_class
+    from vo_app.registry import frontend_class, frontends_taking
 
     takes = frontend_class(name).cli_options
     opts: dict = {}
@@ -80,28 +80,14 @@ def frontend_options(args, name: str, out_dir: Path) -> dict:
             if value is not None:
                 opts[option] = value
         elif flag is not None and value is not None and value != _DEFAULTS.get(flag):
-            takers = [n for n in _frontends_taking(option)]
             raise InputError(f"{flag} is not an option of {name}",
-                             f"use it with {' or '.join(takers) or 'another front end'}, or drop {flag}")
+                             f"use it with {' or '.join(frontends_taking(option)) or 'another front end'}, or drop {flag}")
     if "camera_height_m" in opts and not opts["camera_height_m"] > 0:
         raise InputError(f"--camera-height must be > 0 metres, got {opts['camera_height_m']}",
                          "give the camera's height above the road, e.g. 1.65 for KITTI")
     if "camera_height_m" in opts:
         opts["camera_height_m"] = float(opts["camera_height_m"])
     return opts
-
-
-def _frontends_taking(option: str) -> list[str]:
-    from vo_app.registry import frontend_class, frontend_names
-
-    names = []
-    for n in frontend_names():
-        try:
-            if option in frontend_class(n).cli_options:
-                names.append(n)
-        except InputError:
-            continue
-    return names
 
 
 #: Flags (argparse dest names) naming files or folders vo-run reads.
