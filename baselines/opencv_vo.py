@@ -63,7 +63,7 @@ from .two_view import (TwoViewConfig, depth_scale_ratio, derotated_parallax, est
                        measurement_sigmas, median_flow_px, transfer_px, triangulate)
 
 __all__ = [
-    "MonoVOConfig", "OrbConfig", "KltConfig", "load_config", "MonoVOFrontEnd", "OrbFrontEnd",
+    "MonoVOConfig", "OrbDetectionConfig", "OrbConfig", "KltConfig", "load_config", "MonoVOFrontEnd", "OrbFrontEnd",
     "KltFrontEnd", "Features", "detect_orb_bucketed", "detect_corners_bucketed", "track_klt",
 ]
 
@@ -106,8 +106,8 @@ class MonoVOConfig(TwoViewConfig):
 
 
 @dataclass
-class OrbConfig(MonoVOConfig):
-    """ORB detection and matching on top of :class:`MonoVOConfig`."""
+class OrbDetectionConfig:
+    """Bucketed ORB keypoints (:func:`detect_orb_bucketed`), as ``orb`` and ``orb-map`` detect them."""
 
     n_features: int = 2000
     #: ORB detects ``n_features × oversample`` keypoints; bucketing keeps the strongest per cell.
@@ -124,13 +124,22 @@ class OrbConfig(MonoVOConfig):
     #: doubles its input): on 416×128 frames ORB's 31-px patch and border otherwise leave only a
     #: band around the horizon, and level-0 keypoints sit on the integer grid.
     min_detection_height_px: int = 256
+
+    def __post_init__(self):
+        positive(self, "n_features", "oversample", "grid_cols", "grid_rows")
+
+
+@dataclass
+class OrbConfig(MonoVOConfig, OrbDetectionConfig):
+    """ORB detection and matching on top of :class:`MonoVOConfig`."""
+
     ratio_test: float = 0.8
     max_hamming: int = 80
 
     def __post_init__(self):
         super().__post_init__()
+        OrbDetectionConfig.__post_init__(self)  # not on MonoVOConfig's super() chain
         at_least(self, self.min_features, "n_features")
-        at_least(self, 1, "grid_cols", "grid_rows")
         in_range(self, 0.0, 1.0, "ratio_test", bounds="(]")
         at_least(self, 1.0, "oversample")
 
@@ -382,6 +391,8 @@ class MonoVOFrontEnd(FrontEnd):
     #: a keyframe's features reported as ``StepResult.observations`` for a bundle-adjustment back end
     #: (ORB's ids are per-frame keypoint indices, equal ids in two keyframes are not one point).
     persistent_track_ids = False
+    #: vo-run's --gt-scale (diagnosis only)
+    cli_options = frozenset({"gt_scale"})
 
     def __init__(self, config: Any = None, gt_scale: bool = False, **overrides):
         self.config = load_config(self.config_class, config, preset_for=self.base_name, **overrides)

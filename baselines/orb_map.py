@@ -58,7 +58,7 @@ from vo_core.pose import invert, make_pose, pose_from_vector, pose_to_vector, re
 
 from .local_ba import local_bundle_adjustment
 from .local_map import MapKeyframe, MapPoints, Observations, best_per_query, project, search_by_projection, search_epipolar
-from .opencv_vo import detect_orb_bucketed, load_config
+from .opencv_vo import OrbDetectionConfig, detect_orb_bucketed, load_config
 from .two_view import TwoViewConfig, derotated_parallax, estimate_relative_pose, measurement_sigmas, triangulate
 
 __all__ = ["OrbMapConfig", "OrbMapFrontEnd", "LOSS_REASONS"]
@@ -79,20 +79,11 @@ LOSS_REASONS = {
 # ------------------------------------------------------------------------------------------------
 
 @dataclass
-class OrbMapConfig(TwoViewConfig):
+class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     """Parameters of map-based ORB tracking (pixels refer to the input images); the essential matrix of
-    initialisation, triangulation and the sigma floors are :class:`~baselines.two_view.TwoViewConfig`'s."""
+    initialisation, triangulation and the sigma floors are :class:`~baselines.two_view.TwoViewConfig`'s, the
+    keypoints :class:`~baselines.opencv_vo.OrbDetectionConfig`'s."""
 
-    # ORB detection (as :class:`baselines.opencv_vo.OrbConfig`).
-    n_features: int = 2000
-    oversample: float = 3.0
-    grid_cols: int = 8
-    grid_rows: int = 4
-    fast_threshold: int = 10
-    scale_factor: float = 1.2
-    n_levels: int = 8
-    patch_size: int = 31
-    min_detection_height_px: int = 256
     min_features: int = 100
     # Initialisation (essential matrix; also after max_lost_frames losses).
     init_ratio_test: float = 0.8
@@ -144,9 +135,9 @@ class OrbMapConfig(TwoViewConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        positive(self, "n_features", "oversample", "grid_cols", "grid_rows", "min_features", "init_min_inliers",
-                 "init_min_points", "search_radius_px", "refine_radius_px", "max_hamming", "min_matches",
-                 "pnp_threshold_px", "pnp_iterations", "refine_rounds", "min_tracked", "kf_parallax_px",
+        OrbDetectionConfig.__post_init__(self)  # not on TwoViewConfig's super() chain
+        positive(self, "min_features", "init_min_inliers", "init_min_points", "search_radius_px", "refine_radius_px",
+                 "max_hamming", "min_matches", "pnp_threshold_px", "pnp_iterations", "refine_rounds", "min_tracked", "kf_parallax_px",
                  "kf_max_frames", "triangulation_keyframes", "epipolar_px", "new_point_max_hamming",
                  "local_keyframes", "relocalise_keyframes", "reloc_min_inliers", "ba_keyframes",
                  "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames")
@@ -217,6 +208,9 @@ class OrbMapFrontEnd(FrontEnd):
 
     config_class = OrbMapConfig
     base_name = "orb-map"
+    #: map-point ids name one scene point for the whole run: its keyframes feed bundle adjustment
+    persistent_track_ids = True
+    cli_options = frozenset({"gt_scale"})
 
     def __init__(self, config: Any = None, gt_scale: bool = False, **overrides):
         self.config: OrbMapConfig = load_config(OrbMapConfig, config, preset_for=self.base_name, **overrides)

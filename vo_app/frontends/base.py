@@ -25,25 +25,41 @@ from vo_core.presets import at_least, in_range, load_preset_config, non_negative
 from .depth_scale import anchored_scale, implied_depth_ratio
 from .network_runner import ENGINES, PRECISIONS, GeometryProvider, NetworkRunner
 
-__all__ = ["NetworkFrontEndConfig", "NetworkFrontEnd", "FrameState", "open_provider", "check_network_options",
+__all__ = ["NetworkOptions", "NetworkFrontEndConfig", "NetworkFrontEnd", "FrameState", "open_provider",
            "posenet_sigmas"]
 
 
 @dataclass
-class NetworkFrontEndConfig:
-    """Options both front ends take (mirrored in ``configs/run/learned.yaml`` and ``hybrid.yaml``).
-
-    Depths are network units, pixels those of the network input.
-    """
+class NetworkOptions:
+    """What every network front end's config has: how the networks run, and PoseNet's sigmas."""
 
     #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
     precision: str = "fp32"
     #: Inference engine: ``auto`` (ONNX Runtime where it can run, else torch), ``torch`` or ``onnx``
-    #: (ONNX Runtime for DepthNet and PoseNet, faster on the CPU; :mod:`vo_app.frontends.onnx_engine`).
+    #: (ONNX Runtime for DepthNet and PoseNet, faster on the CPU; FlowNet stays in torch,
+    #: :mod:`vo_app.frontends.onnx_engine`).
     engine: str = "auto"
     #: torch intra-op threads, process-wide (0: leave the process's setting, which the CLIs choose
     #: once with ``--threads``, see :mod:`vo_core.threads`).
     torch_threads: int = 0
+    #: Standard deviations given to a PoseNet measurement (PoseNet reports no uncertainty).
+    posenet_sigma_rot_rad: float = 0.005
+    posenet_sigma_trans_rel: float = 0.1
+
+    def __post_init__(self):
+        one_of(self, "precision", choices=PRECISIONS)
+        one_of(self, "engine", choices=ENGINES)
+        non_negative(self, "torch_threads", fix="use 0 (keep the process setting) or e.g. 1")
+        positive(self, "posenet_sigma_rot_rad", "posenet_sigma_trans_rel")
+
+
+@dataclass
+class NetworkFrontEndConfig(NetworkOptions):
+    """Options of the frame-to-frame network front ends (mirrored in ``configs/run/learned.yaml``).
+
+    Depths are network units, pixels those of the network input.
+    """
+
     #: Fraction by which each frame's log depth factor is pulled back to the network's own scale.
     scale_anchor: float = 0.1
     #: Grid spacing (px) of the points whose depth carries the scale to the next frame.
@@ -57,12 +73,9 @@ class NetworkFrontEndConfig:
     min_image_contrast: float = 3.0
     #: Frames whose thumbnail correlates less with the last good frame's are noise or a cut: lost.
     min_frame_correlation: float = 0.3
-    #: Standard deviations given to a PoseNet measurement (PoseNet reports no uncertainty).
-    posenet_sigma_rot_rad: float = 0.005
-    posenet_sigma_trans_rel: float = 0.1
 
     def __post_init__(self):
-        check_network_options(self)
+        super().__post_init__()
         in_range(self, 0.0, 1.0, "scale_anchor", fix="0: pure chain, 1: trust every frame's depth")
         positive(self, "scale_grid_step_px", "scale_min_points")
         at_least(self, 1.0, "scale_depth_margin")
@@ -71,15 +84,6 @@ class NetworkFrontEndConfig:
 def _thumbnail(frame: Frame) -> np.ndarray:
     """64×20 float32 gray thumbnail (area-averaged) of a frame."""
     return cv2.resize(frame.gray, (64, 20), interpolation=cv2.INTER_AREA).astype(np.float32)
-
-
-def check_network_options(cfg: Any) -> None:
-    """The options every network front end's config has: ``precision``, ``engine``, ``torch_threads``
-    and the PoseNet standard deviations."""
-    one_of(cfg, "precision", choices=PRECISIONS)
-    one_of(cfg, "engine", choices=ENGINES)
-    non_negative(cfg, "torch_threads", fix="use 0 (keep the process setting) or e.g. 1")
-    positive(cfg, "posenet_sigma_rot_rad", "posenet_sigma_trans_rel")
 
 
 def posenet_sigmas(T_i_j: np.ndarray, sigma_rot_rad: float, sigma_trans_rel: float, factor: float = 1.0) -> np.ndarray:
@@ -133,6 +137,10 @@ class NetworkFrontEnd(FrontEnd):
             checkpoint (the oracle in tests, or networks built in memory); excludes ``weights``.
         **overrides: single config options.
     """
+
+    cli_options = frozenset({"device", "weights"})
+    #: one pose per frame from PoseNet, no feature tracks for a bundle adjustment
+    persistent_track_ids = False
 
     config_class: type = NetworkFrontEndConfig
     #: networks the front end needs (``NetworkRunner`` attribute names).

@@ -52,7 +52,7 @@ from baselines.two_view import depth_scale_ratio, fit_ground_plane, measurement_
 from vo_core.frame import Frame
 from vo_core.pose import invert, make_pose
 from vo_core.presets import at_least, in_range, non_negative, one_of, positive, require
-from .base import check_network_options, open_provider, posenet_sigmas
+from .base import NetworkOptions, open_provider, posenet_sigmas
 from .depth_scale import back_project, sample_nearest
 from .network_runner import GeometryProvider
 
@@ -63,21 +63,15 @@ FALLBACKS = ("pnp", "posenet")
 
 
 @dataclass
-class HybridConfig(KltConfig):
+class HybridConfig(KltConfig, NetworkOptions):
     """Options of ``hybrid`` (mirrored by ``configs/run/hybrid.yaml``); pixels are the input frames'.
 
     Every option of :class:`~baselines.opencv_vo.KltConfig` applies (the keyframe geometry is
-    ``klt``'s); ``lk_levels`` is the pyramid of the refinement around FlowNet's guess.
+    ``klt``'s; ``lk_levels`` is the pyramid of the refinement around FlowNet's guess), and those of
+    :class:`~vo_app.frontends.base.NetworkOptions` (precision, engine, threads, PoseNet's sigmas).
     """
 
     lk_levels: int = 2
-    #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
-    precision: str = "fp32"
-    #: Inference engine: ``auto`` (ONNX Runtime where it can run, else torch), ``torch`` or ``onnx``
-    #: (DepthNet and PoseNet in ONNX Runtime; FlowNet stays in torch, :mod:`vo_app.frontends.onnx_engine`).
-    engine: str = "auto"
-    #: torch threads (0: keep the process's setting, see :mod:`vo_core.threads`).
-    torch_threads: int = 0
     #: Refine FlowNet's matches with Lucas-Kanade at the input resolution (off: the network flow alone).
     refine: bool = True
     #: Forward-backward limit of unrefined network flow, input pixels.
@@ -117,13 +111,10 @@ class HybridConfig(KltConfig):
     pnp_threshold_px: float = 2.0
     pnp_min_inliers: int = 40
     pnp_iterations: int = 200
-    #: Standard deviations given to a PoseNet measurement (PoseNet reports no uncertainty).
-    posenet_sigma_rot_rad: float = 0.005
-    posenet_sigma_trans_rel: float = 0.1
 
     def __post_init__(self):
         super().__post_init__()
-        check_network_options(self)
+        NetworkOptions.__post_init__(self)  # not on KltConfig's super() chain
         positive(self, "flow_fb_threshold_px", "keyframe_parallax_px", "min_depth_points", "pnp_threshold_px",
                  "pnp_min_inliers", "pnp_iterations", "anchor_gate")
         in_range(self, 0.0, 1.0, "keyframe_track_ratio", "road_top", bounds="()")
@@ -180,6 +171,7 @@ class HybridFrontEnd(KltFrontEnd):
 
     name = "hybrid"
     base_name = "hybrid"
+    cli_options = frozenset({"device", "weights", "camera_height_m"})
     config_class = HybridConfig
     needs = ("depth_net", "pose_net", "flow_net")
 
