@@ -10,9 +10,10 @@ key by key, lists and scalars are replaced). ``stages`` lists the schedule; each
       - {name: independent, iterations: 1000, loss: {dynamic_mask: false}}
       - {name: joint, iterations: 1000, loss: {weights: [1, 1, 0.1, 0.01, 1, 10, 0.5, 0]}}
 
-The dataclass defaults mirror ``configs/train/base.yaml`` (a test checks). Unknown keys and
-ill-typed values raise :class:`~vo_core.errors.InputError` naming the key: a typo must never fall
-back to a default silently.
+The dataclass defaults mirror ``configs/train/base.yaml`` (a test checks). Files are read and typed
+by the one config loader (:mod:`vo_core.presets`): unknown keys and ill-typed values raise
+:class:`~vo_core.errors.InputError` naming the file and the key: a typo must never fall back to a
+default silently.
 """
 
 from __future__ import annotations
