@@ -218,7 +218,7 @@ def test_c_unreadable_config_and_init_are_one_line_errors(tmp_path, monkeypatch,
     _deny(monkeypatch, "read_text", cfg)
     assert vo_train(["--config", str(cfg), "--out", str(tmp_path / "a")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith(f"vo-train: error: cannot read training config {cfg}") and "\n" not in err
+    assert err.startswith(f"vo-train: error: cannot read the training config {cfg}") and "\n" not in err
     monkeypatch.undo()
     save_checkpoint(tmp_path / "w.pt", _small_payload())
     _deny(monkeypatch, "read_bytes", tmp_path / "w.pt")
