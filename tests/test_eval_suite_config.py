@@ -25,13 +25,24 @@ def test_bad_suite_files(tmp_path):
                          ("name: x\nmethod: [orb]\nsequences: [{name: a}]\n", "unknown key"),
                          ("methods: [orb]\nsequences: [{name: a, imagez: b}]\n", "unknown key"),
                          ("methods: [orb]\nsequences: [{images: b}]\n", "needs a 'name'"),
-                         ("methods: [orb]\nbackends: [ceres]\nsequences: [{name: a}]\n", "unknown back end"),
                          (": : :\n", "not valid YAML")):
         p.write_text(text)
         with pytest.raises(InputError, match=phrase):
             load_suite_config(p)
     with pytest.raises(InputError, match="not found"):
         load_suite_config(tmp_path / "none.yaml")
+
+
+def test_unknown_names_in_a_suite_file_stop_it_before_the_first_run(tmp_path):
+    """eval describes a suite; the runner knows this build's front and back ends and checks every name first."""
+    from vo_app.suite import check_methods
+
+    p = tmp_path / "s.yaml"
+    for text, phrase in (("methods: [orb]\nbackends: [ceres]\nsequences: [{name: a}]\n", "unknown back end"),
+                         ("methods: [orb, klttt]\nsequences: [{name: a}]\n", "unknown front end")):
+        p.write_text(text)
+        with pytest.raises(InputError, match=phrase):
+            check_methods(load_suite_config(p).methods)
 
 
 def test_synthetic_sequence_takes_scene_parameters(tmp_path):
