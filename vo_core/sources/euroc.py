@@ -25,8 +25,7 @@ from ..errors import InputError
 from ..trajectory import poses_of, read_tum
 from .association import AssociationConfig, associate
 from .base import SourceOptions
-from .listed import ListedFramesSource
-from .images import image_size
+from .images import ListedFramesSource, image_size
 
 __all__ = ["EurocSource", "read_asl_groundtruth", "pose_from_quaternion", "find_mav0"]
 

@@ -29,7 +29,7 @@ from ..camera import Camera
 from ..errors import InputError
 from .base import FrameSource, SourceOptions, read_frame_poses
 
-__all__ = ["ImageFolderSource", "IMAGE_SUFFIXES", "list_images", "natural_key", "image_size",
+__all__ = ["ImageFolderSource", "ListedFramesSource", "IMAGE_SUFFIXES", "list_images", "natural_key", "image_size",
            "read_times", "read_image"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
@@ -178,7 +178,38 @@ def _kitti_clip_calib(folder: Path) -> Path | None:
     return None
 
 
-class ImageFolderSource(FrameSource):
+class ListedFramesSource(FrameSource):
+    """Base of sources whose frames are a list of image files with timestamps (a folder, EuRoC, TUM).
+
+    Subclasses fill, in their ``__init__``: ``files`` (paths, time order), ``_t`` (seconds per file),
+    ``_cam_raw`` (intrinsics of the raw images), ``undistort`` and ``_undistorter`` (None when the
+    images are used as they are; :class:`~vo_core.sources.base.FrameSource` applies it), and ``_gt``
+    (N×4×4 ``T_world_cam`` per file, or None).
+    """
+
+    files: list
+    _t: np.ndarray
+    _cam_raw: Camera
+    undistort: bool = False
+    _gt: np.ndarray | None = None
+
+    def _num_total(self) -> int:
+        return len(self.files)
+
+    def _load(self, index: int) -> np.ndarray:
+        return read_image(self.files[index])
+
+    def _raw_camera(self) -> Camera:
+        return self._cam_raw
+
+    def _timestamp(self, index: int) -> float:
+        return float(self._t[index])
+
+    def _gt_raw(self):
+        return self._gt
+
+
+class ImageFolderSource(ListedFramesSource):
     """Images of one folder, in natural file-name order.
 
     Args:
@@ -222,32 +253,18 @@ class ImageFolderSource(FrameSource):
                                  "put only frames of one camera in the folder (or resize them all alike)")
         if camera is None and clip is not None and _kitti_clip_calib(clip) is not None:
             camera = load_camera(_kitti_clip_calib(clip), cam, (w, h))
-        self._cam = resolve_camera(camera, w, h, f"--images {folder}")
-        self._undistorter = Undistorter(self._cam) if self._cam.distorted else None
+        self._cam_raw = resolve_camera(camera, w, h, f"--images {folder}")
+        self._undistorter = Undistorter(self._cam_raw) if self._cam_raw.distorted else None
+        self.undistort = self._undistorter is not None
         names = [p.name for p in files]
         if times is None and clip is not None and (clip / "times.txt").is_file():
             times = clip / "times.txt"
         self.times_path = None if times is None else Path(times)
-        self._times = None if times is None else read_times(times, names)
+        self._t = np.arange(len(files), dtype=np.float64) if times is None else read_times(times, names)
         if gt is None and clip is not None and (clip / "poses.txt").is_file():
             gt = clip / "poses.txt"
         self.gt_path = None if gt is None else Path(gt)
         self._gt = None if gt is None else read_frame_poses(gt, len(files), f"the folder has {len(files)} images")
-
-    def _num_total(self) -> int:
-        return len(self.files)
-
-    def _load(self, index: int) -> np.ndarray:
-        return read_image(self.files[index])
-
-    def _raw_camera(self) -> Camera:
-        return self._cam
-
-    def _timestamp(self, index: int) -> float:
-        return float(index) if self._times is None else float(self._times[index])
-
-    def _gt_raw(self):
-        return self._gt
 
     def describe(self) -> dict:
         return {**super().describe(), "folder": str(self.folder),

@@ -24,7 +24,7 @@ from ..errors import InputError
 from .base import SourceOptions, read_frame_poses
 from .images import ImageFolderSource, image_size, list_images
 
-__all__ = ["KittiOdometrySource", "camera_offset_from_projection"]
+__all__ = ["KittiOdometrySource", "camera_offset_from_projection", "calibrated_camera"]
 
 
 def camera_offset_from_projection(P: np.ndarray) -> np.ndarray:
@@ -34,6 +34,19 @@ def camera_offset_from_projection(P: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = -t
     return T
+
+
+def calibrated_camera(image_dir: Path, calib: Path, cam: int, no_calib: str, no_calib_fix: str,
+                      no_images_fix: str):
+    """The camera of KITTI calibration file ``calib``'s line for ``cam``, sized like the first image
+    of ``image_dir``; a missing ``calib`` is ``InputError(no_calib, no_calib_fix)``, a folder without
+    images ``no images in DIR`` with ``no_images_fix`` (odometry sequences and raw drives alike)."""
+    if not calib.is_file():
+        raise InputError(no_calib, no_calib_fix)
+    files = list_images(image_dir)
+    if not files:
+        raise InputError(f"no images in {image_dir}", no_images_fix)
+    return load_camera(calib, cam, image_size(files[0]))
 
 
 class KittiOdometrySource(ImageFolderSource):
@@ -68,13 +81,9 @@ class KittiOdometrySource(ImageFolderSource):
             raise InputError(f"{image_dir} not found",
                              "unpack the images of that camera, or pick --cam 0 (gray) / 2 (colour)")
         calib = seq_dir / "calib.txt"
-        if not calib.is_file():
-            raise InputError(f"{seq_dir} has no calib.txt",
-                             "unpack KITTI's data_odometry_calib archive into the same root")
-        files = list_images(image_dir)
-        if not files:
-            raise InputError(f"no images in {image_dir}", "unpack the sequence's images there")
-        camera = load_camera(calib, cam, image_size(files[0]))
+        camera = calibrated_camera(image_dir, calib, cam, f"{seq_dir} has no calib.txt",
+                                   "unpack KITTI's data_odometry_calib archive into the same root",
+                                   "unpack the sequence's images there")
         times = seq_dir / "times.txt"
         super().__init__(image_dir, camera, options, times=times if times.is_file() else None, cam=cam)
         self.root, self.seq, self.cam_index = root, seq, int(cam)

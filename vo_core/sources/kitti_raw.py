@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..calib import load_camera
 from ..errors import InputError
 from .base import SourceOptions
-from .images import ImageFolderSource, image_size, list_images
+from .images import ImageFolderSource
+from .kitti import calibrated_camera
 
 __all__ = ["KittiRawSource", "SplitEntry", "read_split", "parse_raw_timestamp"]
 
@@ -64,13 +64,9 @@ class KittiRawSource(ImageFolderSource):
             raise InputError(f"{image_dir} not found",
                              "pass a KITTI raw '_sync' drive folder (with image_02/data), or pick --cam")
         calib = drive_dir.parent / "calib_cam_to_cam.txt"
-        if not calib.is_file():
-            raise InputError(f"{calib} not found",
-                             "unpack the date's calibration archive (<date>_calib.zip) beside the drive")
-        files = list_images(image_dir)
-        if not files:
-            raise InputError(f"no images in {image_dir}", "unpack the drive's images there")
-        camera = load_camera(calib, cam, image_size(files[0]))
+        camera = calibrated_camera(image_dir, calib, cam, f"{calib} not found",
+                                   "unpack the date's calibration archive (<date>_calib.zip) beside the drive",
+                                   "unpack the drive's images there")
         super().__init__(image_dir, camera, options, cam=cam)
         self.drive_dir, self.cam_index = drive_dir, int(cam)
         stamps = cam_dir / "timestamps.txt"
@@ -79,7 +75,7 @@ class KittiRawSource(ImageFolderSource):
             if len(lines) != len(self.files):
                 raise InputError(f"{stamps} has {len(lines)} lines but {image_dir} has {len(self.files)} images",
                                  "re-extract the drive (the archive is incomplete)")
-            self._times = np.array([parse_raw_timestamp(ln) for ln in lines])
+            self._t = np.array([parse_raw_timestamp(ln) for ln in lines])
             self.times_path = stamps
 
     def describe(self) -> dict:

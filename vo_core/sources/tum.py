@@ -31,8 +31,7 @@ from ..errors import InputError
 from ..trajectory import poses_of, read_tum
 from .association import AssociationConfig, associate
 from .base import SourceOptions
-from .listed import ListedFramesSource
-from .images import IMAGE_SUFFIXES, image_size
+from .images import IMAGE_SUFFIXES, ListedFramesSource, image_size
 
 __all__ = ["TumSource", "TUM_INTRINSICS", "tum_camera", "read_tum_list"]
 
