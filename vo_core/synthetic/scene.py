@@ -54,6 +54,18 @@ class MovingCar:
     boxes: tuple[int, ...]
 
 
+@dataclass
+class _Slot:
+    """Where :meth:`Scene._along_road` places the next object: road ``side`` (±1), arc length ``s``
+    and the mean ``spacing`` (m); the placement sets ``length``, what the object takes along the road
+    before the next gap starts (a building's frontage; 0 for a pole or a car)."""
+
+    side: float
+    s: float
+    spacing: float
+    length: float = 0.0
+
+
 class Scene:
     """All boxes of the drive as arrays (index = box id), static and moving.
 
@@ -169,47 +181,40 @@ class Scene:
         return self._next_object - 1
 
     def _place_buildings(self, rng, setback0: float) -> None:
-        per_100m = self.config.buildings_per_100m
-        if per_100m <= 0:
-            return
-        spacing = 100.0 / per_100m
-        s_lo, s_hi = self._s_range()
-        for side in (1.0, -1.0):
-            s = s_lo + rng.uniform(0.0, spacing)
-            while s < s_hi:
-                length = rng.uniform(0.5, 0.95) * spacing
-                depth, height = rng.uniform(8.0, 14.0), rng.uniform(6.0, 20.0)
-                setback = setback0 + rng.uniform(0.5, 5.0)
-                point, psi = self.road.frame_at(s + 0.5 * length, side * (setback + 0.5 * depth))
-                albedo = _FACADES[rng.integers(len(_FACADES))] * rng.uniform(0.85, 1.1)
-                self._add_box(point + [0.0, -0.5 * height, 0.0], psi, [0.5 * depth, 0.5 * height, 0.5 * length],
-                              BUILDING, albedo, rng, self._new_object())
-                s += length + rng.uniform(0.1, 0.45) * spacing
+        for slot in self._along_road(rng, self.config.buildings_per_100m, (0.1, 0.45)):
+            slot.length = length = rng.uniform(0.5, 0.95) * slot.spacing
+            depth, height = rng.uniform(8.0, 14.0), rng.uniform(6.0, 20.0)
+            setback = setback0 + rng.uniform(0.5, 5.0)
+            point, psi = self.road.frame_at(slot.s + 0.5 * length, slot.side * (setback + 0.5 * depth))
+            albedo = _FACADES[rng.integers(len(_FACADES))] * rng.uniform(0.85, 1.1)
+            self._add_box(point + [0.0, -0.5 * height, 0.0], psi, [0.5 * depth, 0.5 * height, 0.5 * length],
+                          BUILDING, albedo, rng, self._new_object())
 
     def _place_poles(self, rng, lateral: float) -> None:
-        for side, s, spacing in self._along_road(rng, self.config.poles_per_100m, (0.75, 1.25)):
+        for slot in self._along_road(rng, self.config.poles_per_100m, (0.75, 1.25)):
             height = rng.uniform(4.5, 7.0)
-            point, psi = self.road.frame_at(s, side * lateral)
+            point, psi = self.road.frame_at(slot.s, slot.side * lateral)
             albedo = np.array([0.45, 0.47, 0.5]) * rng.uniform(0.7, 1.2)
             self._add_box(point + [0.0, -0.5 * height, 0.0], psi, [0.11, 0.5 * height, 0.11], POLE, albedo,
                           rng, self._new_object())
 
     def _place_hedges(self, rng, lateral: float) -> None:
-        for side, s, spacing in self._along_road(rng, self.config.hedges_per_100m, (0.8, 1.4)):
-            length, height = rng.uniform(2.5, 0.8 * spacing), rng.uniform(0.7, 1.4)
-            point, psi = self.road.frame_at(s + 0.5 * length, side * lateral)
+        for slot in self._along_road(rng, self.config.hedges_per_100m, (0.8, 1.4)):
+            length, height = rng.uniform(2.5, 0.8 * slot.spacing), rng.uniform(0.7, 1.4)
+            point, psi = self.road.frame_at(slot.s + 0.5 * length, slot.side * lateral)
             albedo = np.array([0.30, 0.52, 0.20]) * rng.uniform(0.75, 1.15)
             self._add_box(point + [0.0, -0.5 * height, 0.0], psi, [0.2, 0.5 * height, 0.5 * length], HEDGE,
                           albedo, rng, self._new_object())
 
     def _place_parked(self, rng, lateral: float) -> None:
-        for side, s, _ in self._along_road(rng, self.config.parked_cars_per_100m, (0.4, 1.6)):
+        for slot in self._along_road(rng, self.config.parked_cars_per_100m, (0.4, 1.6)):
             paint = _CAR_PAINTS[rng.integers(len(_CAR_PAINTS))] * rng.uniform(0.8, 1.1)
-            self._add_car(s, side * lateral, bool(rng.integers(2)), moving=False, paint=paint, rng=rng)
+            self._add_car(slot.s, slot.side * lateral, bool(rng.integers(2)), moving=False, paint=paint, rng=rng)
 
     def _along_road(self, rng, per_100m: float, gap_range: tuple[float, float]):
-        """``(side, s, spacing)`` of objects placed along both road sides at ``per_100m`` per 100 m:
-        a random start within the first spacing, then gaps of ``spacing × U(gap_range)``. A generator,
+        """The :class:`_Slot` of each object placed along both road sides at ``per_100m`` per 100 m:
+        a random start within the first spacing, then the length the object took (``slot.length``,
+        which a placement sets; 0 for a pole) and a gap of ``spacing × U(gap_range)``. A generator,
         so each object's own draws from ``rng`` happen between the gap draws (the scene of a seed
         stays the same as when each placement had its own loop)."""
         if per_100m <= 0:
@@ -219,8 +224,9 @@ class Scene:
         for side in (1.0, -1.0):
             s = s_lo + rng.uniform(0.0, spacing)
             while s < s_hi:
-                yield side, s, spacing
-                s += spacing * rng.uniform(*gap_range)
+                slot = _Slot(side, s, spacing)
+                yield slot
+                s += slot.length + spacing * rng.uniform(*gap_range)
 
     def _add_car(self, s, lateral, backwards, moving, paint, rng=None):
         rng = rng or np.random.default_rng([self.config.seed, _STREAM_MOVING, len(self._boxes)])
