@@ -20,6 +20,11 @@ from .errors import InputError
 DIST_MODELS = {"radtan": 5, "equidistant": 4}
 
 
+def _K_entry(row: int, col: int, doc: str) -> property:
+    """A read-only property: ``float(K[row, col])``."""
+    return property(lambda self: float(self.K[row, col]), doc=doc)
+
+
 @dataclass(frozen=True)
 class Camera:
     K: np.ndarray
@@ -50,21 +55,10 @@ class Camera:
     def distorted(self) -> bool:
         return bool(np.any(self.dist != 0))
 
-    @property
-    def fx(self) -> float:
-        return float(self.K[0, 0])
-
-    @property
-    def fy(self) -> float:
-        return float(self.K[1, 1])
-
-    @property
-    def cx(self) -> float:
-        return float(self.K[0, 2])
-
-    @property
-    def cy(self) -> float:
-        return float(self.K[1, 2])
+    fx = _K_entry(0, 0, "Focal length along x (px).")
+    fy = _K_entry(1, 1, "Focal length along y (px).")
+    cx = _K_entry(0, 2, "Principal point's x (px).")
+    cy = _K_entry(1, 2, "Principal point's y (px).")
 
     @property
     def size(self) -> tuple[int, int]:
