@@ -20,7 +20,7 @@ from vo_core.errors import InputError
 
 from .evaluate import evaluate_trajectory
 from .matching import match_by_frame_index
-from .suite import SuiteRow, SuiteSequence, scored_file_note
+from .suite import SuiteRow, SuiteSequence, scored_row
 from .trajectory_files import match_files, read_for_eval
 
 __all__ = ["parse_extras", "check_extras", "extra_file", "evaluate_extras"]
@@ -94,23 +94,18 @@ def evaluate_extras(extras, sequences: list[SuiteSequence], config) -> list[Suit
     rows = []
     for seq in sequences:
         for name, path in extras:
-            row = SuiteRow(seq.name, name, name, "none", "failed")
-            try:
+            def score(row: SuiteRow, name=name, path=path, seq=seq):
                 f = extra_file(name, path, seq.name, len(sequences))
                 est = read_for_eval(f)
                 row.trajectory_file = f
                 if est.fmt == "tum" and seq.gt_times is None:
                     raise InputError(f"{f} is TUM (timestamps), and sequence {seq.name} has no times.txt to pair it "
                                      "with", "use --kitti ROOT with sequences/NN/times.txt, or write KITTI lines")
-                if seq.gt_path is not None:
-                    gt = read_for_eval(seq.gt_path, "kitti", role="ground truth",
-                                       times=seq.gt_times if est.fmt == "tum" else None)
-                    row.evaluation = evaluate_trajectory(match_files(gt, est, config.tum_max_time_diff_s), config)
-                else:
-                    row.evaluation = _against_source(seq, est, config)
-                row.status = "ok"
-                row.note = scored_file_note(est, row.evaluation)
-            except InputError as err:
-                row.note = str(err)
-            rows.append(row)
+                if seq.gt_path is None:
+                    return est, _against_source(seq, est, config)
+                gt = read_for_eval(seq.gt_path, "kitti", role="ground truth",
+                                   times=seq.gt_times if est.fmt == "tum" else None)
+                return est, evaluate_trajectory(match_files(gt, est, config.tum_max_time_diff_s), config)
+
+            rows.append(scored_row(SuiteRow(seq.name, name, name, "none", "failed"), score))
     return rows

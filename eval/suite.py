@@ -33,7 +33,7 @@ from .matching import match_by_frame_index
 from .trajectory_files import match_files, read_for_eval
 
 __all__ = ["MethodSpec", "SuiteSequence", "SuiteRow", "parse_methods", "evaluate_run", "evaluate_traj_dir",
-           "scored_file_note"]
+           "scored_row", "scored_file_note"]
 
 
 @dataclass(frozen=True)
@@ -138,7 +138,8 @@ def evaluate_traj_dir(traj_dir: Path, sequences: list[SuiteSequence], methods: l
         for m in methods:
             row = SuiteRow(seq.name, m, m.split("+")[0], m.split("+")[1] if "+" in m else "none", "failed")
             path = traj_dir / m / f"{seq.name}.txt"
-            try:
+
+            def score(row: SuiteRow, m=m, path=path, seq=seq):
                 if not (traj_dir / m).is_dir():
                     row.status = "unavailable"
                     raise InputError(f"no results folder {traj_dir / m}")
@@ -149,13 +150,23 @@ def evaluate_traj_dir(traj_dir: Path, sequences: list[SuiteSequence], methods: l
                 gt = read_for_eval(seq.gt_path, "kitti", role="ground truth")
                 est = read_for_eval(path, "kitti")
                 row.trajectory_file = path
-                row.evaluation = evaluate_trajectory(match_files(gt, est), config)
-                row.status = "ok"
-                row.note = scored_file_note(est, row.evaluation)
-            except InputError as err:
-                row.note = str(err)
-            rows.append(row)
+                return est, evaluate_trajectory(match_files(gt, est), config)
+
+            rows.append(scored_row(row, score))
     return rows
+
+
+def scored_row(row: SuiteRow, score: Callable[[SuiteRow], tuple]) -> SuiteRow:
+    """``row`` scored from a trajectory file: ``score(row)`` gives (the file read for eval, its
+    evaluation) and the row is ``ok`` with :func:`scored_file_note`; an :class:`InputError` leaves
+    the status as it stands (``failed``, or what ``score`` set) with the error as the note."""
+    try:
+        est, row.evaluation = score(row)
+        row.status = "ok"
+        row.note = scored_file_note(est, row.evaluation)
+    except InputError as err:
+        row.note = str(err)
+    return row
 
 
 def scored_file_note(est, evaluation: TrajectoryEvaluation) -> str:
