@@ -16,6 +16,7 @@ import numpy as np
 
 from vo_core import trajectory as tr
 from vo_core.errors import InputError
+from vo_core.numeric_text import NotNumbers, numeric_lines
 
 from .files import read_text
 from .matching import MatchedTrajectories, match_by_frame_index, match_by_timestamp
@@ -38,17 +39,14 @@ class LoadedTrajectory:
 def _numeric_rows(path: Path, what: str) -> tuple[np.ndarray, np.ndarray]:
     """The numbers of every pose line and each line's number in the file (1-based, for messages)."""
     rows, numbers = [], []
-    for n, line in enumerate(read_text(path, what).splitlines(), 1):
-        line = line.strip()
-        if not line or line.startswith("#"):
-            continue
-        try:
-            rows.append([float(x) for x in line.replace(",", " ").split()])
-        except ValueError:
-            raise InputError(f"{path}:{n} is not a line of numbers, so {path.name} is not a trajectory; "
-                             "nothing was computed",
-                             "pass a KITTI (12 or 13 numbers a line) or TUM (8 numbers a line) file") from None
-        numbers.append(n)
+    try:
+        for n, row in numeric_lines(read_text(path, what)):
+            rows.append(row)
+            numbers.append(n)
+    except NotNumbers as err:
+        raise InputError(f"{path}:{err.line} is not a line of numbers, so {path.name} is not a trajectory; "
+                         "nothing was computed",
+                         "pass a KITTI (12 or 13 numbers a line) or TUM (8 numbers a line) file") from None
     if not rows:
         raise InputError(f"{what} file {path} has no poses; nothing was computed", "pass a non-empty trajectory")
     widths = sorted({len(r) for r in rows})

@@ -36,6 +36,7 @@ import numpy as np
 
 from .camera import Camera, check_intrinsics
 from .errors import InputError
+from .numeric_text import NotNumbers, numeric_lines
 
 __all__ = [
     "load_camera", "read_calibration", "resolve_camera", "fit_to_image", "camera_spec", "CameraSpec", "fov_warning",
@@ -91,16 +92,11 @@ def read_keyed_matrices(path: Path) -> dict[str, np.ndarray]:
 
 
 def _numeric_rows(path: Path) -> list[list[float]] | None:
-    rows = []
-    for line in _read_text(path, "calibration").splitlines():
-        line = line.strip()
-        if not line or line.startswith("#"):
-            continue
-        try:
-            rows.append([float(v) for v in line.replace(",", " ").split()])
-        except ValueError:
-            return None
-    return rows
+    """The numbers of each line of ``path``, or None when it is not a file of numbers."""
+    try:
+        return [row for _, row in numeric_lines(_read_text(path, "calibration"))]
+    except NotNumbers:
+        return None
 
 
 def parse_yaml(path: Path) -> dict:

@@ -20,6 +20,7 @@ from evo.core.trajectory import PoseTrajectory3D
 from .atomic import atomic_write_text
 from .calib import unreadable
 from .errors import InputError
+from .numeric_text import NotNumbers, numeric_lines
 from .pose import invert
 
 __all__ = [
@@ -76,18 +77,15 @@ def _load_matrix(path: Path, what: str) -> np.ndarray:
     except PermissionError:
         raise unreadable(path, f"{what} file") from None
     rows = []
-    for n, line in enumerate(text.splitlines(), 1):
-        line = line.strip()
-        if not line or line.startswith("#"):
-            continue
-        try:
-            rows.append([float(x) for x in line.replace(",", " ").split()])
-        except ValueError:
-            raise InputError(f"{path}:{n} is not a line of numbers, so this is not a {what} file",
-                             "pass a KITTI (12/13 numbers a line) or TUM (8 numbers a line) trajectory") from None
-        if not all(np.isfinite(rows[-1])):  # float() takes "nan"/"inf": name the file and line here
-            raise InputError(f"{path}:{n} has NaN/inf values (pose {len(rows) - 1})",
-                             "fix or drop the broken poses in that file")
+    try:
+        for n, row in numeric_lines(text):
+            rows.append(row)
+            if not all(np.isfinite(row)):  # float() takes "nan"/"inf": name the file and line here
+                raise InputError(f"{path}:{n} has NaN/inf values (pose {len(rows) - 1})",
+                                 "fix or drop the broken poses in that file")
+    except NotNumbers as err:
+        raise InputError(f"{path}:{err.line} is not a line of numbers, so this is not a {what} file",
+                         "pass a KITTI (12/13 numbers a line) or TUM (8 numbers a line) trajectory") from None
     if not rows:
         raise InputError(f"{what} file is empty: {path}", "pass a file with at least one pose")
     widths = {len(r) for r in rows}
