@@ -7,7 +7,8 @@
 * the inputs: ``calib``, ``sources`` (video, images, KITTI, EuRoC, TUM, the synthetic drive),
   ``synthetic`` (the procedural world with exact ground truth), ``prefetch`` (read-ahead);
 * the plumbing: ``presets`` (the one YAML → typed dataclass loader and its checks), ``configs``
-  (where the YAML presets live), ``atomic`` (the one atomic writer), ``threads``.
+  (where the YAML presets live), ``atomic`` (the one atomic writer), ``numeric_text`` (the one reader
+  of lines of numbers), ``threads``.
 
 Nothing here imports torch, GTSAM, pycolmap or any other monovo package (``tests/test_floors.py``).
 """
