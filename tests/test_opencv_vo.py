@@ -1,12 +1,7 @@
 """The OpenCV front ends ``orb`` and ``klt`` against ground truth on real and synthetic drives.
 
-Metrics (the protocol of every number asserted here):
-* ATE: RMSE of camera positions after Sim(3) Umeyama alignment of the whole estimate onto ground
-  truth (``eval.alignment`` 7dof on evo's Umeyama fit, ``eval.trajectory_metrics.ate_rmse``: evo APE);
-* rotation error: mean over consecutive frame pairs of the angle of ``R_gt_rel^T R_est_rel``, degrees
-  (``eval.trajectory_metrics.rpe``).
-Thresholds are about 2× the values measured when the front ends were written (see each test); a
-wrong pose convention or a broken scale chain gives metres to tens of metres of ATE.
+Metrics (ATE after Sim(3) alignment, mean rotation error per frame pair) and thresholds follow the
+protocol in ``vo_accuracy``'s docstring.
 """
 
 from __future__ import annotations

@@ -1,10 +1,12 @@
 """Accuracy helpers shared by the front-end test modules (not a test module itself).
 
-Protocol of every number they give:
+Protocol of every number they give (and the front-end tests assert):
 * ATE: RMSE of camera positions after Sim(3) Umeyama alignment of the whole estimate onto ground
-  truth (``eval.alignment`` 7dof on evo's Umeyama fit, ``eval.trajectory_metrics.ate_rmse``);
+  truth (``eval.alignment`` 7dof on evo's Umeyama fit, ``eval.trajectory_metrics.ate_rmse``: evo APE);
 * rotation error: mean over consecutive frame pairs of the angle of ``R_gt_rel^T R_est_rel``, degrees
   (``eval.trajectory_metrics.rpe``).
+The tests' thresholds are about 2× the values measured when the front ends were written (see each
+test); a wrong pose convention or a broken scale chain gives metres to tens of metres of ATE.
 """
 
 from __future__ import annotations
