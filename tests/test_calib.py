@@ -9,6 +9,7 @@ from vo_core.calib import (Undistorter, camera_spec, fit_to_image, fov_warning,
 from vo_core.camera import Camera
 from vo_core.errors import InputError
 from vo_core.pose import so3_exp
+from support import deny
 
 # KITTI odometry seqs 00-02 (2011_10_03), documented in the shared folders' PROVENANCE.md.
 KITTI00_K = np.array([[718.856, 0.0, 607.1928], [0.0, 718.856, 185.2157], [0.0, 0.0, 1.0]])
@@ -351,18 +352,9 @@ def test_non_numeric_euroc_intrinsics(tmp_path):
 
 @pytest.mark.parametrize("name, text", [("K.txt", "500 0 320\n0 500 240\n0 0 1\n"), ("cam.yaml", FISHEYE_YAML)])
 def test_unreadable_calibration_is_one_line(tmp_path, monkeypatch, name, text):
-    from pathlib import Path
-
     path = tmp_path / name
     path.write_text(text)
-    real = Path.read_text
-
-    def denied(self, *a, **k):
-        if self == path:
-            raise PermissionError(13, "Permission denied", str(self))
-        return real(self, *a, **k)
-
-    monkeypatch.setattr(Path, "read_text", denied)
+    deny(monkeypatch, "read_text", path)
     with pytest.raises(InputError) as err:
         camera_spec(calib=path)
     msg = one_line(err)

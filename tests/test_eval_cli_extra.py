@@ -121,14 +121,10 @@ def test_each_method_keeps_its_colour_in_every_figure(tmp_path, monkeypatch):
     from eval.evaluate import evaluate_trajectory
     from eval.matching import match_by_frame_index
     from eval.suite import SuiteRow
-    from vo_core.pose import make_pose, so3_exp
     from vo_core.trajectory import from_poses
+    from support import turning_drive
 
-    P, T = [], np.eye(4)
-    for k in range(250):
-        P.append(T.copy())
-        T = T @ make_pose(so3_exp([0.0, 0.01 * np.sin(0.03 * k), 0.0]), [0.0, 0.0, 1.0])
-    P = np.stack(P)
+    P = turning_drive(250, 0.01, 0.03, [0.0, 0.0, 1.0])
 
     def row(seq, method, noise):
         est = P.copy()

@@ -9,17 +9,13 @@ from eval.matching import match_by_frame_index
 from eval.snippet_ate import snippet_ate
 from eval.trajectory_files import match_files, read_for_eval
 from vo_core.errors import InputError
-from vo_core.pose import make_pose, so3_exp
 from vo_core.trajectory import from_poses
+from support import turning_drive
 
 
 def _loop(n=400):
     """A 1.5 m/frame drive with turns: 600 m of path, so 100-500 m segments exist."""
-    poses, T = [], np.eye(4)
-    for k in range(n):
-        poses.append(T.copy())
-        T = T @ make_pose(so3_exp([0.0, 0.012 * np.sin(0.02 * k), 0.0]), [0.0, 0.0, 1.5])
-    return np.stack(poses)
+    return turning_drive(n, 0.012, 0.02, [0.0, 0.0, 1.5])
 
 
 def test_json_record_has_exactly_the_issue_keys(shared_data):

@@ -10,16 +10,12 @@ from eval.evaluate import evaluate_trajectory
 from eval.matching import match_by_frame_index
 from eval.report import metrics_table, plot_errors, plot_trajectories, results_markdown, write_results_csv
 from eval.suite import SuiteRow
-from vo_core.pose import make_pose, so3_exp
 from vo_core.trajectory import from_poses
+from support import turning_drive
 
 
 def _drive(n):
-    poses, T = [], np.eye(4)
-    for k in range(n):
-        poses.append(T.copy())
-        T = T @ make_pose(so3_exp([0.0, 0.01 * np.sin(0.03 * k), 0.0]), [0.0, 0.0, 1.0])
-    return np.stack(poses)
+    return turning_drive(n, 0.01, 0.03, [0.0, 0.0, 1.0])
 
 
 def _row(method, n, noise, seq="01"):

@@ -15,17 +15,13 @@ from vo_app.suite import run_suite, unavailable_reason
 from vo_core.camera import Camera
 from vo_core.errors import InputError
 from vo_core.frontend import FrontEnd, RelativePoseMeasurement, StepResult
-from vo_core.pose import make_pose, so3_exp
 from vo_core.sources.base import FrameSource, SourceOptions
 from vo_core.trajectory import read_kitti
+from support import turning_drive
 
 
 def _drive(n):
-    poses, T = [], np.eye(4)
-    for k in range(n):
-        poses.append(T.copy())
-        T = T @ make_pose(so3_exp([0.0, 0.015 * np.sin(0.05 * k), 0.0]), [0.05, 0.0, 1.2])
-    return np.stack(poses)
+    return turning_drive(n, 0.015, 0.05, [0.05, 0.0, 1.2])
 
 
 class DriveSource(FrameSource):

@@ -16,6 +16,7 @@ import vo_core.trajectory as tr
 from vo_app.cli.run import main
 from vo_core.sources.base import FrameSource
 from vo_core.threads import default_threads
+from support import deny
 
 KITTI = "kitti00_f000-150_gray"
 
@@ -183,13 +184,7 @@ def test_permission_error_deep_in_a_reader_is_one_line(clip, tmp_path, capsys, m
     folder, calib, _ = clip
     config = tmp_path / "orb.yaml"
     config.write_text("frontend: orb\noptions: {}\n")
-    real = Path.read_text
-
-    def denied(self, *a, **k):
-        if self == config:
-            raise PermissionError(13, "Permission denied", str(self))
-        return real(self, *a, **k)
-    monkeypatch.setattr(Path, "read_text", denied)
+    deny(monkeypatch, "read_text", config)
     code, _, err = _run(["--images", folder, "--calib", calib, "--config", config, "--out", tmp_path / "o"], capsys)
     assert code == 2 and str(config) in _one_error_line(err)
 

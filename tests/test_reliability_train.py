@@ -24,6 +24,7 @@ from jointgeo.model_card import render_model_card
 from jointgeo.train import Trainer
 from vo_core.errors import InputError
 from vo_app.frontends.network_runner import DEFAULT_WEIGHTS
+from support import deny
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")  # tests/conftest.py
 
@@ -203,25 +204,15 @@ def test_c_unwritable_out_is_refused_before_the_data_is_read(tmp_path, no_data_r
     assert "cannot be written (Permission denied)" in err and "\n" not in err
 
 
-def _deny(monkeypatch, method: str, target: Path):
-    original = getattr(Path, method)
-
-    def denied(self, *a, **k):
-        if Path(self) == target:
-            raise PermissionError(13, "Permission denied", str(self))
-        return original(self, *a, **k)
-    monkeypatch.setattr(Path, method, denied)
-
-
 def test_c_unreadable_config_and_init_are_one_line_errors(tmp_path, monkeypatch, capsys):
     cfg = tiny_yaml(tmp_path)
-    _deny(monkeypatch, "read_text", cfg)
+    deny(monkeypatch, "read_text", cfg)
     assert vo_train(["--config", str(cfg), "--out", str(tmp_path / "a")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"vo-train: error: cannot read the training config {cfg}") and "\n" not in err
     monkeypatch.undo()
     save_checkpoint(tmp_path / "w.pt", _small_payload())
-    _deny(monkeypatch, "read_bytes", tmp_path / "w.pt")
+    deny(monkeypatch, "read_bytes", tmp_path / "w.pt")
     with pytest.raises(InputError, match="cannot read checkpoint .*Permission denied"):
         load_checkpoint(tmp_path / "w.pt")
 
