@@ -3,19 +3,19 @@
 A model config is a mapping with optional sections ``depth``, ``pose`` and ``flow`` whose keys are the
 fields of :class:`~jointgeo.nets.DepthNetConfig`, :class:`~jointgeo.nets.PoseNetConfig` and
 :class:`~jointgeo.nets.FlowNetConfig`; missing keys take the dataclass defaults, which mirror
-``configs/model/default.yaml``. Unknown keys are errors (a typo must not silently fall back).
+``configs/model/default.yaml``. Files are read and sections built by the one loader
+(:func:`vo_core.presets.read_yaml`, :func:`~vo_core.presets.build_config`): unknown keys and values of
+the wrong type are errors (a typo must not silently fall back).
 """
 
 from __future__ import annotations
 
-from dataclasses import fields
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
-
 from vo_core.errors import InputError
 from vo_core.configs import config_path
+from vo_core.presets import build_config, read_yaml
 
 from .nets import DepthNet, DepthNetConfig, FlowNet, FlowNetConfig, PoseNet, PoseNetConfig
 
@@ -37,23 +37,17 @@ def load_model_config(name_or_path: str | Path) -> dict:
         presets = sorted(p.stem for p in MODEL_CONFIG_DIR.glob("*.yaml"))
         raise InputError(f"model config {str(name_or_path)!r} not found",
                          f"pass a YAML file or one of the presets {presets}")
-    with open(path) as fh:
-        cfg = yaml.safe_load(fh) or {}
-    if not isinstance(cfg, dict) or set(cfg) - set(_SECTIONS):
+    cfg = read_yaml(path, "model config")
+    if set(cfg) - set(_SECTIONS):
         raise InputError(f"model config {path} must have only the sections {sorted(_SECTIONS)}",
                          "remove or rename the other top-level keys")
     return cfg
 
 
 def config_from_dict(cls, section: Mapping[str, Any] | None, name: str = ""):
-    """Dataclass ``cls`` from a mapping; unknown keys raise :class:`InputError`."""
-    section = dict(section or {})
-    known = {f.name for f in fields(cls)}
-    unknown = sorted(set(section) - known)
-    if unknown:
-        raise InputError(f"unknown key(s) {unknown} in model config section {name or cls.__name__!r}",
-                         f"valid keys are {sorted(known)}")
-    return cls(**section)
+    """Dataclass ``cls`` from section ``name`` of a model config (:func:`vo_core.presets.build_config`:
+    unknown keys and wrong types raise :class:`InputError`)."""
+    return build_config(cls, dict(section or {}), where=name)
 
 
 def build_depth_net(cfg: Mapping[str, Any] | None = None) -> DepthNet:

@@ -8,12 +8,12 @@ so that the source can drop them (TUM's evaluation does the same).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError
+from ..presets import build_config, positive, read_yaml
 
 __all__ = ["AssociationConfig", "associate", "load_association_config"]
 
@@ -28,27 +28,16 @@ class AssociationConfig:
     euroc_max_dt_s: float = 0.01
 
     def __post_init__(self):
-        for f in fields(self):
-            if not getattr(self, f.name) > 0:
-                raise InputError(f"association tolerance {f.name} must be > 0, got {getattr(self, f.name)}",
-                                 "fix configs/sources/default.yaml")
+        positive(self, "tum_max_dt_s", "euroc_max_dt_s")
 
 
 def load_association_config(path=None) -> AssociationConfig:
-    """Read the ``association:`` block of a sources YAML (defaults when ``path`` is None)."""
+    """Read the ``association:`` block of a sources YAML (defaults when ``path`` is None) with the
+    one loader (:func:`vo_core.presets.build_config`: unknown keys and wrong types are refused)."""
     if path is None:
         return AssociationConfig()
-    import yaml
-
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"source config not found: {path}", "check the path")
-    data = (yaml.safe_load(path.read_text()) or {}).get("association", {}) or {}
-    known = {f.name for f in fields(AssociationConfig)}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise InputError(f"{path}: unknown association keys {unknown}", f"use only {sorted(known)}")
-    return AssociationConfig(**{k: float(v) for k, v in data.items()})
+    data = read_yaml(path, "source config").get("association") or {}
+    return build_config(AssociationConfig, data, file=path, where="association")
 
 
 def associate(t_query, t_ref, max_dt: float) -> tuple[np.ndarray, np.ndarray]:
