@@ -13,7 +13,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from vo_core.configs import config_path
-from vo_core.presets import at_least, load_preset_config, non_negative, one_of, positive
+from vo_core.presets import at_least, non_negative, one_of, positive
+
+from .config import load_backend_preset
 
 __all__ = ["GtsamBAConfig", "BA_KERNELS", "DEFAULT_BA_YAML", "load_ba_config"]
 
@@ -77,5 +79,4 @@ class GtsamBAConfig:
 
 def load_ba_config(config: Any = None, **overrides) -> GtsamBAConfig:
     """Defaults, then a preset (path, mapping or instance), then keyword overrides."""
-    return load_preset_config(GtsamBAConfig, config, kind_key="backend", kind="gtsam-ba",
-                              flag="--backend-config", **overrides)
+    return load_backend_preset(GtsamBAConfig, "gtsam-ba", config, **overrides)

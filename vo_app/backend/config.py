@@ -15,7 +15,7 @@ from typing import Any
 from vo_core.configs import config_path
 from vo_core.presets import at_least, load_preset_config, non_negative, one_of, positive
 
-__all__ = ["GtsamBackendConfig", "KERNELS", "DEFAULT_BACKEND_YAML", "load_backend_config"]
+__all__ = ["GtsamBackendConfig", "KERNELS", "DEFAULT_BACKEND_YAML", "load_backend_config", "load_backend_preset"]
 
 DEFAULT_BACKEND_YAML = config_path("backend", "gtsam.yaml")
 
@@ -67,7 +67,12 @@ class GtsamBackendConfig:
 
 
 def load_backend_config(config: Any = None, **overrides) -> GtsamBackendConfig:
-    """Defaults, then a preset (path, mapping or instance), then keyword overrides
-    (:func:`vo_core.presets.load_preset_config`)."""
-    return load_preset_config(GtsamBackendConfig, config, kind_key="backend", kind="gtsam",
-                              flag="--backend-config", **overrides)
+    """Defaults, then a preset (path, mapping or instance), then keyword overrides."""
+    return load_backend_preset(GtsamBackendConfig, "gtsam", config, **overrides)
+
+
+def load_backend_preset(cls: type, kind: str, config: Any = None, **overrides):
+    """The config ``cls`` of back end ``kind`` (:func:`vo_core.presets.load_preset_config`): defaults,
+    then a preset passed with ``--backend-config`` (path, mapping or instance) whose ``backend:`` key
+    is ``kind`` when present, then keyword overrides. Every back end's loader is this one."""
+    return load_preset_config(cls, config, kind_key="backend", kind=kind, flag="--backend-config", **overrides)
