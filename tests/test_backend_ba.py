@@ -120,6 +120,32 @@ def test_memory_stays_flat_on_a_long_drive():
     assert sizes[1] < 1.3 * sizes[0], sizes
 
 
+def test_track_segments_span_at_most_max_span_keyframes_and_are_forgotten():
+    from vo_app.backend.landmarks import LandmarkTable
+
+    table = LandmarkTable(max_span=2)
+    for pos in range(5):  # one front-end track (id 7) seen by five keyframes, a second (id 9) by the first two
+        ids = np.array([7, 9]) if pos < 2 else np.array([7])
+        table.add_keyframe(pos, ids, np.full((len(ids), 2), 100.0 + pos), None)
+    spans = sorted(sorted(lm.obs) for lm in table.landmarks.values())
+    assert spans == [[0, 1], [0, 1], [2, 3], [4]], spans
+    assert all(lm.first == min(lm.obs) for lm in table.landmarks.values())
+    table.forget_before(4)
+    assert [sorted(lm.obs) for lm in table.landmarks.values()] == [[4]]
+    assert set(table._segment_of) == {7}  # the lost track's segment is forgotten with its landmark
+
+
+def test_age_grown_sigma_and_scale_prior_keep_the_synthetic_result(gt, clean_steps, clean_run):
+    """The real-clip switches (track_drift_px, scale_sigma_rel) leave BA well ahead of the noisy
+    chain on exact-geometry tracks (these have no drift). Cutting tracks (max_track_keyframes=4)
+    does not: measured 0.15 m against the raw 0.18 m, which is one reason it is off."""
+    raw_ate = ate(raw_of(clean_steps), gt)
+    for options in (dict(track_drift_px=0.0), dict(track_drift_px=1.0), dict(scale_sigma_rel=0.05)):
+        result, _ = run_online(clean_steps, **options)
+        assert ate(result.poses, gt) < 0.5 * raw_ate, (options, raw_ate, ate(result.poses, gt))
+    assert GtsamBAConfig().track_drift_px == 0.3
+
+
 # ---------------------------------------------------------------------------------------------
 # Configuration and bad input
 # ---------------------------------------------------------------------------------------------

@@ -19,6 +19,33 @@ options:
   # fixed poses (ORB-SLAM's local BA keeps covisible keyframes fixed the same way): they anchor the
   # landmarks' depths over a longer baseline. klt, KITTI 00: ATE 0.557 m with 0, 0.486 m with 10.
   frozen_keyframes: 10
+  # A KLT track drifts: its error accumulates frame to frame, so its views lie on a slowly sliding
+  # point (projected with GT poses, residuals of KITTI 01 tracks grow from a 0.5 px median in their
+  # first keyframes to 1.45 px after 12; started from GT poses the BA still drifted to ATE 0.50 m
+  # there). The pixel sigma therefore grows with the observation's age (keyframes since the
+  # landmark's first view): sigma^2 = pixel_sigma^2 + (track_drift_px * age)^2, so a window trusts
+  # a track's recent views and the long lever of its old ones no more than their drift allows.
+  # ATE (m) klt / hybrid, KITTI 00 0-150, 01 0-50, 03 301-800 video (front end alone: klt 0.493 /
+  # 0.252 / 0.985, hybrid 0.320 / 0.106 / 0.789; COLMAP 0.384 / 0.350 / 0.538):
+  #   0   (constant sigma): klt 0.446 / 0.514 / 1.995, hybrid 0.247 / 0.542 / 2.160
+  #   0.1:                  klt 0.424 /   -   / 0.810, hybrid 0.228 /   -   / 0.854
+  #   0.2:                  klt 0.409 / 0.499 / 0.592, hybrid 0.232 / 0.564 / 0.584
+  #   0.3 (this):           klt 0.405 / 0.491 / 0.559, hybrid 0.230 / 0.569 / 0.549
+  #   0.5:                  klt 0.428 / 0.477 / 1.021, hybrid 0.209 / 0.573 / 0.596
+  #   1.0:                  klt 0.435 / 0.655 / 1.526
+  # The cost: on bench_real_clips' synth25 drive (rendered, tracks without real drift) BA gains less
+  # (klt 1.480 alone: 0.210 with 0, 0.335 with 0.1, 0.833 with 0.3; hybrid 0.296: 0.214 / 0.187 /
+  # 0.276). Kept at 0.3 for the real clips (KITTI 03 2.0 -> 0.56 m, under COLMAP x 1.04).
+  # KITTI 01 (highway) stays ~2x (klt) / ~5x (hybrid) worse than its front end with every variant
+  # tried: see scale_sigma_rel and max_track_keyframes below.
+  track_drift_px: 0.3
+  # > 0: cut each front-end track into landmarks of at most this many keyframes (a drifting track's
+  # segments as separate points). klt, KITTI 00 / 01 / 03 with constant sigma: 2 -> 0.502 / 0.241 /
+  # 1.146 (BA ~ the front end: two-view landmarks add little), 3 -> 1.109 / 0.307 / 1.551, 4 ->
+  # 0.600 / - / 1.336; hybrid KITTI 01: 2 -> 0.111, 3 -> 0.212; the synthetic test drive: 4 -> 0.15 m against
+  # 0.06 m uncut (the raw chain 0.18 m). Off: the age-grown sigma above
+  # keeps the long tracks' baseline and helps where cutting does not.
+  max_track_keyframes: 0
   # LM iterations per solve: the window is warm-started from the last solve, 5 reach the noise floor
   # on the synthetic tests (50 moved the result < 1 %).
   max_iterations: 5
@@ -56,3 +83,10 @@ options:
   # units are taken as equal, so the odometry prior above pulls the window towards the front end's
   # scale instead of following the window's own.
   scale_ratio_steps: 0
+  # > 0: the front end's length of each keyframe step as a (Gaussian) range factor of this sigma
+  # relative to the length: a scale-only prior. The refined KITTI 03 trajectory's per-keyframe scale
+  # against GT (klt, constant sigma) ran 0.88 -> 1.12 over the clip, the front end's 0.93 -> 1.02.
+  # With track_drift_px 0.3, 0.01 pulls KITTI 01 towards the front end (klt 0.491 -> 0.312, hybrid
+  # 0.569 -> 0.206) but undoes the gain elsewhere (KITTI 00 klt 0.405 -> 0.491, hybrid 0.230 -> 0.286;
+  # KITTI 03 klt 0.559 -> 1.020, hybrid 0.549 -> 0.777): off.
+  scale_sigma_rel: 0.0

@@ -39,6 +39,12 @@ class GtsamBAConfig:
     #: Frozen keyframes before the window whose views of the window's landmarks join each solve
     #: at their fixed poses (0: the window's views only).
     frozen_keyframes: int = 10
+    #: > 0: a front-end track is cut into landmarks spanning at most this many keyframes (KLT
+    #: tracks drift along their life); 0: one landmark per track.
+    max_track_keyframes: int = 0
+    #: > 0: a track's pixel sigma grows with its age (keyframes since the landmark's first view):
+    #: sigma² = pixel_sigma² + (track_drift_px · age)², KLT's accumulated drift; 0: constant sigma.
+    track_drift_px: float = 0.3
     #: Levenberg-Marquardt iterations per keyframe (a warm start needs few).
     max_iterations: int = 5
     #: Landmarks of one solve, those with the most observations in the window first (cost cap).
@@ -63,6 +69,10 @@ class GtsamBAConfig:
     #: between factor with these sigmas (rad, and relative to the step's length).
     odometry_sigma_rot: float = 0.01
     odometry_sigma_trans_rel: float = 0.1
+    #: > 0: the front end's length of each keyframe step (rescaled) as a range factor of this
+    #: sigma relative to the length: a prior on the window's scale alone, separate from the
+    #: odometry factor's direction and rotation; 0: none.
+    scale_sigma_rel: float = 0.0
     #: Keyframe steps whose length ratio (BA / front end) gives the front end's current scale in
     #: the back end's unit (median over that many recent steps).
     scale_ratio_steps: int = 0
@@ -72,7 +82,8 @@ class GtsamBAConfig:
         at_least(self, 1, "fixed_keyframes", "keyframe_every", "max_iterations", "max_landmarks")
         at_least(self, self.fixed_keyframes + 1, "window_keyframes")
         at_least(self, 2, "min_observations")
-        non_negative(self, "frozen_keyframes", "scale_ratio_steps")
+        non_negative(self, "frozen_keyframes", "scale_ratio_steps", "max_track_keyframes", "scale_sigma_rel",
+                     "track_drift_px")
         positive(self, "min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px", "min_depth_baselines",
                  "odometry_sigma_rot", "odometry_sigma_trans_rel")
 

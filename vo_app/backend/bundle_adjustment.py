@@ -17,7 +17,8 @@ What a keyframe step (``step.keyframe`` with ``step.observations``, at most one 
    two window keyframes are triangulated (midpoint, from the refined poses) or, with too little
    parallax, placed at the front end's depth;
 3. a windowed batch Levenberg-Marquardt solve over the newest ``window_keyframes`` keyframes:
-   ``GenericProjectionFactorCal3_S2`` per observation (robust kernel), the front end's relative
+   ``GenericProjectionFactorCal3_S2`` per observation (robust kernel; its pixel sigma grows with
+   the observation's age in keyframes, ``track_drift_px``, as a KLT track drifts), the front end's relative
    pose between consecutive keyframes as a ``BetweenFactorPose3`` prior, gauge and scale held (the
    first keyframe and the first baseline's length; later the oldest ``fixed_keyframes`` of the
    window), and the views of up to ``frozen_keyframes`` older, frozen keyframes of the same
@@ -91,7 +92,7 @@ class GtsamBABackend:
 
     def reset(self) -> None:
         cfg = self.config
-        self._table = LandmarkTable()
+        self._table = LandmarkTable(cfg.max_track_keyframes)
         self._K: np.ndarray | None = None
         self._cal: gtsam.Cal3_S2 | None = None
         # Keyframes, by position: source index, the front end's pose, the refined pose (4×4 each).
@@ -112,10 +113,22 @@ class GtsamBABackend:
         self._n_landmarks: list[int] = []
         self._counts: Counter = Counter()
         self._noise_px = self._pixel_noise()
+        self._noise_by_age: dict = {}
 
-    def _pixel_noise(self):
+    def _noise_at(self, age: int):
+        """The pixel noise of an observation ``age`` keyframes after its landmark's first view."""
+        if self.config.track_drift_px <= 0:
+            return self._noise_px
+        age = min(age, 64)
+        noise = self._noise_by_age.get(age)
+        if noise is None:
+            noise = self._noise_by_age[age] = self._pixel_noise(float(np.hypot(self.config.pixel_sigma,
+                                                                               self.config.track_drift_px * age)))
+        return noise
+
+    def _pixel_noise(self, sigma: float | None = None):
         cfg = self.config
-        base = gtsam.noiseModel.Isotropic.Sigma(2, cfg.pixel_sigma)
+        base = gtsam.noiseModel.Isotropic.Sigma(2, cfg.pixel_sigma if sigma is None else sigma)
         if cfg.kernel == "huber":
             return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(cfg.kernel_param), base)
         if cfg.kernel == "cauchy":
@@ -235,7 +248,8 @@ class GtsamBABackend:
                 factor = lm.factors.get(p)
                 if factor is None:
                     factor = lm.factors[p] = gtsam.GenericProjectionFactorCal3_S2(
-                        np.asarray(lm.obs[p], np.float64), self._noise_px, _X(p), _L(lm.track_id), self._cal)
+                        np.asarray(lm.obs[p], np.float64), self._noise_at(p - lm.first), _X(p),
+                        _L(lm.track_id), self._cal)
                 graph.add(factor)
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(cfg.max_iterations)
@@ -259,6 +273,9 @@ class GtsamBABackend:
                                                gtsam.noiseModel.Diagonal.Sigmas(sig))
         graph.add(gtsam.BetweenFactorPose3(_X(p - 1), _X(p), gtsam.Pose3(T), noise))
         self._counts["odometry_factors"] += 1
+        if cfg.scale_sigma_rel > 0:
+            graph.add(gtsam.RangeFactorPose3(_X(p - 1), _X(p), length,
+                                             gtsam.noiseModel.Isotropic.Sigma(1, cfg.scale_sigma_rel * length)))
 
     def _select_landmarks(self, first: int, newest: int, fixed: set[int]) -> list:
         """Landmarks of this solve, about ``max_landmarks``: tracks seen by ≥ ``min_observations``

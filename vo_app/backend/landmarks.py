@@ -26,6 +26,7 @@ class Landmark:
             (its units), the first one it reported; None when it reported none.
         point: (3,) world position once initialised, else None.
         factors: keyframe position → the back end's cached factor of that observation (opaque here).
+        first: keyframe position of the first view (ages count from it).
     """
 
     track_id: int
@@ -33,6 +34,8 @@ class Landmark:
     depth_hint: tuple | None = None
     point: np.ndarray | None = None
     factors: dict = field(default_factory=dict)
+    #: keyframe position of its first view (a track's age counts from here).
+    first: int = 0
 
     def drop(self, position: int) -> None:
         """Forget the observation from keyframe ``position`` (an outlier)."""
@@ -47,9 +50,13 @@ class LandmarkTable:
     window sees any more (a KLT id never comes back once its track is lost).
     """
 
-    def __init__(self):
+    def __init__(self, max_span: int = 0):
         self.landmarks: dict[int, Landmark] = {}
         self.seen: dict[int, np.ndarray] = {}  # keyframe position → (N,) track ids it observed
+        #: > 0: a track is cut into landmarks of at most this many keyframes (see :meth:`_segments`).
+        self.max_span = max_span
+        self._segment_of: dict[int, tuple[int, int]] = {}  # front-end id → (landmark id, first position)
+        self._next_id = 0
 
     def __len__(self) -> int:
         return len(self.landmarks)
@@ -57,15 +64,33 @@ class LandmarkTable:
     def add_keyframe(self, position: int, track_ids: np.ndarray, pixels_uv: np.ndarray,
                      depths: np.ndarray | None) -> None:
         """Record a keyframe's N observations (``track_ids`` (N,), ``pixels_uv`` N×2, ``depths`` (N,) or None)."""
-        self.seen[position] = np.asarray(track_ids, np.int64)
+        track_ids = np.asarray(track_ids, np.int64)
+        if self.max_span > 0:
+            track_ids = self._segments(position, track_ids)
+        self.seen[position] = track_ids
         get = self.landmarks.get
         for k, tid in enumerate(track_ids.tolist()):
             lm = get(tid)
             if lm is None:
-                lm = self.landmarks[tid] = Landmark(tid)
+                lm = self.landmarks[tid] = Landmark(tid, first=position)
             lm.obs[position] = pixels_uv[k]
             if depths is not None and lm.depth_hint is None and np.isfinite(depths[k]) and depths[k] > 0:
                 lm.depth_hint = (position, float(depths[k]))
+
+    def _segments(self, position: int, track_ids: np.ndarray) -> np.ndarray:
+        """Landmark ids of a keyframe's front-end track ids when tracks are cut every ``max_span``
+        keyframes: a KLT track drifts (frame-to-frame tracking error accumulates along it), so its
+        oldest and newest pixels are not views of one scene point; each segment is its own landmark,
+        re-initialised (triangulated, or at the front end's depth of its first keyframe)."""
+        out = np.empty(len(track_ids), np.int64)
+        seg = self._segment_of
+        for k, tid in enumerate(track_ids.tolist()):
+            entry = seg.get(tid)
+            if entry is None or position - entry[1] >= self.max_span:
+                entry = seg[tid] = (self._next_id, position)
+                self._next_id += 1
+            out[k] = entry[0]
+        return out
 
     def forget_before(self, position: int) -> None:
         """Remove keyframes older than ``position`` from :attr:`seen` and landmarks only they saw."""
@@ -74,6 +99,10 @@ class LandmarkTable:
                 lm = self.landmarks.get(tid)
                 if lm is not None and (not lm.obs or max(lm.obs) < position):
                     del self.landmarks[tid]
+        if self.max_span > 0:  # segments of lost tracks: their front-end ids never come back
+            live = self.landmarks
+            for tid in [t for t, (lid, first) in self._segment_of.items() if lid not in live and first < position]:
+                del self._segment_of[tid]
 
 
 def bearings_world(T_world_cam: np.ndarray, pixels_uv: np.ndarray, K: np.ndarray) -> np.ndarray:
