@@ -146,6 +146,16 @@ def test_age_grown_sigma_and_scale_prior_keep_the_synthetic_result(gt, clean_ste
     assert GtsamBAConfig().track_drift_px == 0.3
 
 
+def test_the_step_guard_rejects_a_solve_that_breaks_from_the_front_end(clean_steps):
+    """A guard tight enough that no refinement passes leaves the front end's chain as it was (each
+    keyframe initialised from it); the preset's 1.5 lets every solve of the clean drive through."""
+    strict, _ = run_online(clean_steps, guard_step_ratio=1.0 + 1e-9, guard_step_deg=1e-9)
+    assert strict.diagnostics["counts"]["rejected_solves"] == len(clean_steps) - 1
+    np.testing.assert_allclose(strict.poses, raw_of(clean_steps), atol=1e-9)
+    preset, _ = run_online(clean_steps)
+    assert preset.diagnostics["counts"].get("rejected_solves", 0) == 0
+
+
 # ---------------------------------------------------------------------------------------------
 # Configuration and bad input
 # ---------------------------------------------------------------------------------------------
@@ -158,7 +168,8 @@ def test_preset_mirrors_the_config_dataclass():
 
 
 @pytest.mark.parametrize("options", [dict(kernel="tukey"), dict(window_keyframes=2, fixed_keyframes=2),
-                                     dict(pixel_sigma=0.0), dict(min_observations=1)])
+                                     dict(pixel_sigma=0.0), dict(min_observations=1), dict(guard_step_ratio=0.5),
+                                     dict(track_drift_px=-0.1)])
 def test_bad_options_are_input_errors(options):
     with pytest.raises(InputError):
         GtsamBABackend(None, **options)

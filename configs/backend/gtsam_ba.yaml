@@ -33,9 +33,10 @@ options:
   #   0.3 (this):           klt 0.405 / 0.491 / 0.559, hybrid 0.230 / 0.569 / 0.549
   #   0.5:                  klt 0.428 / 0.477 / 1.021, hybrid 0.209 / 0.573 / 0.596
   #   1.0:                  klt 0.435 / 0.655 / 1.526
-  # The cost: on bench_real_clips' synth25 drive (rendered, tracks without real drift) BA gains less
-  # (klt 1.480 alone: 0.210 with 0, 0.335 with 0.1, 0.833 with 0.3; hybrid 0.296: 0.214 / 0.187 /
-  # 0.276). Kept at 0.3 for the real clips (KITTI 03 2.0 -> 0.56 m, under COLMAP x 1.04).
+  # The cost: on rendered drives (tracks without real drift) BA gains less. The synthetic drive
+  # (SyntheticConfig(), 100 frames): klt 1.424 alone: 0.488 with 0, 0.581 with 0.15, 0.615 with 0.2,
+  # 0.774 with 0.3; hybrid 0.753: 0.415 / 0.376 / 0.364 / 0.422. bench_real_clips' synth25: klt
+  # 1.480: 0.210 with 0, 0.335 with 0.1, 0.833 with 0.3; hybrid 0.296: 0.214 / 0.187 / 0.276. Kept at 0.3 for the real clips (KITTI 03 2.0 -> 0.56 m, under COLMAP x 1.04).
   # KITTI 01 (highway) stays ~2x (klt) / ~5x (hybrid) worse than its front end with every variant
   # tried: see scale_sigma_rel and max_track_keyframes below.
   track_drift_px: 0.3
@@ -46,6 +47,24 @@ options:
   # 0.06 m uncut (the raw chain 0.18 m). Off: the age-grown sigma above
   # keeps the long tracks' baseline and helps where cutting does not.
   max_track_keyframes: 0
+  # > 0: also cut a track once it moved this many pixels from its segment's first view. Projected
+  # with GT poses, KITTI 01 (highway, 60-100 px of flow per keyframe) tracks lag the geometry by
+  # +1.1 px along their flow at the newest view and -0.6 px at the first (KLT under-tracks large
+  # displacements, which the window reads as a shorter step: its per-keyframe scale against GT ran
+  # 0.84-0.95 there, the same from GT poses as from the front end's). With guard_step_ratio 1.5,
+  # klt / hybrid KITTI 00 / 01 / 03: 200 -> klt 0.736 / 0.183 / 1.259, hybrid 0.244 / 0.363 / 1.610;
+  # 300 -> klt 0.556 / 0.302 / 0.780, hybrid 0.220 / 0.288 / 0.471 (0: klt 0.405 / 0.491 / 0.559,
+  # hybrid 0.230 / 0.569 / 0.549). Fixes KITTI 01 for klt only by breaking KITTI 00 and 03: off.
+  max_track_px: 0
+  # A solve is rejected (the window keeps its estimate) when a free keyframe's refined step is
+  # longer or shorter than the front end's by more than this factor or turned from its direction
+  # by more than guard_step_deg: one collapsed solve is otherwise frozen in for good (with
+  # max_track_px 200 two KITTI 01 keyframe steps came out 3x and 6x long, 25 and 50 deg off: ATE
+  # 5.65 m; with the guard 0.183 m). With the rest of this preset it never fires on KITTI 00/01/03
+  # (same ATE to the digit). Tighter it acts as a scale prior and disagrees between clips (1.05 and
+  # 2 deg: KITTI 01 hybrid 0.112, klt 0.389; KITTI 00 klt 0.608).
+  guard_step_ratio: 1.5
+  guard_step_deg: 10.0
   # LM iterations per solve: the window is warm-started from the last solve, 5 reach the noise floor
   # on the synthetic tests (50 moved the result < 1 %).
   max_iterations: 5

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from vo_core.configs import config_path
+from vo_core.errors import InputError
 from vo_core.presets import at_least, non_negative, one_of, positive
 
 from .config import load_backend_preset
@@ -42,6 +43,9 @@ class GtsamBAConfig:
     #: > 0: a front-end track is cut into landmarks spanning at most this many keyframes (KLT
     #: tracks drift along their life); 0: one landmark per track.
     max_track_keyframes: int = 0
+    #: > 0: and a new landmark once the track moved this many pixels from the segment's first view
+    #: (KLT under-tracks large displacements); 0: no pixel limit.
+    max_track_px: float = 0.0
     #: > 0: a track's pixel sigma grows with its age (keyframes since the landmark's first view):
     #: sigma² = pixel_sigma² + (track_drift_px · age)², KLT's accumulated drift; 0: constant sigma.
     track_drift_px: float = 0.3
@@ -73,6 +77,11 @@ class GtsamBAConfig:
     #: sigma relative to the length: a prior on the window's scale alone, separate from the
     #: odometry factor's direction and rotation; 0: none.
     scale_sigma_rel: float = 0.0
+    #: > 0: a solve is rejected (the window keeps its previous estimate) when a free keyframe's
+    #: step comes out longer or shorter than the front end's by more than this factor, or turned
+    #: from its direction by more than guard_step_deg: a collapsed window, not a refinement.
+    guard_step_ratio: float = 1.5
+    guard_step_deg: float = 10.0
     #: Keyframe steps whose length ratio (BA / front end) gives the front end's current scale in
     #: the back end's unit (median over that many recent steps).
     scale_ratio_steps: int = 0
@@ -82,10 +91,13 @@ class GtsamBAConfig:
         at_least(self, 1, "fixed_keyframes", "keyframe_every", "max_iterations", "max_landmarks")
         at_least(self, self.fixed_keyframes + 1, "window_keyframes")
         at_least(self, 2, "min_observations")
-        non_negative(self, "frozen_keyframes", "scale_ratio_steps", "max_track_keyframes", "scale_sigma_rel",
-                     "track_drift_px")
-        positive(self, "min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px", "min_depth_baselines",
-                 "odometry_sigma_rot", "odometry_sigma_trans_rel")
+        non_negative(self, "frozen_keyframes", "scale_ratio_steps", "max_track_keyframes", "max_track_px",
+                     "scale_sigma_rel", "guard_step_ratio", "track_drift_px")
+        positive(self, "guard_step_deg", "min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px",
+                 "min_depth_baselines", "odometry_sigma_rot", "odometry_sigma_trans_rel")
+        if 0 < self.guard_step_ratio <= 1:
+            raise InputError(f"guard_step_ratio {self.guard_step_ratio} would reject every solve",
+                             "give 0 (no guard) or a factor above 1, e.g. 1.5")
 
 
 def load_ba_config(config: Any = None, **overrides) -> GtsamBAConfig:

@@ -26,6 +26,9 @@ What a keyframe step (``step.keyframe`` with ``step.observations``, at most one 
    old poses" marginalisation: a windowed batch solve, chosen over ISAM2, whose marginals needed
    re-anchoring restarts in the pose graph, :mod:`vo_app.backend.smoother`), and landmarks only
    frozen keyframes saw are forgotten, so memory and time stay flat;
+   A solve whose refined keyframe steps break from the front end's (length beyond
+   ``guard_step_ratio``, direction beyond ``guard_step_deg``) is rejected: the window keeps its
+   previous estimate instead of freezing a collapsed one in for good;
 4. observations reprojecting beyond ``outlier_px`` (or points nearer than ``min_depth_baselines``)
    are dropped for good.
 
@@ -92,7 +95,7 @@ class GtsamBABackend:
 
     def reset(self) -> None:
         cfg = self.config
-        self._table = LandmarkTable(cfg.max_track_keyframes)
+        self._table = LandmarkTable(cfg.max_track_keyframes, cfg.max_track_px)
         self._K: np.ndarray | None = None
         self._cal: gtsam.Cal3_S2 | None = None
         # Keyframes, by position: source index, the front end's pose, the refined pose (4×4 each).
@@ -254,12 +257,35 @@ class GtsamBABackend:
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(cfg.max_iterations)
         result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
+        if cfg.guard_step_ratio > 0 and not self._plausible(result, window, fixed):
+            self._counts["rejected_solves"] += 1
+            self._gate(landmarks, first)
+            return
         for p in window:
             if p not in fixed:
                 self._kf_est[p] = result.atPose3(_X(p)).matrix()
         for lm in landmarks:
             lm.point = np.asarray(result.atPoint3(_L(lm.track_id)), np.float64)
         self._gate(landmarks, first)
+
+    def _plausible(self, result, window, fixed) -> bool:
+        """Whether every free keyframe's refined step agrees with the front end's within the guard
+        (length factor ``guard_step_ratio``, direction ``guard_step_deg``)."""
+        cfg = self.config
+        pose = {p: (self._kf_est[p] if p in fixed else result.atPose3(_X(p)).matrix()) for p in window}
+        for p in window:
+            if p in fixed or p - 1 not in pose:
+                continue
+            t_est = (invert(pose[p - 1]) @ pose[p])[:3, 3]
+            t_raw = _scaled(invert(self._kf_raw[p - 1]) @ self._kf_raw[p], self.ratio)[:3, 3]
+            a, b = float(np.linalg.norm(t_est)), float(np.linalg.norm(t_raw))
+            if a < 1e-9 or b < 1e-9:
+                continue
+            if not 1.0 / cfg.guard_step_ratio <= a / b <= cfg.guard_step_ratio:
+                return False
+            if np.degrees(np.arccos(np.clip(t_est @ t_raw / (a * b), -1.0, 1.0))) > cfg.guard_step_deg:
+                return False
+        return True
 
     def _add_odometry(self, graph: gtsam.NonlinearFactorGraph, p: int) -> None:
         """The front end's relative pose from keyframe ``p − 1`` to ``p`` (its chained measurements,

@@ -50,11 +50,13 @@ class LandmarkTable:
     window sees any more (a KLT id never comes back once its track is lost).
     """
 
-    def __init__(self, max_span: int = 0):
+    def __init__(self, max_span: int = 0, max_px: float = 0.0):
         self.landmarks: dict[int, Landmark] = {}
         self.seen: dict[int, np.ndarray] = {}  # keyframe position → (N,) track ids it observed
         #: > 0: a track is cut into landmarks of at most this many keyframes (see :meth:`_segments`).
         self.max_span = max_span
+        #: > 0: and a new landmark once the track moved this many pixels from its segment's first view.
+        self.max_px = max_px
         self._segment_of: dict[int, tuple[int, int]] = {}  # front-end id → (landmark id, first position)
         self._next_id = 0
 
@@ -65,8 +67,8 @@ class LandmarkTable:
                      depths: np.ndarray | None) -> None:
         """Record a keyframe's N observations (``track_ids`` (N,), ``pixels_uv`` N×2, ``depths`` (N,) or None)."""
         track_ids = np.asarray(track_ids, np.int64)
-        if self.max_span > 0:
-            track_ids = self._segments(position, track_ids)
+        if self.max_span > 0 or self.max_px > 0:
+            track_ids = self._segments(position, track_ids, pixels_uv)
         self.seen[position] = track_ids
         get = self.landmarks.get
         for k, tid in enumerate(track_ids.tolist()):
@@ -77,17 +79,19 @@ class LandmarkTable:
             if depths is not None and lm.depth_hint is None and np.isfinite(depths[k]) and depths[k] > 0:
                 lm.depth_hint = (position, float(depths[k]))
 
-    def _segments(self, position: int, track_ids: np.ndarray) -> np.ndarray:
+    def _segments(self, position: int, track_ids: np.ndarray, pixels_uv: np.ndarray) -> np.ndarray:
         """Landmark ids of a keyframe's front-end track ids when tracks are cut every ``max_span``
         keyframes: a KLT track drifts (frame-to-frame tracking error accumulates along it), so its
         oldest and newest pixels are not views of one scene point; each segment is its own landmark,
         re-initialised (triangulated, or at the front end's depth of its first keyframe)."""
         out = np.empty(len(track_ids), np.int64)
         seg = self._segment_of
+        span, max_px = self.max_span, self.max_px
         for k, tid in enumerate(track_ids.tolist()):
             entry = seg.get(tid)
-            if entry is None or position - entry[1] >= self.max_span:
-                entry = seg[tid] = (self._next_id, position)
+            if (entry is None or (span > 0 and position - entry[1] >= span)
+                    or (max_px > 0 and np.hypot(*(pixels_uv[k] - entry[2])) > max_px)):
+                entry = seg[tid] = (self._next_id, position, pixels_uv[k])
                 self._next_id += 1
             out[k] = entry[0]
         return out
@@ -99,9 +103,9 @@ class LandmarkTable:
                 lm = self.landmarks.get(tid)
                 if lm is not None and (not lm.obs or max(lm.obs) < position):
                     del self.landmarks[tid]
-        if self.max_span > 0:  # segments of lost tracks: their front-end ids never come back
+        if self._segment_of:  # segments of lost tracks: their front-end ids never come back
             live = self.landmarks
-            for tid in [t for t, (lid, first) in self._segment_of.items() if lid not in live and first < position]:
+            for tid in [t for t, (lid, first, _) in self._segment_of.items() if lid not in live and first < position]:
                 del self._segment_of[tid]
 
 
