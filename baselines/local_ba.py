@@ -63,7 +63,7 @@ def reprojection_residuals(R: np.ndarray, t: np.ndarray, X: np.ndarray, uv: np.n
 
 def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: np.ndarray, obs_cam: np.ndarray,
                             obs_uv: np.ndarray, K: np.ndarray, *, iterations: int = 5, huber_px: float = 2.45,
-                            ) -> BAResult:
+                            rel_tol: float = 0.0) -> BAResult:
     """Refine the poses of ``poses`` not in ``fixed`` and every point of ``X``.
 
     Args:
@@ -72,6 +72,8 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
         X: P×3 world points; obs_point (M,) row of X of each observation, obs_cam (M,) its key in
             ``poses``, obs_uv M×2 its pixel. Points should have two or more observations.
         huber_px: the kernel's threshold (ORB-SLAM: √5.991 px at the finest level).
+        rel_tol: stop early once an accepted step lowers the cost by less than this fraction (0: run
+            all ``iterations``).
     """
     # Observations sorted by point: per-point sums become one np.add.reduceat (every point 0..P-1 has
     # observations); the caller's order is restored for error_px.
@@ -102,6 +104,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
     table = np.full((P, max(W, 1)), -1, np.int64)
     table[obs_point[free_obs], fi[free_obs]] = np.flatnonzero(free_obs)
     for it in range(iterations):
+        converged = False
         R_o, t_o = T_cw[ci, :3, :3], T_cw[ci, :3, 3]
         r, Xc, Jproj = reprojection_residuals(R_o, t_o, X[obs_point], obs_uv, K)
         w = _huber_weights(np.linalg.norm(r, axis=1), huber_px)
@@ -157,6 +160,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
             err_new = np.linalg.norm(errors(T_new, X_new), axis=1)
             cost_new = _huber_cost(err_new, huber_px) if np.all(np.isfinite(err_new)) else np.inf
             if cost_new < cost:
+                converged = cost - cost_new < rel_tol * cost
                 T_cw, X, cost, err = T_new, X_new, cost_new, err_new
                 lam = max(lam / 10, 1e-7)
                 break
@@ -164,7 +168,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
             if lam > 1e4:
                 break
         done = it + 1
-        if lam > 1e4:
+        if lam > 1e4 or converged:
             break
     err_caller = np.empty_like(err)
     err_caller[perm] = err

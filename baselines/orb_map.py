@@ -1,9 +1,9 @@
 """``orb-map``: ORB features tracked against a local map, the tracking thread of ORB-SLAM in monovo's API.
 
 Experimental: the default ``orb`` is still the frame-to-frame one (:class:`baselines.opencv_vo.OrbFrontEnd`,
-an essential matrix per frame and a depth-ratio scale chain), because this tracker's scale shrinks on
-the KITTI 03 video (4.78 vs 3.01 m ATE) and it zig-zags on the 25 fps synthetic drive, while it is
-better on KITTI 00 (0.26 vs 0.58 m). See ``configs/run/orb-map.yaml``.
+an essential matrix per frame and a depth-ratio scale chain), because this tracker is worse on KITTI 01
+(0.62 vs 0.32 m ATE) and zig-zags on the 25 fps synthetic drive, while it is better on KITTI 00 (0.22 vs
+0.58 m) and the KITTI 03 video (0.62 vs 3.01 m). See ``configs/run/orb-map.yaml``.
 
 Per frame (geometry in :mod:`baselines.two_view`, the map in :mod:`baselines.local_map`):
 
@@ -35,9 +35,14 @@ For a bundle-adjustment back end every keyframe's :class:`~vo_core.frontend.Step
 ``keyframe=True`` and ``observations`` (map point ids, unique for the run, their pixels, K and depths
 in that camera). Every posed frame also reports ``RelativePoseMeasurement(last keyframe, frame)``.
 
-What is not here (ORB-SLAM's local-mapping and loop-closing threads): local bundle adjustment,
-map-point fusion, covisibility graph, loop closure; map points keep the position they were
-triangulated at.
+Keypoints are refined to sub-pixel corners (``subpixel``), and every keyframe runs a local bundle
+adjustment (:mod:`baselines.local_ba`) over the last ``ba_keyframes`` keyframes, iterated until it
+converges (``ba_iterations``, ``ba_rel_tol``): the window's scale is its weakest direction, and a BA
+stopped after 3 iterations left each window a little short of the held keyframes' scale, which on
+the KITTI 03 video added up to a map ~20 % smaller by frame 300 (t_err 5.4 %).
+
+What is not here (ORB-SLAM's local-mapping and loop-closing threads): map-point fusion,
+covisibility graph, loop closure.
 """
 
 from __future__ import annotations
@@ -85,6 +90,11 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     keypoints :class:`~baselines.opencv_vo.OrbDetectionConfig`'s."""
 
     min_features: int = 100
+    #: Refine the ORB keypoints to sub-pixel corners (cv2.cornerSubPix, window ±subpixel_window_px) before
+    #: anything uses them; moves larger than subpixel_max_shift_px are undone.
+    subpixel: bool = True
+    subpixel_window_px: int = 2
+    subpixel_max_shift_px: float = 1.0
     # Initialisation (essential matrix; also after max_lost_frames losses).
     init_ratio_test: float = 0.8
     init_max_hamming: int = 80
@@ -120,8 +130,9 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     local_ba: bool = True
     ba_keyframes: int = 10
     ba_fixed_keyframes: int = 2
-    ba_iterations: int = 3
+    ba_iterations: int = 10
     ba_huber_px: float = 2.45
+    ba_rel_tol: float = 0.001
     # The local map and culling.
     local_keyframes: int = 5
     cull_min_visible: int = 5
@@ -140,7 +151,9 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
                  "max_hamming", "min_matches", "pnp_threshold_px", "pnp_iterations", "refine_rounds", "min_tracked", "kf_parallax_px",
                  "kf_max_frames", "triangulation_keyframes", "epipolar_px", "new_point_max_hamming",
                  "local_keyframes", "relocalise_keyframes", "reloc_min_inliers", "ba_keyframes",
-                 "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames")
+                 "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames", "subpixel_window_px",
+                 "subpixel_max_shift_px")
+        at_least(self, 0.0, "ba_rel_tol")
         in_range(self, 0.0, 1.0, "init_ratio_test", "search_ratio", "new_point_ratio", "reloc_ratio_test",
                  "kf_track_ratio", "pnp_confidence", bounds="(]")
         at_least(self, self.min_features, "n_features")
@@ -306,9 +319,32 @@ class OrbMapFrontEnd(FrontEnd):
         if up > 1:  # small images are upsampled for detection (see OrbConfig.min_detection_height_px)
             gray = cv2.resize(gray, (gray.shape[1] * up, gray.shape[0] * up), interpolation=cv2.INTER_LINEAR)
         pts, desc = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows)
+        if cfg.subpixel and len(pts):
+            pts = self._subpixel(gray, pts)
         if up > 1:  # pixel centres: u_small = (u_big + 0.5) / up − 0.5
             pts = ((pts + 0.5) / up - 0.5).astype(np.float32)
         return pts, desc
+
+    def _subpixel(self, gray: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """Keypoints moved to the sub-pixel corner nearby (FAST's are integer pixels of their pyramid level);
+        those that would move further than ``subpixel_max_shift_px`` keep their position."""
+        cfg = self.config
+        w = int(cfg.subpixel_window_px)
+        h_img, w_img = gray.shape[:2]
+        inside = ((pts[:, 0] >= w + 1) & (pts[:, 0] <= w_img - w - 2) & (pts[:, 1] >= w + 1)
+                  & (pts[:, 1] <= h_img - w - 2))
+        if not inside.any():
+            return pts
+        ref = pts[inside].reshape(-1, 1, 2).copy()
+        cv2.cornerSubPix(gray, ref, (w, w), (-1, -1),
+                         (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 10, 0.01))
+        ref = ref.reshape(-1, 2)
+        moved = np.linalg.norm(ref - pts[inside], axis=1)
+        ok = np.isfinite(moved) & (moved <= cfg.subpixel_max_shift_px)
+        out = pts.copy()
+        rows = np.flatnonzero(inside)[ok]
+        out[rows] = ref[ok]
+        return out.astype(np.float32)
 
     def _knn(self, desc_query: np.ndarray, desc_train: np.ndarray, ratio: float,
              max_distance: int) -> tuple[np.ndarray, np.ndarray]:
@@ -639,7 +675,8 @@ class OrbMapFrontEnd(FrontEnd):
         poses = {kf.counter: kf.T_world_cam for kf in window}
         fixed = {kf.counter for kf in window[: cfg.ba_fixed_keyframes]}
         res = local_bundle_adjustment(poses, fixed, m.X[uniq], inv, obs.kf[sel], obs.uv[sel], K,
-                                      iterations=cfg.ba_iterations, huber_px=cfg.ba_huber_px)
+                                      iterations=cfg.ba_iterations, huber_px=cfg.ba_huber_px,
+                                      rel_tol=cfg.ba_rel_tol)
         if not res.cost_after < res.cost_before:
             return
         for c, T in res.poses.items():

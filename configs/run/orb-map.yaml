@@ -2,8 +2,9 @@
 # ORB-SLAM plus a local bundle adjustment). baselines.orb_map.OrbMapConfig mirrors these values (a test
 # checks). Pixels refer to the input images. `vo-run --config FILE` reads a copy; a partial `options:`
 # mapping overrides only what it names. Experimental (`orb-map`): measured better than the frame-to-frame
-# `orb` (configs/run/orb.yaml) on KITTI 00 (0.26 vs 0.58 m ATE) but worse on KITTI 01 (0.53 vs 0.32 m), the
-# KITTI 03 video (4.78 vs 3.01 m: its scale shrinks) and the 25 fps synthetic drive, so `orb` stays the default.
+# `orb` (configs/run/orb.yaml) on KITTI 00 (0.22 vs 0.58 m ATE) and, since its local BA converges, on the
+# KITTI 03 video (0.62 vs 3.01 m, t_err 1.27 %; klt 0.99 m, 1.46 %); worse on KITTI 01 (0.62 vs 0.32 m; klt
+# 0.25 m) and the 25 fps synthetic drive (3.65 m; klt 1.48 m), so `orb` stays the default.
 frontend: orb-map
 options:
   # --- ORB detection (as orb) ---
@@ -17,6 +18,10 @@ options:
   patch_size: 31                  # descriptor patch and image border
   min_detection_height_px: 256    # smaller images are upsampled x2, x3, ... for detection
   min_features: 100               # fewer keypoints: the frame is lost as no_features (black, blurred)
+  subpixel: true                  # keypoints refined by cv2.cornerSubPix (FAST's are integer pixels of their level):
+                                  # ATE KITTI 00/01/03 0.22/0.62/0.62 m against 0.26/0.60/0.97 m without (BA as below)
+  subpixel_window_px: 2           # half window of the refinement
+  subpixel_max_shift_px: 1.0      # a keypoint that would move further keeps its position
   # --- initialisation: essential matrix against a reference frame (also after max_lost_frames) ---
   init_ratio_test: 0.8            # Lowe's ratio for the brute-force matches to the reference
   init_max_hamming: 80
@@ -59,16 +64,23 @@ options:
   new_point_max_hamming: 50       # ORB-SLAM's TH_LOW: a wrong match along the line gives a wrong depth
   new_point_ratio: 0.8
   new_point_min_angle_deg: 1.0    # ORB-SLAM's cos-parallax 0.9998; lower angles are noisy and, cut at a
-                                  # threshold, biased near
+                                  # threshold, biased near (3 BA iterations, ATE KITTI 00/01/03: 1.0: 0.26/0.53/
+                                  # 4.78 m; 1.5: 0.30/0.48/5.03 m; 2.0: 0.41/0.62/3.86 m)
   thin_map_points: 300            # a keyframe observing fewer points than this accepts min_triangulation_angle_deg
                                   # (sharp turns: KITTI 03 lost 12 frames and re-initialised without it)
   # --- local bundle adjustment (Levenberg-Marquardt, Schur complement, Huber) at every keyframe ---
   local_ba: true                  # without it KITTI 00 measured 1.70 m ATE instead of 0.50 m
   ba_keyframes: 10                # the window: the last 10 keyframes and the points they observe twice or more
-                                  # (KITTI 03, 300 frames: 2.7 m ATE; with 6, 3.2 m)
+                                  # (KITTI 03, 300 frames: 2.7 m ATE; with 6, 3.2 m). With the BA converged
+                                  # (below), KITTI 01/03 ATE: 10: 0.60/0.97 m; 8: 0.42/1.45 m; 6: 0.22/4.32 m
   ba_fixed_keyframes: 2           # the oldest 2 are held: that fixes the gauge and the scale of the window
-  ba_iterations: 3                 # the window starts near its optimum; 3 measured as well as 5 on KITTI 00
+  ba_iterations: 10               # at most; the scale is the window's weakest direction: 3 stopped short of it and
+                                  # the map shrank on KITTI 03 (a synthetic window: tests/test_local_ba.py).
+                                  # ATE KITTI 00/01/03 (t_err 03), no subpixel: 3: 0.26/0.53/4.78 m (5.43 %);
+                                  # 4: 0.37/0.56/2.56 m (3.16 %); 6: 0.42/0.66/0.69 m (1.30 %);
+                                  # 10: 0.37/0.67/0.85 m (1.35 %); 10 with ba_rel_tol 0.001: 0.26/0.60/0.97 m (1.60 %)
   ba_huber_px: 2.45               # kernel threshold; observations beyond it afterwards are removed
+  ba_rel_tol: 0.001               # stop the iterations once a step lowers the cost by less than this fraction
   # --- the local map and culling (ORB-SLAM's MapPointCulling) ---
   local_keyframes: 5              # points seen in the last 5 keyframes are searched in every frame
   cull_min_visible: 5             # found-ratio test once a point was predicted in view this often

@@ -1,0 +1,70 @@
+"""Local bundle adjustment (:func:`baselines.local_ba.local_bundle_adjustment`) on a synthetic window.
+
+A forward-driving window like orb-map's (10 keyframes 1.4 m apart, the oldest 2 held), its points
+triangulated 5 % too near (the near bias of a triangulation-angle cut) and the free keyframes placed
+at a 5 % shorter stride: the window has to be pulled back to the held keyframes' scale. Three
+Levenberg-Marquardt iterations (orb-map's old default) leave part of the error although the cost is
+within 0.1 % of its minimum (the scale is the window's weakest direction); the window converges
+with more, and ``rel_tol`` stops once it has.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from baselines.local_ba import local_bundle_adjustment
+from vo_core.pose import make_pose
+
+K = np.array([[718.0, 0.0, 607.0], [0.0, 718.0, 185.0], [0.0, 0.0, 1.0]])
+
+
+def _window(seed: int = 0):
+    rng = np.random.default_rng(seed)
+    n_kf, stride = 10, 1.4
+    poses = {c: make_pose(np.eye(3), np.array([0.05 * np.sin(c), 0.0, stride * c])) for c in range(n_kf)}
+    # Points beside and ahead of the road, 6-60 m ahead of the first keyframe.
+    P = 400
+    X = np.c_[rng.uniform(-15, 15, P), rng.uniform(-3, 1.5, P), rng.uniform(6, 60, P) + stride * n_kf]
+    obs_p, obs_c, obs_uv = [], [], []
+    for c, T in poses.items():
+        Xc = X - T[:3, 3]  # identity rotations
+        uv = Xc[:, :2] / Xc[:, 2:3] * K[0, 0] + K[:2, 2]
+        seen = (Xc[:, 2] > 1) & (uv[:, 0] >= 0) & (uv[:, 0] < 1241) & (uv[:, 1] >= 0) & (uv[:, 1] < 376)
+        for p in np.flatnonzero(seen):
+            obs_p.append(p), obs_c.append(c), obs_uv.append(uv[p] + rng.normal(0, 0.5, 2))
+    obs_p, obs_c, obs_uv = np.array(obs_p), np.array(obs_c), np.array(obs_uv)
+    keep = np.bincount(obs_p, minlength=P) >= 2
+    rows = np.cumsum(keep) - 1
+    sel = keep[obs_p]
+    # The start: points 5 % near (along the ray from keyframe 0), free keyframes 5 % short of truth.
+    c0 = poses[0][:3, 3]
+    X0 = c0 + 0.95 * (X[keep] - c0)
+    start = {c: make_pose(np.eye(3), T[:3, 3] * (0.95 if c >= 2 else 1.0)) for c, T in poses.items()}
+    return poses, start, X0, rows[obs_p[sel]], obs_c[sel], obs_uv[sel]
+
+
+def _stride_error(result_poses, truth) -> float:
+    est = np.linalg.norm(result_poses[9][:3, 3] - result_poses[1][:3, 3])
+    return est / np.linalg.norm(truth[9][:3, 3] - truth[1][:3, 3]) - 1.0
+
+
+def test_window_converges_back_to_the_held_scale():
+    truth, start, X0, obs_p, obs_c, obs_uv = _window()
+    errs = {}
+    for n in (3, 10):
+        res = local_bundle_adjustment(start, {0, 1}, X0, obs_p, obs_c, obs_uv, K, iterations=n)
+        assert res.cost_after < res.cost_before
+        errs[n] = abs(_stride_error(res.poses, truth))
+    # Measured when written (seed 0): −0.85 % after 3 iterations, +0.18 % after 10.
+    assert errs[10] < 0.005, errs  # converged: within 0.5 % of the held keyframes' scale
+    assert errs[3] > 0.005, errs  # the old default stops short, on the shrunk side
+
+
+def test_rel_tol_stops_once_converged():
+    truth, start, X0, obs_p, obs_c, obs_uv = _window(1)
+    full = local_bundle_adjustment(start, {0, 1}, X0, obs_p, obs_c, obs_uv, K, iterations=20)
+    early = local_bundle_adjustment(start, {0, 1}, X0, obs_p, obs_c, obs_uv, K, iterations=20, rel_tol=1e-4)
+    assert early.iterations < full.iterations
+    assert early.cost_after == pytest.approx(full.cost_after, rel=0.01)
+    assert abs(_stride_error(early.poses, truth)) < 0.005
