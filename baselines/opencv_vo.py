@@ -127,6 +127,9 @@ class OrbDetectionConfig:
 
     def __post_init__(self):
         positive(self, "n_features", "oversample", "grid_cols", "grid_rows")
+        # Cooperative: a config built on several bases (OrbConfig, OrbMapConfig, HybridConfig) runs
+        # every base's checks through one super() chain.
+        getattr(super(), "__post_init__", lambda: None)()
 
 
 @dataclass
@@ -138,7 +141,6 @@ class OrbConfig(MonoVOConfig, OrbDetectionConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        OrbDetectionConfig.__post_init__(self)  # not on MonoVOConfig's super() chain
         at_least(self, self.min_features, "n_features")
         in_range(self, 0.0, 1.0, "ratio_test", bounds="(]")
         at_least(self, 1.0, "oversample")

@@ -146,7 +146,6 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        OrbDetectionConfig.__post_init__(self)  # not on TwoViewConfig's super() chain
         positive(self, "min_features", "init_min_inliers", "init_min_points", "search_radius_px", "refine_radius_px",
                  "max_hamming", "min_matches", "pnp_threshold_px", "pnp_iterations", "refine_rounds", "min_tracked", "kf_parallax_px",
                  "kf_max_frames", "triangulation_keyframes", "epipolar_px", "new_point_max_hamming",

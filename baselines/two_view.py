@@ -52,6 +52,9 @@ class TwoViewConfig:
         positive(self, "ransac_threshold_px", "ransac_max_iters", "max_reprojection_px", "sigma_px_floor",
                  "sigma_rot_floor_rad", "sigma_trans_floor_rel")
         in_range(self, 0.0, 1.0, "ransac_confidence", bounds="()")
+        # Cooperative: a config built on several bases (OrbConfig, OrbMapConfig, HybridConfig) runs
+        # every base's checks through one super() chain.
+        getattr(super(), "__post_init__", lambda: None)()
 
 
 def measurement_sigmas(cfg: TwoViewConfig, n_inliers: int, reproj_px: float, scale: float, focal: float,

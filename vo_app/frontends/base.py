@@ -51,6 +51,9 @@ class NetworkOptions:
         one_of(self, "engine", choices=ENGINES)
         non_negative(self, "torch_threads", fix="use 0 (keep the process setting) or e.g. 1")
         positive(self, "posenet_sigma_rot_rad", "posenet_sigma_trans_rel")
+        # Cooperative: a config built on several bases (OrbConfig, OrbMapConfig, HybridConfig) runs
+        # every base's checks through one super() chain.
+        getattr(super(), "__post_init__", lambda: None)()
 
 
 @dataclass

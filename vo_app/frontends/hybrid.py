@@ -114,7 +114,6 @@ class HybridConfig(KltConfig, NetworkOptions):
 
     def __post_init__(self):
         super().__post_init__()
-        NetworkOptions.__post_init__(self)  # not on KltConfig's super() chain
         positive(self, "flow_fb_threshold_px", "keyframe_parallax_px", "min_depth_points", "pnp_threshold_px",
                  "pnp_min_inliers", "pnp_iterations", "anchor_gate")
         in_range(self, 0.0, 1.0, "keyframe_track_ratio", "road_top", bounds="()")
