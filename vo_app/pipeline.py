@@ -31,7 +31,7 @@ from vo_core.errors import InputError
 from vo_core.frontend import FrontEnd, RunResult, StepResult
 
 from . import backend as backends
-from .registry import frontend_names, frontend_class
+from .registry import available_frontends
 
 __all__ = ["RunOutcome", "BACKEND_CHOICES", "build_backend", "backend_unavailable_reason", "run"]
 
@@ -77,13 +77,7 @@ def backend_unavailable_reason(kind: str, frontend: type[FrontEnd] | FrontEnd) -
 
 
 def _fitting_frontends(kind: str) -> str:
-    fits = []
-    for name in frontend_names():
-        try:
-            if backend_unavailable_reason(kind, frontend_class(name)) is None:
-                fits.append(name)
-        except InputError:  # not importable in this build
-            continue
+    fits = [name for name, cls in available_frontends().items() if backend_unavailable_reason(kind, cls) is None]
     return ", ".join(fits) or "none in this build"
 
 

@@ -24,7 +24,7 @@ from vo_core.errors import InputError
 from vo_core.frontend import FrontEnd
 
 __all__ = ["BUILTIN_FRONTENDS", "ENTRY_POINT_GROUP", "frontend_names", "frontend_targets", "frontend_class",
-           "is_available", "frontends_taking", "build_frontend"]
+           "is_available", "available_frontends", "frontends_taking", "build_frontend"]
 
 BUILTIN_FRONTENDS: dict[str, str] = {
     "orb": "baselines.opencv_vo:OrbFrontEnd",
@@ -75,16 +75,20 @@ def is_available(name: str) -> bool:
         return False
 
 
-def frontends_taking(option: str) -> list[str]:
-    """The front ends (available in this build) that declare ``option`` in their ``cli_options``."""
-    names = []
+def available_frontends() -> dict[str, type[FrontEnd]]:
+    """Name → class of every front end that imports in this build (the others are left out)."""
+    classes = {}
     for name in frontend_names():
         try:
-            if option in frontend_class(name).cli_options:
-                names.append(name)
-        except InputError:  # not importable here: it takes nothing
+            classes[name] = frontend_class(name)
+        except InputError:
             continue
-    return names
+    return classes
+
+
+def frontends_taking(option: str) -> list[str]:
+    """The front ends (available in this build) that declare ``option`` in their ``cli_options``."""
+    return [name for name, cls in available_frontends().items() if option in cls.cli_options]
 
 
 def build_frontend(name: str, **options) -> FrontEnd:
