@@ -52,10 +52,11 @@ def unavailable_reason(method: MethodSpec) -> str | None:
 
 
 def run_method(method: MethodSpec, source, progress_bar: bool = True) -> RunOutcome:
-    """Run one method on one source through the pipeline; the final trajectory is named ``method.label``."""
-    reason = unavailable_reason(method)
-    if reason is not None:
-        raise InputError(reason)
+    """Run one method on one source through the pipeline; the final trajectory is named ``method.label``.
+
+    A front end that does not import, or a back end that does not apply to it, is the registry's or
+    :func:`~vo_app.pipeline.build_backend`'s one-line InputError (:func:`run_suite` asks
+    :func:`unavailable_reason` first, to make such a method a row instead)."""
     frontend = frontend_class(method.frontend)(**method.options)
     backend = build_backend(method.backend, frontend)
     bar = tqdm(total=len(source), unit="frame", desc=method.label, file=sys.stderr, leave=False,
