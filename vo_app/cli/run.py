@@ -18,6 +18,11 @@ import numpy as np
 from vo_core.errors import EXIT_USER_ERROR, InputError, error_line
 
 
+#: The defaults of the front-end flags that have one: such a flag counts as set (and is refused by a front
+#: end that does not take it) only when it differs from its default.
+_DEFAULTS = {"--device": "cpu", "--clean": False}
+
+
 def build_parser() -> argparse.ArgumentParser:
     from vo_app.pipeline import BACKEND_CHOICES
     from vo_app.registry import frontend_names
@@ -36,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend-config", type=Path,
                    help="YAML for the back end (default configs/backend/gtsam.yaml or gtsam_ba.yaml)")
     p.add_argument("--weights", type=Path, help="checkpoint for learned/hybrid (default: the shipped one)")
-    p.add_argument("--device", default="cpu", help="torch device for learned/hybrid (cpu, cuda, cuda:1)")
+    p.add_argument("--device", default=_DEFAULTS["--device"], help="torch device for learned/hybrid (cpu, cuda, cuda:1)")
     p.add_argument("--gt-scale", action="store_true",
                    help="DIAGNOSIS ONLY: take translation scale from ground truth (labelled in every output)")
     p.add_argument("--camera-height", type=float, metavar="METRES",
@@ -44,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output folder (default runs/<source>_<frontend>, "
                                              "timestamped when that one holds a run)")
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
-    p.add_argument("--clean", action="store_true", help="remove the COLMAP work folder afterwards")
+    p.add_argument("--clean", action="store_true", default=_DEFAULTS["--clean"], help="remove the COLMAP work folder afterwards")
     p.add_argument("--threads", type=int, metavar="N",
                    help="torch and OpenCV threads (default 0: half the cores, at most 4; 1 on a 2-core machine)")
     p.add_argument("--verbose", action="store_true", help="show the libraries' own logging")
@@ -61,8 +66,6 @@ _OPTION_FLAGS = {
     "clean": ("--clean", lambda args, out: args.clean),
     "verbose": (None, lambda args, out: args.verbose),  # logging, not a method option: never refused
 }
-#: Flags with a default that are the front end's only when the user sets them.
-_DEFAULTS = {"--device": "cpu", "--clean": False}
 
 
 def frontend_options(args, name: str, out_dir: Path) -> dict:
@@ -82,10 +85,10 @@ def frontend_options(args, name: str, out_dir: Path) -> dict:
         elif flag is not None and value is not None and value != _DEFAULTS.get(flag):
             raise InputError(f"{flag} is not an option of {name}",
                              f"use it with {' or '.join(frontends_taking(option)) or 'another front end'}, or drop {flag}")
-    if "camera_height_m" in opts and not opts["camera_height_m"] > 0:
-        raise InputError(f"--camera-height must be > 0 metres, got {opts['camera_height_m']}",
-                         "give the camera's height above the road, e.g. 1.65 for KITTI")
     if "camera_height_m" in opts:
+        if not opts["camera_height_m"] > 0:
+            raise InputError(f"--camera-height must be > 0 metres, got {opts['camera_height_m']}",
+                             "give the camera's height above the road, e.g. 1.65 for KITTI")
         opts["camera_height_m"] = float(opts["camera_height_m"])
     return opts
 
