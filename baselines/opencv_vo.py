@@ -157,11 +157,16 @@ class KltConfig(MonoVOConfig):
     grid_rows: int = 4
     corner_quality: float = 0.01
     min_corner_distance_px: float = 10.0
-    #: 15 px, not 21: measured on the real clips (KITTI 00 / 01 / the 03 video) ATE 0.493 / 0.252 / 0.985 m
-    #: against 0.491 / 0.311 / 1.314 m, and 1.1-1.4x the frames per second (benchmarks/bench_real_clips.py).
-    #: On the small synthetic frames (416×128) 21 px is better (synth25 1.15 vs 1.48 m, seeds 0 / 2024
-    #: 0.68 / 0.77 vs 0.89 / 0.81 m): real video decides the default, pass 21 for such small frames.
-    lk_window_px: int = 15
+    #: 11 px: on the real clips (KITTI 00 / 01 / the 03 video, benchmarks/bench_real_clips.py) ATE
+    #: 0.441 / 0.191 / 0.786 m against 0.493 / 0.252 / 0.985 m with 15 px (9 px: 0.426 / 0.148 / 0.974,
+    #: 13 px on KITTI 00: 0.425, 16 px: 0.463 / 0.276 / 1.452; 21 px: 0.491 / 0.311 / 1.314), and
+    #: Lucas-Kanade's CPU time 41 → 18 ms a frame (1200 corners, 1 thread). The cost does not follow the
+    #: area (12 px 23 ms, 13 px 29, 15 px 41, 16 px 22: OpenCV's vector loop). On the small synthetic
+    #: frames (416×128) 21 px is better (synth25 1.15 vs 1.48 m with 15 px): pass 21 for such small frames.
+    lk_window_px: int = 11
+    #: USAC's LO-RANSAC instead of usac_accurate's GC-RANSAC: the same ATE on KITTI 00 / 01 / 03
+    #: (0.441 / 0.191 / 0.786 m with 11-px windows), the essential matrix 0.94 → 0.55 ms.
+    ransac_method: str = "usac_default"
     lk_levels: int = 3
     lk_iterations: int = 30
     fb_threshold_px: float = 1.0
@@ -313,8 +318,10 @@ def detect_corners_bucketed(gray: np.ndarray, existing: np.ndarray, max_corners:
     h, w = gray.shape[:2]
     per_cell = int(np.ceil(max_corners / (grid_cols * grid_rows)))
     mask = np.full((h, w), 255, np.uint8)
-    for x, y in np.asarray(existing).reshape(-1, 2):
-        cv2.circle(mask, (int(round(x)), int(round(y))), int(min_distance), 0, -1)
+    # Rounded in one numpy call (half to even, as round()): per-point round() was ~2 ms a frame.
+    radius = int(min_distance)
+    for x, y in np.rint(np.asarray(existing, np.float64).reshape(-1, 2)).astype(np.int64).tolist():
+        cv2.circle(mask, (x, y), radius, 0, -1)
     counts = np.zeros((grid_rows, grid_cols), dtype=int)
     if len(existing):
         ex = np.asarray(existing).reshape(-1, 2)

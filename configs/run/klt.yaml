@@ -4,7 +4,8 @@
 frontend: klt
 options:
   # --- essential matrix (cv2.findEssentialMat + recoverPose) ---
-  ransac_method: usac_accurate    # ransac | usac_accurate | usac_magsac | usac_default | lmeds
+  ransac_method: usac_default     # ransac | usac_accurate | usac_magsac | usac_default | lmeds; usac_default: same ATE
+                                  # as usac_accurate on KITTI 00/01/03, E 0.94 -> 0.55 ms
   ransac_threshold_px: 1.0        # distance to the epipolar line
   ransac_confidence: 0.999
   ransac_max_iters: 1000
@@ -35,7 +36,7 @@ options:
   grid_rows: 4
   corner_quality: 0.01
   min_corner_distance_px: 10.0
-  lk_window_px: 15                # 21 measured worse and slower on KITTI 00/01/03 (see KltConfig)
+  lk_window_px: 11                # ATE KITTI 00/01/03 0.441/0.191/0.786 m vs 0.493/0.252/0.985 at 15, LK 41 -> 18 ms (see KltConfig)
   lk_levels: 3
   lk_iterations: 30
   fb_threshold_px: 1.0            # forward-backward consistency
