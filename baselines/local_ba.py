@@ -61,6 +61,20 @@ def reprojection_residuals(R: np.ndarray, t: np.ndarray, X: np.ndarray, uv: np.n
     return proj - uv, Xc, J
 
 
+def _project(Xc: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels (M×2) of camera points M×3 and their Jacobians d uv / d Xc (M×2×3)."""
+    z = Xc[:, 2]
+    zs = np.where(np.abs(z) < 1e-9, 1e-9, z)
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    proj = np.c_[fx * Xc[:, 0] / zs + cx, fy * Xc[:, 1] / zs + cy]
+    J = np.zeros((len(Xc), 2, 3))
+    J[:, 0, 0] = fx / zs
+    J[:, 0, 2] = -fx * Xc[:, 0] / zs ** 2
+    J[:, 1, 1] = fy / zs
+    J[:, 1, 2] = -fy * Xc[:, 1] / zs ** 2
+    return proj, J
+
+
 def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: np.ndarray, obs_cam: np.ndarray,
                             obs_uv: np.ndarray, K: np.ndarray, *, iterations: int = 5, huber_px: float = 2.45,
                             rel_tol: float = 0.0) -> BAResult:
@@ -87,13 +101,27 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
     T_cw = np.stack([invert(poses[k]) for k in keys])
     X = np.asarray(X, np.float64).copy()
     P, M, W = len(X), len(obs_point), len(free_keys)
-    ci = np.array([cam_index[k] for k in obs_cam], np.int64)
-    fi = np.array([free_index.get(k, -1) for k in obs_cam], np.int64)
+    # Key → camera row without a Python loop over the observations (keys need only be sortable).
+    key_arr = np.array(keys)
+    order = np.argsort(key_arr, kind="stable")
+    ci = order[np.searchsorted(key_arr[order], np.asarray(obs_cam))].astype(np.int64)
+    free_of_cam = np.array([free_index.get(k, -1) for k in keys], np.int64)
+    fi = free_of_cam[ci]
     free_obs = fi >= 0
 
+    # Observations grouped by camera: the transforms and the per-camera sums become one matrix product
+    # per keyframe instead of M batched 3×3 products (those dominated the BA's time).
+    groups = [(c, np.flatnonzero(ci == c)) for c in range(len(keys))]
+    free_groups = [(int(fi[idx[0]]), idx) for c, idx in groups if len(idx) and fi[idx[0]] >= 0]
+
+    def camera_points(T_cw_, X_):
+        Xc = np.empty((M, 3))
+        for c, idx in groups:
+            Xc[idx] = X_[obs_point[idx]] @ T_cw_[c, :3, :3].T + T_cw_[c, :3, 3]
+        return Xc
+
     def errors(T_cw_, X_):
-        r, _, _ = reprojection_residuals(T_cw_[ci, :3, :3], T_cw_[ci, :3, 3], X_[obs_point], obs_uv, K)
-        return r
+        return _project(camera_points(T_cw_, X_), K)[0] - obs_uv
 
     r = errors(T_cw, X)
     err = np.linalg.norm(r, axis=1)
@@ -103,40 +131,42 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
     # Dense (point, free camera) table of observation rows: a point has one observation per keyframe.
     table = np.full((P, max(W, 1)), -1, np.int64)
     table[obs_point[free_obs], fi[free_obs]] = np.flatnonzero(free_obs)
+    valid = table >= 0
     for it in range(iterations):
         converged = False
-        R_o, t_o = T_cw[ci, :3, :3], T_cw[ci, :3, 3]
-        r, Xc, Jproj = reprojection_residuals(R_o, t_o, X[obs_point], obs_uv, K)
+        Xc = camera_points(T_cw, X)
+        proj, Jproj = _project(Xc, K)
+        r = proj - obs_uv
         w = _huber_weights(np.linalg.norm(r, axis=1), huber_px)
-        Jp = Jproj @ R_o  # M×2×3, d r / d X
-        # d Xc / d(δt, δθ) = [I, −[Xc]×]
-        D = np.zeros((M, 3, 6))
-        D[:, :, :3] = np.eye(3)
-        x, y, z = Xc[:, 0], Xc[:, 1], Xc[:, 2]
-        D[:, 0, 4], D[:, 0, 5] = z, -y
-        D[:, 1, 3], D[:, 1, 5] = -z, x
-        D[:, 2, 3], D[:, 2, 4] = y, -x
-        Jc = Jproj @ D  # M×2×6
-        wJp, wJc = Jp * w[:, None, None], Jc * w[:, None, None]
-        wJpT, wJcT = wJp.transpose(0, 2, 1), wJc.transpose(0, 2, 1)
-        # Per-point and per-camera sums of the observations' blocks (bincount is far faster than add.at).
+        Jp = np.empty((M, 2, 3))  # d r / d X = Jproj R
+        for c, idx in groups:
+            Jp[idx] = (Jproj[idx].reshape(-1, 3) @ T_cw[c, :3, :3]).reshape(-1, 2, 3)
+        # d Xc / d(δt, δθ) = [I, −[Xc]×]; a row a of Jproj times −[Xc]× is Xc × a.
+        Jc = np.concatenate([Jproj, np.cross(Xc[:, None, :], Jproj)], axis=2)  # M×2×6
+        wJp = Jp * w[:, None, None]
+        wJpT = wJp.transpose(0, 2, 1)
+        # Per-point sums by reduceat (observations sorted by point), per-camera sums as one product each.
         Hpp = np.add.reduceat(wJpT @ Jp, starts, axis=0)
         bp = np.add.reduceat((wJpT @ r[:, :, None])[:, :, 0], starts, axis=0)
-        Hcp = wJcT @ Jp  # M×6×3
-        onehot = np.zeros((max(W, 1), M))
-        onehot[fi[free_obs], np.flatnonzero(free_obs)] = 1.0  # free camera × observation
-        Hcc = (onehot @ (wJcT @ Jc).reshape(M, 36)).reshape(-1, 6, 6)
-        bc = onehot @ (wJcT @ r[:, :, None])[:, :, 0]
+        Hcc = np.zeros((max(W, 1), 6, 6))
+        bc = np.zeros((max(W, 1), 6))
+        sw = np.sqrt(w)
+        for a, idx in free_groups:
+            A = (Jc[idx] * sw[idx, None, None]).reshape(-1, 6)
+            Hcc[a] = A.T @ A
+            bc[a] = A.T @ (r[idx] * sw[idx, None]).reshape(-1)
+        if W:
+            Hcp = (Jc[free_obs] * w[free_obs, None, None]).transpose(0, 2, 1) @ Jp[free_obs]  # F×6×3
+            slot = np.cumsum(free_obs) - 1
+            Hd = np.where(valid[:, :, None, None], Hcp[slot[np.maximum(table, 0)]], 0.0)  # P×W×6×3
+            H2 = Hd.reshape(P, 6 * W, 3).transpose(1, 0, 2).reshape(6 * W, 3 * P)
         while True:
             Hpp_d = Hpp + lam * (np.eye(3) * np.maximum(np.einsum("pii->pi", Hpp), 1e-9)[:, :, None]) + 1e-12 * np.eye(3)
             Vinv = np.linalg.inv(Hpp_d)
             if W:
                 Hcc_d = Hcc + lam * (np.eye(6) * np.maximum(np.einsum("wii->wi", Hcc), 1e-9)[:, :, None])
-                valid = table >= 0
-                Hd = np.where(valid[:, :, None, None], Hcp[np.maximum(table, 0)], 0.0)  # P×W×6×3
                 Yd = Hd @ Vinv[:, None]  # P×W×6×3
                 Y2 = Yd.reshape(P, 6 * W, 3).transpose(1, 0, 2).reshape(6 * W, 3 * P)
-                H2 = Hd.reshape(P, 6 * W, 3).transpose(1, 0, 2).reshape(6 * W, 3 * P)
                 S = -(Y2 @ H2.T)
                 for a in range(W):
                     S[6 * a:6 * a + 6, 6 * a:6 * a + 6] += Hcc_d[a]

@@ -18,13 +18,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
 from vo_core.pose import invert, skew
 
 __all__ = ["MapPoints", "MapKeyframe", "Observations", "project", "hamming", "search_by_projection", "search_epipolar",
-           "best_per_query"]
+           "best_per_query", "knn2"]
 
 def hamming(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(N,) int64 Hamming distances of row-paired N×32 uint8 descriptors (popcount of 4 × 64 bits)."""
@@ -232,16 +233,30 @@ def search_by_projection(uv: np.ndarray, desc: np.ndarray, tree: cKDTree, kp_des
     return mq[sel].astype(np.int64), mt[sel].astype(np.int64), md[sel]
 
 
+def knn2(desc_query: np.ndarray, desc_train: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The two nearest train descriptors (Hamming) of every query as flat (query, train, distance) int64
+    pairs, for :func:`best_per_query`. ``cv2.batchDistance`` returns arrays: the same pairs as
+    ``BFMatcher.knnMatch(k=2)``, without building a DMatch object per pair (turning those into arrays
+    cost twice the matching itself)."""
+    k = 2 if len(desc_train) >= 2 else 1
+    dist, idx = cv2.batchDistance(np.ascontiguousarray(desc_query), np.ascontiguousarray(desc_train), cv2.CV_32S,
+                                  normType=cv2.NORM_HAMMING, K=k)
+    q = np.repeat(np.arange(len(desc_query), dtype=np.int64), k)
+    t, d = idx.reshape(-1).astype(np.int64), dist.reshape(-1).astype(np.int64)
+    ok = t >= 0
+    return q[ok], t[ok], d[ok]
+
+
 def search_epipolar(pts_a: np.ndarray, desc_a: np.ndarray, pts_b: np.ndarray, desc_b: np.ndarray,
-                    K: np.ndarray, T_a_b: np.ndarray, matcher, *, max_line_px: float, max_distance: int,
+                    K: np.ndarray, T_a_b: np.ndarray, *, max_line_px: float, max_distance: int,
                     ratio: float) -> tuple[np.ndarray, np.ndarray]:
     """Matches between keypoints of two posed keyframes a and b that agree with their epipolar geometry.
 
-    Brute-force Hamming matching b → a (``matcher``: a ``cv2.BFMatcher(NORM_HAMMING)``) with Lowe's
-    ratio test, then only pairs within ``max_line_px`` of each other's epipolar line are kept (the pose
+    Brute-force Hamming matching b → a (:func:`knn2`) with Lowe's ratio
+    test, then only pairs within ``max_line_px`` of each other's epipolar line are kept (the pose
     ``T_a_b`` is known from tracking, so no essential matrix is estimated). A search masked to the
-    epipolar band (every candidate of the band compared) cost ~35 ms per keyframe pair on KITTI 00 and
-    measured the same ATE (0.37 against 0.38 m).
+    epipolar band (every candidate of the band compared, its ratio test within the band) was slower and
+    lets ~20 % more ambiguous matches through (KITTI 00 ATE 0.32 against 0.22 m).
 
     Returns:
         ``(rows_a, rows_b)`` (M,) int64 of the matches.
@@ -249,15 +264,8 @@ def search_epipolar(pts_a: np.ndarray, desc_a: np.ndarray, pts_b: np.ndarray, de
     empty = np.zeros(0, np.int64)
     if len(pts_a) < 2 or len(pts_b) < 2:
         return empty, empty
-    knn = matcher.knnMatch(np.ascontiguousarray(desc_b), np.ascontiguousarray(desc_a), k=2)
-    q, t_, d = [], [], []
-    for m in knn:
-        for x in m[:2]:
-            q.append(x.queryIdx), t_.append(x.trainIdx), d.append(x.distance)
-    if not q:
-        return empty, empty
-    qb, ta, _ = best_per_query(np.array(q, np.int64), np.array(t_, np.int64), np.array(d, np.int64),
-                               max_distance=max_distance, ratio=ratio)
+    q, ta, d = knn2(desc_b, desc_a)
+    qb, ta, _ = best_per_query(q, ta, d, max_distance=max_distance, ratio=ratio)
     if len(qb) == 0:
         return empty, empty
     Kinv = np.linalg.inv(K)

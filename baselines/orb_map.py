@@ -62,7 +62,8 @@ from vo_core.frontend import FrontEnd, ProgressFn, RelativePoseMeasurement, RunR
 from vo_core.pose import invert, make_pose, pose_from_vector, pose_to_vector, relative_pose
 
 from .local_ba import local_bundle_adjustment
-from .local_map import MapKeyframe, MapPoints, Observations, best_per_query, project, search_by_projection, search_epipolar
+from .local_map import (MapKeyframe, MapPoints, Observations, best_per_query, knn2, project, search_by_projection,
+                        search_epipolar)
 from .opencv_vo import OrbDetectionConfig, detect_orb_bucketed, load_config
 from .two_view import TwoViewConfig, derotated_parallax, estimate_relative_pose, measurement_sigmas, triangulate
 
@@ -232,7 +233,6 @@ class OrbMapFrontEnd(FrontEnd):
         self._orb = cv2.ORB_create(nfeatures=int(cfg.n_features * cfg.oversample), scaleFactor=cfg.scale_factor,
                                    nlevels=cfg.n_levels, fastThreshold=cfg.fast_threshold,
                                    edgeThreshold=cfg.patch_size, patchSize=cfg.patch_size)
-        self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=False)
         self.reset()
 
     # --- state -------------------------------------------------------------------------------
@@ -351,16 +351,8 @@ class OrbMapFrontEnd(FrontEnd):
         empty = np.zeros(0, np.int64)
         if len(desc_query) < 2 or len(desc_train) < 2:
             return empty, empty
-        knn = self._matcher.knnMatch(desc_query, desc_train, k=2)
-        q, t, d = [], [], []
-        for m in knn:
-            if len(m) == 2:
-                q.append(m[0].queryIdx), t.append(m[0].trainIdx), d.append(m[0].distance)
-                q.append(m[1].queryIdx), t.append(m[1].trainIdx), d.append(m[1].distance)
-        if not q:
-            return empty, empty
-        q, t, _ = best_per_query(np.array(q, np.int64), np.array(t, np.int64), np.array(d, np.int64),
-                                 max_distance=max_distance, ratio=ratio)
+        q, t, d = knn2(desc_query, desc_train)
+        q, t, _ = best_per_query(q, t, d, max_distance=max_distance, ratio=ratio)
         return q, t
 
     # --- initialisation ----------------------------------------------------------------------
@@ -629,7 +621,7 @@ class OrbMapFrontEnd(FrontEnd):
         T_a_b = relative_pose(prev.T_world_cam, kf.T_world_cam)
         if len(ua) == 0 or len(ub) == 0 or np.linalg.norm(T_a_b[:3, 3]) <= 0:
             return 0
-        ra, rb = search_epipolar(prev.pts[ua], prev.desc[ua], kf.pts[ub], kf.desc[ub], K, T_a_b, self._matcher,
+        ra, rb = search_epipolar(prev.pts[ua], prev.desc[ua], kf.pts[ub], kf.desc[ub], K, T_a_b,
                                  max_line_px=cfg.epipolar_px, max_distance=cfg.new_point_max_hamming,
                                  ratio=cfg.new_point_ratio)
         if len(ra) == 0:
