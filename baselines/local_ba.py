@@ -128,10 +128,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
     cost0 = cost = _huber_cost(err, huber_px)
     lam = 1e-3
     done = 0
-    # Dense (point, free camera) table of observation rows: a point has one observation per keyframe.
-    table = np.full((P, max(W, 1)), -1, np.int64)
-    table[obs_point[free_obs], fi[free_obs]] = np.flatnonzero(free_obs)
-    valid = table >= 0
+    fp, ff = obs_point[free_obs], fi[free_obs]  # point and free camera of each free observation
     for it in range(iterations):
         converged = False
         Xc = camera_points(T_cw, X)
@@ -157,15 +154,16 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
             bc[a] = A.T @ (r[idx] * sw[idx, None]).reshape(-1)
         if W:
             Hcp = (Jc[free_obs] * w[free_obs, None, None]).transpose(0, 2, 1) @ Jp[free_obs]  # F×6×3
-            slot = np.cumsum(free_obs) - 1
-            Hd = np.where(valid[:, :, None, None], Hcp[slot[np.maximum(table, 0)]], 0.0)  # P×W×6×3
+            Hd = np.zeros((P, W, 6, 3))  # dense (point, free camera) blocks for the Schur product
+            Hd[fp, ff] = Hcp
             H2 = Hd.reshape(P, 6 * W, 3).transpose(1, 0, 2).reshape(6 * W, 3 * P)
         while True:
             Hpp_d = Hpp + lam * (np.eye(3) * np.maximum(np.einsum("pii->pi", Hpp), 1e-9)[:, :, None]) + 1e-12 * np.eye(3)
             Vinv = np.linalg.inv(Hpp_d)
             if W:
                 Hcc_d = Hcc + lam * (np.eye(6) * np.maximum(np.einsum("wii->wi", Hcc), 1e-9)[:, :, None])
-                Yd = Hd @ Vinv[:, None]  # P×W×6×3
+                Yd = np.zeros((P, W, 6, 3))  # only the observed blocks are multiplied
+                Yd[fp, ff] = Hcp @ Vinv[fp]
                 Y2 = Yd.reshape(P, 6 * W, 3).transpose(1, 0, 2).reshape(6 * W, 3 * P)
                 S = -(Y2 @ H2.T)
                 for a in range(W):
@@ -176,7 +174,9 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
                 except np.linalg.LinAlgError:
                     lam *= 10
                     continue
-                dp = -np.einsum("pij,pj->pi", Vinv, bp + np.einsum("pwik,wi->pk", Hd, dc))
+                v = np.einsum("fik,fi->fk", Hcp, dc[ff])  # each free observation's H_cp^T dc
+                back = np.stack([np.bincount(fp, weights=v[:, k], minlength=P) for k in range(3)], axis=1)
+                dp = -np.einsum("pij,pj->pi", Vinv, bp + back)
             else:
                 dc = np.zeros((0, 6))
                 dp = -np.einsum("pij,pj->pi", Vinv, bp)
