@@ -11,14 +11,17 @@ In the same process, on the same frames:
   RANSAC that anyone writes first; every front end's fps is also printed as a ratio to it, which is
   what a shared machine keeps stable;
 * each front end (registry name with optional ``key=value`` overrides after a colon): fps as the best
-  of ``--repeats`` passes (other processes only ever make a pass slower; the median beside it), then
-  one more pass under :class:`stage_profiler.StageProfiler` for the milliseconds per frame of each
-  stage (resize, features, matching, tracking, flownet, depthnet, posenet, ransac, triangulation,
+  of ``--repeats`` passes (other processes only ever make a pass slower; the median beside it; the
+  passes of all rows and of the floor interleaved round by round), then one more pass under
+  :class:`stage_profiler.StageProfiler` for the milliseconds per frame of each stage (resize, features, matching, tracking, flownet, depthnet, posenet, ransac, triangulation,
   scale, and the Python bookkeeping that remains); ATE (Sim(3) Umeyama, metres) and lost frames of
   that pass, so that an optimisation that costs accuracy shows up beside its speed.
 
-Threads: ``--threads`` (default :func:`vo_core.threads.configure_threads`'s rule), printed in the
-header. ``--device cuda`` runs the network front ends on a GPU.
+Threads: ``--threads`` for the networks and ``--opencv-threads`` for OpenCV (0: the policy of
+:func:`vo_core.threads.configure_threads`, 1 and 2 on a 2-core machine), both printed in the header;
+a row may set its own with the overrides ``network_threads=N`` / ``opencv_threads=N`` (the floor
+keeps the header's), so that thread policies are compared in one run. ``--device cuda`` runs the
+network front ends on a GPU.
 """
 
 from __future__ import annotations
@@ -28,10 +31,12 @@ import os
 import statistics
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
 import numpy as np
+import torch
 import yaml
 
 from naive_floor import naive_orb_odometry
@@ -82,42 +87,60 @@ def ate_m(result, frames: list) -> float:
     return float(np.sqrt(np.mean(np.sum((aligned - p_gt) ** 2, axis=1))))
 
 
-def time_floor(frames: list, repeats: int) -> float:
+def floor_pass(frames: list) -> float:
+    """Seconds of one pass of the naive floor."""
     grays = [f.gray for f in frames]
-    K = frames[0].camera.K
-    seconds = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        naive_orb_odometry(grays, K)
-        seconds.append(time.perf_counter() - start)
-    return len(frames) / min(seconds)
+    start = time.perf_counter()
+    naive_orb_odometry(grays, frames[0].camera.K)
+    return time.perf_counter() - start
 
 
-def bench_frontend(name: str, options: dict, frames: list, repeats: int) -> dict:
-    cls = frontend_class(name)
-    seconds = []
-    for _ in range(repeats):
-        frontend = cls(**options)
+@contextmanager
+def row_threads(options: dict):
+    """The row's own ``network_threads`` / ``opencv_threads`` (taken out of ``options``) while it runs."""
+    threads = (options.pop("network_threads", None), options.pop("opencv_threads", None))
+    before = (torch.get_num_threads(), cv2.getNumThreads())
+    try:
+        if threads[0]:
+            torch.set_num_threads(int(threads[0]))
+        if threads[1]:
+            cv2.setNumThreads(int(threads[1]))
+        yield options
+    finally:
+        torch.set_num_threads(before[0])
+        cv2.setNumThreads(before[1])
+
+
+def frontend_pass(name: str, options: dict, frames: list) -> float:
+    """Seconds of one pass of a front end over ``frames`` (built before the clock starts)."""
+    with row_threads(dict(options)) as opts:
+        frontend = frontend_class(name)(**opts)
         start = time.perf_counter()
         frontend.run(frames)
-        seconds.append(time.perf_counter() - start)
-    frontend = cls(**options)
-    with StageProfiler() as prof:
-        start = time.perf_counter()
-        result = frontend.run(frames)
-        profiled_s = time.perf_counter() - start
-    return {"fps": len(frames) / min(seconds), "fps_median": len(frames) / statistics.median(seconds),
-            "stages": prof.breakdown(profiled_s, len(frames)), "ate": ate_m(result, frames),
+        return time.perf_counter() - start
+
+
+def profiled_pass(name: str, options: dict, frames: list) -> dict:
+    """One pass under :class:`StageProfiler`: ms/frame per stage, ATE and lost frames."""
+    with row_threads(dict(options)) as opts:
+        frontend = frontend_class(name)(**opts)
+        with StageProfiler() as prof:
+            start = time.perf_counter()
+            result = frontend.run(frames)
+            profiled_s = time.perf_counter() - start
+    return {"stages": prof.breakdown(profiled_s, len(frames)), "ate": ate_m(result, frames),
             "lost": len(result.tracking_lost_frames)}
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=151, help="frames of KITTI 00 (≤ 151)")
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=3, help="interleaved rounds: the floor, then each row, once per round")
     p.add_argument("--frontends", nargs="+", default=None,
                    help="registry names with optional :key=value overrides (default: every online front end)")
-    p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: the vo_core.threads rule)")
+    p.add_argument("--threads", type=int, default=0,
+                   help="torch/ONNX Runtime threads, and OpenCV's unless --opencv-threads (0: the vo_core.threads policy)")
+    p.add_argument("--opencv-threads", type=int, default=0, help="OpenCV threads (0: as --threads, or the policy)")
     p.add_argument("--device", default=None, help="torch device for learned/hybrid (default: their config's)")
     p.add_argument("--data", type=Path, default=None, help="shared data folder (default ../shared/data)")
     args = p.parse_args(argv)
@@ -125,28 +148,42 @@ def main(argv=None) -> int:
     if not (data / CLIP).is_dir():
         print(f"bench_frontends: {data / CLIP} not found; pass --data or set MONOVO_SHARED_DATA", file=sys.stderr)
         return 2
-    threads = configure_threads(args.threads)
+    threads = configure_threads(args.threads, args.opencv_threads)
     specs = args.frontends or [n for n in frontend_names() if frontend_class(n).online]
 
     frames, decode_ms = load_frames(data, args.frames)
     w, h = frames[0].camera.width, frames[0].camera.height
-    floor_fps = time_floor(frames, args.repeats)
-    print(f"KITTI 00 frames 0-{len(frames) - 1} at {w}x{h}; {os.cpu_count()} cores, {threads} thread(s), "
-          f"OpenCV {cv2.__version__}; best (median) of {args.repeats} passes; ms/frame per stage from one "
-          f"profiled pass; ATE Sim(3) [m]")
-    print(f"decode (PNG, not in the front ends' time): {decode_ms:.1f} ms/frame")
-    print(f"  {'floor (naive ORB, f2f)':30s} {floor_fps:6.1f} fps          1.00x floor")
+    print(f"KITTI 00 frames 0-{len(frames) - 1} at {w}x{h}; {os.cpu_count()} cores, {threads} network / "
+          f"{cv2.getNumThreads()} OpenCV thread(s), OpenCV {cv2.__version__}; best (median) of {args.repeats} "
+          f"interleaved passes; ms/frame per stage from one profiled pass; ATE Sim(3) [m]")
+    print(f"decode (PNG, not in the front ends' time): {decode_ms:.1f} ms/frame", flush=True)
+    rows = {}
     for spec in specs:
         name, options = parse_spec(spec)
         if args.device is not None and name in NETWORK_FRONTENDS:
             options.setdefault("device", args.device)
         try:
-            row = bench_frontend(name, options, frames, args.repeats)
+            with row_threads(dict(options)) as opts:
+                frontend_class(name)(**opts)  # unavailable (no weights, no package): one line, not a crash
         except InputError as err:
             print(f"  {spec:30s} unavailable: {err}")
             continue
+        rows[spec] = (name, options)
+    # Rounds interleave the rows, so that a load that comes and goes on a shared machine slows every
+    # row alike instead of the rows that happened to run during it.
+    seconds = {spec: [] for spec in ["floor", *rows]}
+    for _ in range(args.repeats):
+        seconds["floor"].append(floor_pass(frames))
+        for spec, (name, options) in rows.items():
+            seconds[spec].append(frontend_pass(name, options, frames))
+    floor_fps = len(frames) / min(seconds["floor"])
+    print(f"  {'floor (naive ORB, f2f)':30s} {floor_fps:6.1f} fps ({len(frames) / statistics.median(seconds['floor']):5.1f})"
+          f"  1.00x floor", flush=True)
+    for spec, (name, options) in rows.items():
+        row = profiled_pass(name, options, frames)
+        fps, fps_median = len(frames) / min(seconds[spec]), len(frames) / statistics.median(seconds[spec])
         stages = "  ".join(f"{s} {v:.1f}" for s, v in row["stages"].items())
-        print(f"  {spec:30s} {row['fps']:6.1f} fps ({row['fps_median']:5.1f})  {row['fps'] / floor_fps:4.2f}x floor"
+        print(f"  {spec:30s} {fps:6.1f} fps ({fps_median:5.1f})  {fps / floor_fps:4.2f}x floor"
               f"  ATE {row['ate']:.3f}  lost {row['lost']}")
         print(f"  {'':30s} ms/frame: {stages}", flush=True)
     return 0

@@ -1,16 +1,19 @@
-"""How many threads torch and OpenCV use (process-wide; one choice, made once per command).
+"""How many threads the networks (torch, ONNX Runtime) and OpenCV use: a per-stage policy, set once per command.
 
-torch's default (one intra-op thread per core) and OpenCV's own pool both spin-wait: on a small
-machine that also runs other work they wait for each other, and ``hybrid`` was measured 13× slower
-(0.25 fps against 3.3 fps with one thread) on a loaded 2-core machine. The default here therefore
-leaves one core free for the other pool, the frame decoder and the rest of the system.
+The two kinds of work scale differently on a small CPU. Batch-1 inference of the small networks
+loses from a second thread (``learned`` 27.4 → 16.6 fps with 2 threads on this 2-core machine, quiet):
+torch's OpenMP pool spin-waits, and on a loaded machine ``hybrid`` was once 13× slower (0.25 against
+3.3 fps). OpenCV's per-point work (Lucas-Kanade over ~1500 corners, matching) splits cleanly and
+gains (``klt`` 14.2 → 17.8 fps, its Lucas-Kanade 46.6 → 28.7 ms), and its pthreads pool sleeps
+between calls, so it does not fight the network pool that runs between them. Hence the default:
+the networks get half the cores (1 here), OpenCV all of them (2 here), both at most 4.
 """
 
 from __future__ import annotations
 
 import os
 
-__all__ = ["default_threads", "configure_threads"]
+__all__ = ["default_threads", "default_opencv_threads", "configure_threads"]
 
 
 def available_cores() -> int:
@@ -22,25 +25,36 @@ def available_cores() -> int:
 
 
 def default_threads() -> int:
-    """Half the available cores, at least 1 and at most 4 (1 on a 2-core machine).
+    """The networks' threads: half the available cores, at least 1 and at most 4 (1 on a 2-core machine).
 
-    At most 4: batch-1 inference of the small networks and OpenCV's per-frame work stop scaling
-    there, and more threads only add spin-waiting.
+    At most 4: batch-1 inference of the small networks stops scaling there, and more threads only
+    add spin-waiting.
     """
     return max(1, min(4, available_cores() // 2))
 
 
-def configure_threads(threads: int | None = None) -> int:
-    """Set torch's intra-op and OpenCV's thread counts; ``None`` or 0 picks :func:`default_threads`.
+def default_opencv_threads() -> int:
+    """OpenCV's threads: the available cores, at most 4 (its per-frame work stops scaling there)."""
+    return max(1, min(4, available_cores()))
 
-    Returns the count that was set (record it in the run summary).
+
+def configure_threads(threads: int | None = None, opencv_threads: int | None = None) -> int:
+    """Set torch's intra-op threads (which ONNX Runtime sessions follow) and OpenCV's.
+
+    ``threads`` None or 0 applies the policy (:func:`default_threads` for the networks,
+    :func:`default_opencv_threads` for OpenCV); an explicit ``threads`` is used for both unless
+    ``opencv_threads`` says otherwise (``--threads 1``: one thread everywhere).
+
+    Returns the networks' count (record it in the run summary).
     """
-    if threads is not None and int(threads) < 0:
-        raise ValueError(f"threads must be >= 0, got {threads!r}")
+    for value in (threads, opencv_threads):
+        if value is not None and int(value) < 0:
+            raise ValueError(f"threads must be >= 0, got {value!r}")
     n = int(threads) if threads else default_threads()
+    n_cv = int(opencv_threads) if opencv_threads else (int(threads) if threads else default_opencv_threads())
     import cv2
     import torch
 
     torch.set_num_threads(n)
-    cv2.setNumThreads(n)
+    cv2.setNumThreads(n_cv)
     return n
