@@ -14,6 +14,7 @@ bookkeeping we want to measure; a few dozen wrapped calls per frame cost microse
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections import defaultdict
 from typing import Any, Callable
@@ -69,25 +70,33 @@ class StageProfiler:
     def __init__(self):
         self.seconds: dict[str, float] = defaultdict(float)
         self.calls: dict[str, int] = defaultdict(int)
-        self._children: list[float] = []  # stack of child time inside the open timed calls
+        # Per thread (a front end may run a network in a second thread): the stack of child time
+        # inside that thread's open timed calls. Stages then sum over threads.
+        self._local = threading.local()
         self._restore: list[tuple[Any, str, Any]] = []
 
     # --- timing ------------------------------------------------------------------------------
     def timed(self, stage: str, fn: Callable) -> Callable:
         def wrapper(*args, **kwargs):
-            self._children.append(0.0)
+            children = self._stack()
+            children.append(0.0)
             start = time.perf_counter()
             try:
                 return fn(*args, **kwargs)
             finally:
                 elapsed = time.perf_counter() - start
-                child = self._children.pop()
+                child = children.pop()
                 self.seconds[stage] += elapsed - child
                 self.calls[stage] += 1
-                if self._children:
-                    self._children[-1] += elapsed
+                if children:
+                    children[-1] += elapsed
         wrapper.__wrapped__ = fn
         return wrapper
+
+    def _stack(self) -> list[float]:
+        if not hasattr(self._local, "children"):
+            self._local.children = []
+        return self._local.children
 
     def _patch(self, owner: Any, name: str, value: Any) -> None:
         self._restore.append((owner, name, getattr(owner, name)))
@@ -139,7 +148,8 @@ class StageProfiler:
 
     # --- the result ----------------------------------------------------------------------------
     def breakdown(self, wall_s: float, frames: int) -> dict[str, float]:
-        """Milliseconds per frame of every stage; ``bookkeeping`` is the wall time no stage covers."""
+        """Milliseconds per frame of every stage; ``bookkeeping`` is the wall time no stage covers (stages
+        that ran side by side in two threads can sum to more than the wall time: then it is 0)."""
         ms = {s: 1e3 * v / frames for s, v in self.seconds.items() if v > 0}
         ms["bookkeeping"] = max(0.0, 1e3 * wall_s / frames - sum(ms.values()))
         return {s: ms[s] for s in STAGE_ORDER if s in ms} | {s: v for s, v in ms.items() if s not in STAGE_ORDER}

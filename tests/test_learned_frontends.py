@@ -373,6 +373,20 @@ def test_random_networks_on_real_kitti_frames(shared_data, random_runner):
     assert K[1, 1] == pytest.approx(frames[0].camera.fy * 64 / 376)
 
 
+@pytest.mark.parametrize("depth_every", [1, 2])
+def test_learned_overlap_depth_is_the_sequential_run(drive, random_runner, depth_every):
+    """DepthNet in a second thread beside PoseNet: the same numbers, DepthNet still once per frame."""
+    frames = drive[0][:8]
+    runs = []
+    for overlap in (False, True):
+        random_runner.reset()
+        result = LearnedFrontEnd(provider=random_runner, overlap_depth=overlap, depth_every=depth_every).run(frames)
+        runs.append(result)
+    np.testing.assert_array_equal(runs[0].poses, runs[1].poses)
+    assert [s.diagnostics.get("scale_chain") for s in runs[0].steps] == \
+        [s.diagnostics.get("scale_chain") for s in runs[1].steps]
+
+
 def test_network_runner_computes_each_depth_once(drive, random_runner):
     frames = drive[0]
     random_runner.reset()

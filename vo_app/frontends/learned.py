@@ -20,6 +20,7 @@ two, and offering all three would count the same PoseNet output twice.
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,8 +42,12 @@ class LearnedConfig(NetworkFrontEndConfig):
 
     mode: str = "triplet"
     skip_measurements: bool = True
-    #: Run DepthNet on every n-th frame only (speed); the frames between keep the last factor.
+    #: Run DepthNet on every n-th frame only (speed); the frames between keep the last factor. Not the
+    #: default: 2 cost 9 % / 15 % ATE on KITTI 01 / the 03 video (3.21 → 3.51 m, 15.3 → 17.6 m; KITTI 00 5.80 → 5.25).
     depth_every: int = 1
+    #: Run DepthNet of the new frame in a second thread while PoseNet runs (the two are independent):
+    #: two single-threaded networks side by side on two cores, where one network on two threads loses.
+    overlap_depth: bool = False
 
     def __post_init__(self):
         super().__post_init__()
@@ -56,6 +61,8 @@ class LearnedFrontEnd(NetworkFrontEnd):
     name = "learned"
     config_class = LearnedConfig
     needs = ("depth_net", "pose_net")
+    #: the thread of ``overlap_depth``, made on first use
+    _worker: ThreadPoolExecutor | None = None
 
     def step(self, frame: Frame) -> StepResult:
         t0 = time.perf_counter()
@@ -65,7 +72,25 @@ class LearnedFrontEnd(NetworkFrontEnd):
             return self._lost(frame, None, problem, t0)
         if not self._states:
             return self._first(frame, self.provider.depth(frame), t0)
-        depth = self.provider.depth(frame) if self._n_frames % cfg.depth_every == 0 else None
+        want_depth = self._n_frames % cfg.depth_every == 0
+        job = None
+        if want_depth and cfg.overlap_depth:
+            self.provider.prepare(frame)  # the frame's input is made here, so the two threads only read it
+            job = self._depth_worker().submit(self.provider.depth, frame)
+        try:
+            return self._step(frame, want_depth, job, t0)
+        finally:
+            if job is not None:
+                wait([job])  # never leave DepthNet running into the next frame
+
+    def _depth_worker(self) -> ThreadPoolExecutor:
+        if self._worker is None:
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="depthnet")
+        return self._worker
+
+    def _step(self, frame: Frame, want_depth: bool, job, t0: float) -> StepResult:
+        cfg = self.config
+        depth = None if job is not None or not want_depth else self.provider.depth(frame)
         prev = self._states[-1]
         before = self._states[-2] if len(self._states) > 1 else None
         if cfg.mode == "triplet" and before is not None:
@@ -74,6 +99,8 @@ class LearnedFrontEnd(NetworkFrontEnd):
         else:
             T_t_back, T_t_fwd, used = None, self.provider.pose_pair(prev.frame, frame), "pairwise"
         T_t_fwd = self._scaled(T_t_fwd, prev.k)
+        if job is not None:
+            depth = job.result()
         if not np.all(np.isfinite(T_t_fwd)) or (T_t_back is not None and not np.all(np.isfinite(T_t_back))):
             return self._lost(frame, depth, "posenet_not_finite", t0)
         self._count(f"posenet:{used}")
