@@ -12,9 +12,20 @@ options:
   # poses" marginalisation: no ISAM2 marginal can turn ill-conditioned, see smoother.py's restarts).
   window_keyframes: 8
   # The oldest keyframes of a full window are held fixed: 6 DoF of gauge plus the monocular scale
-  # (their distance). In the first window only the first keyframe is held and the first baseline's
-  # length (the front end's), so the first baseline sets the unit and its rotation is still refined.
+  # (their distance). Larger windows were measured with the klt of the 11 px LK window (max_iterations
+  # 2, first_fixed_keyframes 3; ATE klt / hybrid KITTI 00, 01, 03): 8 -> klt 0.357 / 0.247 / 0.489,
+  # hybrid 0.204 / 0.556 / 0.583; 16 -> klt 0.304 / 0.233 / 1.041, hybrid 0.301 / 0.260 / - (12: klt
+  # 0.358 / 0.221, hybrid 0.318 / 0.388): a longer window mends KITTI 01 for hybrid only by breaking 03.
   fixed_keyframes: 2
+  # While the first window fills, this many first keyframes are held, each at its estimate when the
+  # next one came (1: the first alone plus the first baseline's length; the first keyframes see
+  # only short tracks). klt (11 px LK window) / hybrid, KITTI 00 / 01 / 03, max_iterations 2:
+  # 1 -> klt 0.403 / 0.268 / 0.488, hybrid 0.210 / 0.553 / 0.574; 2 -> klt 0.369 / 0.282 / -,
+  # hybrid 0.203 / - / -; 3 -> klt 0.357 / 0.247 / 0.489, hybrid 0.204 / 0.556 / 0.583. A gain on
+  # klt KITTI 00 alone, and it holds the front end's first steps as they come: on the synthetic
+  # test drive (odometry noise 0.004 rad / 5 cm a frame, 10 % outlier tracks) 3 took ATE from 0.027
+  # to 0.167 m (1 keeps it under 0.06): 1.
+  first_fixed_keyframes: 1
   # Frozen keyframes before the window whose views of the window's landmarks join the solve at their
   # fixed poses (ORB-SLAM's local BA keeps covisible keyframes fixed the same way): they anchor the
   # landmarks' depths over a longer baseline. klt, KITTI 00: ATE 0.557 m with 0, 0.486 m with 10.
@@ -39,6 +50,14 @@ options:
   # 1.480: 0.210 with 0, 0.335 with 0.1, 0.833 with 0.3; hybrid 0.296: 0.214 / 0.187 / 0.276. Kept at 0.3 for the real clips (KITTI 03 2.0 -> 0.56 m, under COLMAP x 1.04).
   # KITTI 01 (highway) stays ~2x (klt) / ~5x (hybrid) worse than its front end with every variant
   # tried: see scale_sigma_rel and max_track_keyframes below.
+  # With the 11 px klt and max_iterations 2: 0.3 -> klt 0.403 / 0.268 / 0.488, hybrid 0.210 /
+  # 0.553 / 0.574; 0.4 -> klt 0.399 / 0.239 / 0.474, hybrid 0.203 / 0.561 / 0.580 (within the
+  # noise of neighbouring settings, and 0.5 broke KITTI 03 above): kept at 0.3.
+  # Tried and removed: a further sigma along the observation's displacement from the landmark's
+  # first view (KLT lags along the flow), 0.1 px per px: KITTI 01 klt 0.491 -> 0.390, hybrid 0.569
+  # -> 0.247, but KITTI 00 klt 0.405 -> 0.688 (15 px klt); dropping the observations that moved
+  # more than 20 px a frame: KITTI 01 klt 0.268 -> 0.250, KITTI 00 0.403 -> 0.693 (11 px klt,
+  # max_iterations 2).
   track_drift_px: 0.3
   # > 0: cut each front-end track into landmarks of at most this many keyframes (a drifting track's
   # segments as separate points). klt, KITTI 00 / 01 / 03 with constant sigma: 2 -> 0.502 / 0.241 /
@@ -65,9 +84,14 @@ options:
   # 2 deg: KITTI 01 hybrid 0.112, klt 0.389; KITTI 00 klt 0.608).
   guard_step_ratio: 1.5
   guard_step_deg: 10.0
-  # LM iterations per solve: the window is warm-started from the last solve, 5 reach the noise floor
-  # on the synthetic tests (50 moved the result < 1 %).
-  max_iterations: 5
+  # LM iterations per solve: the window is warm-started from the last solve (each keyframe is solved
+  # window_keyframes times as the window slides), and on a KITTI 00 window the error after 2
+  # iterations is within 0.05 % of 5 iterations' (463.51 vs 463.27 from 577.87), at 0.3 of the cost
+  # (each iteration one elimination, ~20 ms for 300 landmarks and 18 poses). klt (11 px LK window)
+  # / hybrid, KITTI 00 / 01 / 03 (first_fixed_keyframes 1): 5 -> klt 0.428 / 0.352 / 0.510, hybrid
+  # 0.230 / 0.569 / 0.549; 3 -> klt 0.418 / 0.296 / 0.486, hybrid 0.216 / 0.565 / 0.613; 2 (this) ->
+  # klt 0.403 / 0.268 / 0.488, hybrid 0.210 / 0.553 / 0.574, BA time 0.5-0.6 of 5's.
+  max_iterations: 2
   # Landmarks per solve (the cost is linear in them): those seen by the newest keyframe first, then
   # by track length.
   max_landmarks: 300
@@ -95,6 +119,13 @@ options:
   # klt, KITTI 00 and the KITTI 03 video, which disagree: with a weak prior (0.2 rad / 100 %, and
   # scale_ratio_steps 5) KITTI 00 0.433 m but KITTI 03 1.93 m; with this 10 % prior 0.486 m and
   # 1.050 m (klt alone 0.491 m and 1.314 m).
+  # Tried and removed (klt of the 15 px LK window, KITTI 01 / 00 / 03): the translation's sigma
+  # split along / across the step (direction 0.005 rad, rotation 0.002 rad): klt 0.437 / 0.371 /
+  # 0.665 (0.491 / 0.405 / 0.559 without), hybrid 0.535 / 0.231 / 0.616 (0.569 / 0.230 / 0.549).
+  # With rotation and direction held to 0.001 and no Cauchy kernel KITTI 01 stayed at 0.46-0.52 m
+  # (klt, hybrid), and fell to 0.29 / 0.18 only with the length held to 1 % too: KITTI 01's error
+  # is the window's scale (its keyframe steps' length against GT drifts 0.9 -> 1.16, the front
+  # end's 1.0 -> 1.09), not its steps' direction.
   odometry_sigma_rot: 0.01
   odometry_sigma_trans_rel: 0.1
   # The front end's length unit in the back end's unit: median length ratio of this many recent

@@ -40,6 +40,9 @@ class GtsamBAConfig:
     #: Frozen keyframes before the window whose views of the window's landmarks join each solve
     #: at their fixed poses (0: the window's views only).
     frozen_keyframes: int = 10
+    #: While the first window fills, this many first keyframes are held, each once the next has
+    #: come (1: the first alone, and the first baseline's length).
+    first_fixed_keyframes: int = 1
     #: > 0: a front-end track is cut into landmarks spanning at most this many keyframes (KLT
     #: tracks drift along their life); 0: one landmark per track.
     max_track_keyframes: int = 0
@@ -50,7 +53,7 @@ class GtsamBAConfig:
     #: sigma² = pixel_sigma² + (track_drift_px · age)², KLT's accumulated drift; 0: constant sigma.
     track_drift_px: float = 0.3
     #: Levenberg-Marquardt iterations per keyframe (a warm start needs few).
-    max_iterations: int = 5
+    max_iterations: int = 2
     #: Landmarks of one solve, those with the most observations in the window first (cost cap).
     max_landmarks: int = 300
     #: A track becomes a landmark once this many window keyframes saw it.
@@ -88,7 +91,7 @@ class GtsamBAConfig:
 
     def __post_init__(self):
         one_of(self, "kernel", choices=BA_KERNELS, what="robust kernel")
-        at_least(self, 1, "fixed_keyframes", "keyframe_every", "max_iterations", "max_landmarks")
+        at_least(self, 1, "fixed_keyframes", "first_fixed_keyframes", "keyframe_every", "max_iterations", "max_landmarks")
         at_least(self, self.fixed_keyframes + 1, "window_keyframes")
         at_least(self, 2, "min_observations")
         non_negative(self, "frozen_keyframes", "scale_ratio_steps", "max_track_keyframes", "max_track_px",

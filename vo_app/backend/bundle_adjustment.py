@@ -20,7 +20,8 @@ What a keyframe step (``step.keyframe`` with ``step.observations``, at most one 
    ``GenericProjectionFactorCal3_S2`` per observation (robust kernel; its pixel sigma grows with
    the observation's age in keyframes, ``track_drift_px``, as a KLT track drifts), the front end's relative
    pose between consecutive keyframes as a ``BetweenFactorPose3`` prior, gauge and scale held (the
-   first keyframe and the first baseline's length; later the oldest ``fixed_keyframes`` of the
+   first ``first_fixed_keyframes`` keyframes once the next has come, and with one alone the first
+   baseline's length, while the first window fills; later the oldest ``fixed_keyframes`` of the
    window), and the views of up to ``frozen_keyframes`` older, frozen keyframes of the same
    landmarks at their fixed poses. Keyframes leaving the window are frozen for good (the "fixed
    old poses" marginalisation: a windowed batch solve, chosen over ISAM2, whose marginals needed
@@ -222,15 +223,17 @@ class GtsamBABackend:
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         hold = gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)
         if first == 0:
-            # Gauge and scale of the whole run: the first keyframe held where the front end put it,
-            # the first baseline's length held at the front end's (its rotation and direction are
-            # refined: fixing the whole second pose would freeze its odometry error forever).
-            fixed = {0}
-            baseline = float(np.linalg.norm(self._kf_raw[1][:3, 3] - self._kf_raw[0][:3, 3]))
-            # 0.1 % of the length: a 1e-6 sigma makes the (nonlinear) range a wall that Levenberg-
-            # Marquardt's linear step cannot follow, and it stopped without iterating.
-            graph.add(gtsam.RangeFactorPose3(_X(0), _X(1), baseline,
-                                             gtsam.noiseModel.Isotropic.Sigma(1, 1e-3 * max(baseline, 1e-6))))
+            # Gauge and scale of the whole run: the first first_fixed_keyframes keyframes are held,
+            # each at its estimate when the next one came (their short tracks refine them poorly and
+            # their errors carry over to the whole run; see the preset). With one held, the first
+            # baseline's length is held at the front end's (its rotation and direction are refined).
+            fixed = set(range(min(cfg.first_fixed_keyframes, newest)))
+            if len(fixed) == 1:
+                baseline = float(np.linalg.norm(self._kf_raw[1][:3, 3] - self._kf_raw[0][:3, 3]))
+                # 0.1 % of the length: a 1e-6 sigma makes the (nonlinear) range a wall that Levenberg-
+                # Marquardt's linear step cannot follow, and it stopped without iterating.
+                graph.add(gtsam.RangeFactorPose3(_X(0), _X(1), baseline,
+                                                 gtsam.noiseModel.Isotropic.Sigma(1, 1e-3 * max(baseline, 1e-6))))
         else:  # the oldest keyframes of a full window are frozen: gauge and scale carry over
             fixed = set(range(lo, first + cfg.fixed_keyframes))
         for p in window:
@@ -256,7 +259,9 @@ class GtsamBABackend:
                 graph.add(factor)
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(cfg.max_iterations)
-        result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
+        optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+        result = optimizer.optimize()
+        self._counts["lm_iterations"] += optimizer.iterations()
         if cfg.guard_step_ratio > 0 and not self._plausible(result, window, fixed):
             self._counts["rejected_solves"] += 1
             self._gate(landmarks, first)

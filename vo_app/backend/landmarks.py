@@ -71,13 +71,15 @@ class LandmarkTable:
             track_ids = self._segments(position, track_ids, pixels_uv)
         self.seen[position] = track_ids
         get = self.landmarks.get
+        # Plain floats: numpy scalar tests per track cost more than the rest of the loop.
+        depth_list = None if depths is None else np.where(np.isfinite(depths) & (depths > 0), depths, 0.0).tolist()
         for k, tid in enumerate(track_ids.tolist()):
             lm = get(tid)
             if lm is None:
                 lm = self.landmarks[tid] = Landmark(tid, first=position)
             lm.obs[position] = pixels_uv[k]
-            if depths is not None and lm.depth_hint is None and np.isfinite(depths[k]) and depths[k] > 0:
-                lm.depth_hint = (position, float(depths[k]))
+            if depth_list is not None and lm.depth_hint is None and depth_list[k] > 0:
+                lm.depth_hint = (position, depth_list[k])
 
     def _segments(self, position: int, track_ids: np.ndarray, pixels_uv: np.ndarray) -> np.ndarray:
         """Landmark ids of a keyframe's front-end track ids when tracks are cut every ``max_span``
