@@ -54,12 +54,12 @@ import cv2
 import numpy as np
 
 from vo_core.errors import InputError
-from vo_core.presets import at_least, in_range, load_preset_config, non_negative, positive, require
+from vo_core.presets import at_least, in_range, load_preset_config, non_negative, one_of, positive, require
 from vo_core.frame import Frame
 from vo_core.frontend import FrontEnd, RelativePoseMeasurement, StepResult, TrackObservations
 from vo_core.pose import relative_pose
 
-from .two_view import (TwoViewConfig, depth_scale_ratio, derotated_parallax, estimate_relative_pose,
+from .two_view import (CHEIRALITY_TESTS, TwoViewConfig, depth_scale_ratio, derotated_parallax, estimate_relative_pose,
                        measurement_sigmas, median_flow_px, transfer_px, triangulate)
 
 __all__ = [
@@ -95,11 +95,14 @@ class MonoVOConfig(TwoViewConfig):
     structure_error_flow_fraction: float = 0.2
     # Measurements for the back end.
     skip_measurements: bool = True
+    #: How E's decomposition is chosen (``cheirality`` of :func:`~baselines.two_view.estimate_relative_pose`).
+    cheirality: str = "opencv"
 
     def __post_init__(self):
         super().__post_init__()
         positive(self, "min_inliers", "min_features", "min_matches", "keyframe_flow_px", "min_scale_points",
                  "max_structure_error_px")
+        one_of(self, "cheirality", choices=CHEIRALITY_TESTS)
         require(5 <= self.min_inliers <= self.min_matches,
                 f"need 5 <= min_inliers <= min_matches, got {self.min_inliers} and {self.min_matches}",
                 "the 5-point solver needs at least 5 inliers; raise min_matches")
@@ -167,6 +170,9 @@ class KltConfig(MonoVOConfig):
     #: USAC's LO-RANSAC instead of usac_accurate's GC-RANSAC: the same ATE on KITTI 00 / 01 / 03
     #: (0.441 / 0.191 / 0.786 m with 11-px windows), the essential matrix 0.94 → 0.55 ms.
     ransac_method: str = "usac_default"
+    #: The vectorised choice of E's decomposition: the same poses, bit for bit, on KITTI 00 and the same
+    #: ATE on 00 / 01 / 03 (0.441 / 0.191 / 0.786 m); the front end's CPU time 41.9 → 36.7 ms a frame.
+    cheirality: str = "linear"
     lk_levels: int = 3
     lk_iterations: int = 30
     fb_threshold_px: float = 1.0
@@ -530,7 +536,8 @@ class MonoVOFrontEnd(FrontEnd):
         K = frame.camera.K
         two = estimate_relative_pose(kf_pts, cur_pts, K, threshold_px=cfg.ransac_threshold_px,
                                      confidence=cfg.ransac_confidence, max_iters=cfg.ransac_max_iters,
-                                     min_inliers=cfg.min_inliers, method=cfg.ransac_method)
+                                     min_inliers=cfg.min_inliers, method=cfg.ransac_method,
+                                     cheirality=cfg.cheirality)
         est.n_inliers = two.n_inliers
         if not two.ok:
             est.reason = two.reason

@@ -259,3 +259,28 @@ def test_registry_builds_both_front_ends():
         assert frontend_class(name) is cls and issubclass(cls, FrontEnd)
         frontend = build_frontend(name, min_features=50, config=None)
         assert isinstance(frontend, cls) and frontend.name == name and frontend.config.min_features == 50
+
+
+def test_linear_cheirality_chooses_recover_pose_s_decomposition():
+    """estimate_relative_pose(cheirality="linear") picks the decomposition cv2.recoverPose picks."""
+    import cv2
+
+    from baselines.two_view import _cheirality_linear, _normalise
+
+    rng = np.random.default_rng(3)
+    K = np.array([[718.9, 0, 607.2], [0, 718.9, 185.2], [0, 0, 1]])
+    for _ in range(20):
+        X = np.column_stack([rng.uniform(-20, 20, 400), rng.uniform(-3, 2, 400), rng.uniform(4, 40, 400)])
+        R = cv2.Rodrigues(rng.normal(0, 0.03, 3))[0]
+        t = rng.normal(0, 1, 3) * [0.2, 0.05, 1.0]
+        t /= np.linalg.norm(t)
+        Xj = X @ R.T + t
+        pi, pj = X[:, :2] / X[:, 2:] @ K[:2, :2].T + K[:2, 2], Xj[:, :2] / Xj[:, 2:] @ K[:2, :2].T + K[:2, 2]
+        pi, pj = pi + rng.normal(0, 0.3, pi.shape), pj + rng.normal(0, 0.3, pj.shape)
+        xi, xj = _normalise(pi, K), _normalise(pj, K)
+        E, _ = cv2.findEssentialMat(xi, xj, np.eye(3), method=cv2.RANSAC, prob=0.999, threshold=1e-3)
+        n_cv, R_cv, t_cv, _ = cv2.recoverPose(E[:3], xi, xj, np.eye(3))
+        n, R_lin, t_lin = _cheirality_linear(E[:3], xi, xj)
+        np.testing.assert_array_equal(R_lin, R_cv)
+        np.testing.assert_array_equal(t_lin, t_cv)
+        assert abs(n - n_cv) <= 0.05 * n_cv  # points apart only at the 50-baseline limit

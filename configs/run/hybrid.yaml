@@ -26,6 +26,7 @@ options:
   ransac_threshold_px: 1.0
   ransac_confidence: 0.999
   ransac_max_iters: 1000
+  cheirality: opencv              # which of E's decompositions: opencv (cv2.recoverPose) or linear (vectorised)
   min_inliers: 40
   min_parallax_px: 1.0            # median derotated parallax below this: E's translation not trusted -> PnP
   # --- tracking loss (the pose is held, flagged tracking_lost) ---

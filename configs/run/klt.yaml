@@ -9,6 +9,7 @@ options:
   ransac_threshold_px: 1.0        # distance to the epipolar line
   ransac_confidence: 0.999
   ransac_max_iters: 1000
+  cheirality: linear              # E's decomposition: linear (vectorised; same ATE on 00/01/03, -5 ms a frame) or opencv (recoverPose)
   min_inliers: 40
   # --- tracking loss (the frame falls back to constant velocity, flagged tracking_lost) ---
   min_features: 100               # tracks alive; fewer: black, blurred or textureless frame

@@ -10,6 +10,7 @@ options:
   ransac_threshold_px: 1.0        # distance to the epipolar line
   ransac_confidence: 0.999
   ransac_max_iters: 1000
+  cheirality: opencv              # E's decomposition: opencv (cv2.recoverPose) or linear (vectorised, klt's default)
   min_inliers: 40
   # --- tracking loss (the frame falls back to constant velocity, flagged tracking_lost) ---
   min_features: 100               # fewer: black, blurred or textureless frame

@@ -71,9 +71,10 @@ class HybridConfig(KltConfig, NetworkOptions):
     :class:`~vo_app.frontends.base.NetworkOptions` (precision, engine, threads, PoseNet's sigmas).
     """
 
-    #: klt's window and RANSAC before klt moved to 11 px and usac_default (hybrid was measured with these).
+    #: klt's window, RANSAC and cheirality test before klt changed them (hybrid was measured with these).
     lk_window_px: int = 15
     ransac_method: str = "usac_accurate"
+    cheirality: str = "opencv"
     lk_levels: int = 2
     #: Refine FlowNet's matches with Lucas-Kanade at the input resolution (off: the network flow alone).
     refine: bool = True
