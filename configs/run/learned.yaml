@@ -7,7 +7,8 @@ options:
   skip_measurements: true     # offer (t-1, t+1) to the back end instead of (t, t-1) (never both)
   depth_every: 1              # DepthNet on every n-th frame only (speed); frames between keep the factor.
                               # 2 / 3: ATE KITTI 00/01/03 5.25/3.51/17.6 and 4.84/3.92/20.3 m vs 5.80/3.21/15.3 m: stays 1
-  overlap_depth: false        # DepthNet of the new frame in a second thread while PoseNet runs (same numbers)
+  overlap_depth: true         # DepthNet of the new frame in a second thread beside PoseNet: same poses,
+                              # KITTI 00 9.4 -> 11.8 fps (2.46x -> 3.09x the floor, one loaded run)
   precision: fp32             # fp32, or bf16 autocast (speed option; see benchmarks/bench_learned.py)
   engine: auto                # auto: ONNX Runtime for DepthNet/PoseNet on a CPU (faster), else torch; or torch / onnx
   torch_threads: 0            # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)

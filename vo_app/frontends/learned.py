@@ -47,7 +47,9 @@ class LearnedConfig(NetworkFrontEndConfig):
     depth_every: int = 1
     #: Run DepthNet of the new frame in a second thread while PoseNet runs (the two are independent):
     #: two single-threaded networks side by side on two cores, where one network on two threads loses.
-    overlap_depth: bool = False
+    #: The same poses; on KITTI 00 (bench_frontends, one run, loaded 2-core machine) 9.4 → 11.8 fps best,
+    #: 6.4 → 7.7 median, 2.46x → 3.09x the floor.
+    overlap_depth: bool = True
 
     def __post_init__(self):
         super().__post_init__()
