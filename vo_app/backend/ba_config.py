@@ -91,7 +91,8 @@ class GtsamBAConfig:
 
     def __post_init__(self):
         one_of(self, "kernel", choices=BA_KERNELS, what="robust kernel")
-        at_least(self, 1, "fixed_keyframes", "first_fixed_keyframes", "keyframe_every", "max_iterations", "max_landmarks")
+        at_least(self, 1, "fixed_keyframes", "first_fixed_keyframes", "keyframe_every", "max_iterations",
+                 "max_landmarks")
         at_least(self, self.fixed_keyframes + 1, "window_keyframes")
         at_least(self, 2, "min_observations")
         non_negative(self, "frozen_keyframes", "scale_ratio_steps", "max_track_keyframes", "max_track_px",
