@@ -13,9 +13,10 @@ Per frame j with last keyframe k (geometry in :mod:`baselines.two_view`):
 
 1. correspondences k ↔ j; too few, or a median flow to the previous good frame below
    ``static_flow_px`` (a repeated or frozen frame) is a tracking loss;
-2. 5-point essential matrix (``cv2.findEssentialMat``, threshold ≈ 1 px) and ``recoverPose`` →
-   ``T_k_j`` with a unit translation. The default RANSAC variant is OpenCV's USAC with local
-   optimisation (``ransac_method: usac_accurate``): on KITTI 00 it measured 0.12°/frame rotation
+2. 5-point essential matrix (``cv2.findEssentialMat``, threshold ≈ 1 px) and the cheirality-checked
+   decomposition → ``T_k_j`` with a unit translation. The default RANSAC variant is OpenCV's USAC
+   with local optimisation (``ransac_method: usac_default``; ``usac_accurate`` gave the same ATE on
+   KITTI 00 / 01 / 03 for orb, klt and hybrid, slower): on KITTI 00 it measured 0.12°/frame rotation
    error and 0.6 m ATE against 0.23°/frame and 4.7 m with plain ``ransac``;
 3. the inliers are triangulated with that unit baseline; the translation is scaled by the robust
    median ratio of the depths (in camera k) of the points that keyframe k already knows from its own
@@ -95,8 +96,14 @@ class MonoVOConfig(TwoViewConfig):
     structure_error_flow_fraction: float = 0.2
     # Measurements for the back end.
     skip_measurements: bool = True
-    #: How E's decomposition is chosen (``cheirality`` of :func:`~baselines.two_view.estimate_relative_pose`).
-    cheirality: str = "opencv"
+    #: USAC's LO-RANSAC instead of usac_accurate's GC-RANSAC: the same ATE on KITTI 00 / 01 / 03 for
+    #: orb (0.576 / 0.319 / 3.011 m), klt (0.441 / 0.191 / 0.786 m, 11-px windows) and hybrid
+    #: (0.320 / 0.106 / 0.789 m with the linear test below); the essential matrix 0.94 → 0.55 ms.
+    ransac_method: str = "usac_default"
+    #: How E's decomposition is chosen (``cheirality`` of :func:`~baselines.two_view.estimate_relative_pose`):
+    #: ``linear`` (vectorised) gave klt bit-identical poses on KITTI 00 and the same ATE on 00 / 01 / 03,
+    #: hybrid the same ATE, orb 0.576 / 0.319 / 3.013 m (was 3.011 on 03); klt's CPU time 41.9 → 36.7 ms a frame.
+    cheirality: str = "linear"
 
     def __post_init__(self):
         super().__post_init__()
@@ -167,12 +174,6 @@ class KltConfig(MonoVOConfig):
     #: area (12 px 23 ms, 13 px 29, 15 px 41, 16 px 22: OpenCV's vector loop). On the small synthetic
     #: frames (416×128) 21 px is better (synth25 1.15 vs 1.48 m with 15 px): pass 21 for such small frames.
     lk_window_px: int = 11
-    #: USAC's LO-RANSAC instead of usac_accurate's GC-RANSAC: the same ATE on KITTI 00 / 01 / 03
-    #: (0.441 / 0.191 / 0.786 m with 11-px windows), the essential matrix 0.94 → 0.55 ms.
-    ransac_method: str = "usac_default"
-    #: The vectorised choice of E's decomposition: the same poses, bit for bit, on KITTI 00 and the same
-    #: ATE on 00 / 01 / 03 (0.441 / 0.191 / 0.786 m); the front end's CPU time 41.9 → 36.7 ms a frame.
-    cheirality: str = "linear"
     lk_levels: int = 3
     lk_iterations: int = 30
     fb_threshold_px: float = 1.0

@@ -9,7 +9,7 @@ options:
   torch_threads: 0                # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
   # --- correspondences: FlowNet's flow as the initial guess, Lucas-Kanade refinement ---
   refine: true                    # false: the network flow alone (upsampled), checked by flow_fb_threshold_px
-  lk_window_px: 15               # 21 measured worse on KITTI 00 / 01 / 03 (0.324 / 0.132 / 1.191 m vs 0.320 / 0.106 / 0.789 m)
+  lk_window_px: 15               # 11 measured worse (KITTI 00/01 0.324/0.122 m); 21 measured worse on KITTI 00 / 01 / 03 (0.324 / 0.132 / 1.191 m vs 0.320 / 0.106 / 0.789 m)
   lk_levels: 2                    # pyramid levels of the refinement around the network's guess
   lk_iterations: 30
   fb_threshold_px: 1.0            # refined forward-backward consistency
@@ -22,11 +22,11 @@ options:
   corner_quality: 0.01
   min_corner_distance_px: 10.0
   # --- essential matrix against the last keyframe ---
-  ransac_method: usac_accurate
+  ransac_method: usac_default     # same ATE as usac_accurate on KITTI 00/01/03 (0.320/0.106/0.789 m), faster
   ransac_threshold_px: 1.0
   ransac_confidence: 0.999
   ransac_max_iters: 1000
-  cheirality: opencv              # which of E's decompositions: opencv (cv2.recoverPose) or linear (vectorised)
+  cheirality: linear              # E's decomposition: linear (vectorised, same ATE) or opencv (cv2.recoverPose)
   min_inliers: 40
   min_parallax_px: 1.0            # median derotated parallax below this: E's translation not trusted -> PnP
   # --- tracking loss (the pose is held, flagged tracking_lost) ---

@@ -71,10 +71,8 @@ class HybridConfig(KltConfig, NetworkOptions):
     :class:`~vo_app.frontends.base.NetworkOptions` (precision, engine, threads, PoseNet's sigmas).
     """
 
-    #: klt's window, RANSAC and cheirality test before klt changed them (hybrid was measured with these).
+    #: 15 px, not klt's 11: 11 px measured ATE 0.324 / 0.122 m on KITTI 00 / 01 against 0.320 / 0.106 m.
     lk_window_px: int = 15
-    ransac_method: str = "usac_accurate"
-    cheirality: str = "opencv"
     lk_levels: int = 2
     #: Refine FlowNet's matches with Lucas-Kanade at the input resolution (off: the network flow alone).
     refine: bool = True
