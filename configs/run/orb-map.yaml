@@ -48,24 +48,33 @@ options:
   min_tracked: 30                 # inliers after refinement, else few_inliers
   pose_min_observations: 3        # the final pose uses points seen by 3+ keyframes (when 30+ are matched):
                                   # two-view points carry their angle cut's near bias (KITTI 03, 300
-                                  # frames: ATE 4.0 m with them, 3.2 m without)
+                                  # frames: ATE 4.0 m with them, 3.2 m without; KITTI 01: 0.56 m with 2, 0.62 m with 3)
   # --- keyframes and new map points ---
   kf_track_ratio: 0.9             # fewer tracked points than this x the last keyframe's: a keyframe (ORB-SLAM mono)
   kf_parallax_px: 5.0             # ... or this median derotated parallax to the last keyframe
   kf_max_frames: 2                # ... or this many frames since it: frequent keyframes keep the map dense
-                                  # on a 10 fps car (with 10, KITTI 01 measured 1.29 m ATE; with 2, 0.26 m)
+                                  # on a 10 fps car (with 10, KITTI 01 measured 1.29 m ATE; with 2, 0.26 m).
+                                  # Every frame (kf_min_frames 1 too, local_keyframes 10, triangulation_keyframes 1)
+                                  # fixes the highway but not the video: KITTI 00/01/03 0.21/0.07/5.7 m (03 t_err
+                                  # 6.7 %); with 2 triangulation pairs 03 is 3.5 m, with a 20-keyframe BA every
+                                  # other keyframe 10.1 m, 4 held keyframes 6.6 m
   kf_min_frames: 2                # ... but not sooner than this unless fewer than thin_map_points are tracked:
                                   # the ratio rule alone made every KITTI 00 frame a keyframe (4.7 fps; 10.6 fps
                                   # and 0.17 m ATE with 2, against 0.20 m)
   triangulation_keyframes: 4      # new points from the new keyframe and each of the last 4, oldest (widest
                                   # baseline) first: with only the last one, short baselines biased the
-                                  # new depths ~5 % near on the synthetic drive and the scale shrank
+                                  # new depths ~5 % near on the synthetic drive and the scale shrank.
+                                  # On KITTI 01 the widest pairs bias far points far instead (GT-posed
+                                  # triangulation of the same pixels: +10-25 % at 60-140 m, the keyframes
+                                  # 8 frames apart 0.15-0.25 deg off in rotation). KITTI 01/00 ATE: 2: 0.56/
+                                  # 0.25 m; 6: 0.47 m on 01, slower
   epipolar_px: 2.0                # matches searched along epipolar lines of the tracked poses
   new_point_max_hamming: 50       # ORB-SLAM's TH_LOW: a wrong match along the line gives a wrong depth
   new_point_ratio: 0.8
   new_point_min_angle_deg: 1.0    # ORB-SLAM's cos-parallax 0.9998; lower angles are noisy and, cut at a
                                   # threshold, biased near (3 BA iterations, ATE KITTI 00/01/03: 1.0: 0.26/0.53/
-                                  # 4.78 m; 1.5: 0.30/0.48/5.03 m; 2.0: 0.41/0.62/3.86 m)
+                                  # 4.78 m; 1.5: 0.30/0.48/5.03 m; 2.0: 0.41/0.62/3.86 m; converged BA, KITTI 01/00:
+                                  # 1.0: 0.62/0.22 m; 1.5: 0.61/0.40 m; 2.0: 0.70/0.52 m)
   thin_map_points: 300            # a keyframe observing fewer points than this accepts min_triangulation_angle_deg
                                   # (sharp turns: KITTI 03 lost 12 frames and re-initialised without it)
   # --- local bundle adjustment (Levenberg-Marquardt, Schur complement, Huber) at every keyframe ---
@@ -74,6 +83,8 @@ options:
                                   # (KITTI 03, 300 frames: 2.7 m ATE; with 6, 3.2 m). With the BA converged
                                   # (below), KITTI 01/03 ATE: 10: 0.60/0.97 m; 8: 0.42/1.45 m; 6: 0.22/4.32 m
   ba_fixed_keyframes: 2           # the oldest 2 are held: that fixes the gauge and the scale of the window
+                                  # (KITTI 01 ATE 0.62 m; 4: 0.53 m; 3 of a 12-keyframe window: 0.55 m; up to 20
+                                  # older keyframes' views of the window's points added, held: 0.59-0.66 m)
   ba_iterations: 10               # at most; the scale is the window's weakest direction: 3 stopped short of it and
                                   # the map shrank on KITTI 03 (a synthetic window: tests/test_local_ba.py).
                                   # ATE KITTI 00/01/03 (t_err 03), no subpixel: 3: 0.26/0.53/4.78 m (5.43 %);
@@ -83,6 +94,7 @@ options:
   ba_rel_tol: 0.001               # stop the iterations once a step lowers the cost by less than this fraction
   # --- the local map and culling (ORB-SLAM's MapPointCulling) ---
   local_keyframes: 5              # points seen in the last 5 keyframes are searched in every frame
+                                  # (10: KITTI 00/01/03 0.21/0.38/3.18 m against 0.22/0.62/0.62 m; 15, 20 as 10)
   cull_min_visible: 5             # found-ratio test once a point was predicted in view this often
   cull_found_ratio: 0.25          # found / predicted-in-view below this: culled
   cull_min_observations: 3        # keyframes that must observe a point within 2 keyframes of its creation
