@@ -30,6 +30,13 @@ options:
   # fixed poses (ORB-SLAM's local BA keeps covisible keyframes fixed the same way): they anchor the
   # landmarks' depths over a longer baseline. klt, KITTI 00: ATE 0.557 m with 0, 0.486 m with 10.
   frozen_keyframes: 10
+  # Of a landmark's views from those frozen keyframes only its oldest this many join a solve (0:
+  # all): the oldest carries the long lever, the views between add factors (the cost is linear in
+  # them) more than information. ATE klt (11 px LK window) / hybrid, KITTI 00 / 01 / 03,
+  # max_iterations 2: 0 -> klt 0.403 / 0.268 / 0.488, hybrid 0.210 / 0.553 / 0.574; 1 (this) ->
+  # klt 0.378 / 0.268 / 0.473, hybrid 0.207 / 0.549 / 0.553; 3 -> klt 0.421 / 0.268 / 0.469, hybrid
+  # 0.233 / 0.553 / 0.491 (3 is better on the KITTI 03 video alone).
+  frozen_views: 1
   # A KLT track drifts: its error accumulates frame to frame, so its views lie on a slowly sliding
   # point (projected with GT poses, residuals of KITTI 01 tracks grow from a 0.5 px median in their
   # first keyframes to 1.45 px after 12; started from GT poses the BA still drifted to ATE 0.50 m

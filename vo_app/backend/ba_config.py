@@ -40,6 +40,9 @@ class GtsamBAConfig:
     #: Frozen keyframes before the window whose views of the window's landmarks join each solve
     #: at their fixed poses (0: the window's views only).
     frozen_keyframes: int = 10
+    #: > 0: at most this many of a landmark's views from frozen keyframes join a solve (its oldest);
+    #: 0: all of them.
+    frozen_views: int = 1
     #: While the first window fills, this many first keyframes are held, each once the next has
     #: come (1: the first alone, and the first baseline's length).
     first_fixed_keyframes: int = 1
@@ -95,8 +98,8 @@ class GtsamBAConfig:
                  "max_landmarks")
         at_least(self, self.fixed_keyframes + 1, "window_keyframes")
         at_least(self, 2, "min_observations")
-        non_negative(self, "frozen_keyframes", "scale_ratio_steps", "max_track_keyframes", "max_track_px",
-                     "scale_sigma_rel", "guard_step_ratio", "track_drift_px")
+        non_negative(self, "frozen_keyframes", "frozen_views", "scale_ratio_steps", "max_track_keyframes",
+                     "max_track_px", "scale_sigma_rel", "guard_step_ratio", "track_drift_px")
         positive(self, "guard_step_deg", "min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px",
                  "min_depth_baselines", "odometry_sigma_rot", "odometry_sigma_trans_rel")
         if 0 < self.guard_step_ratio <= 1:

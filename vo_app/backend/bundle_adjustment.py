@@ -23,7 +23,7 @@ What a keyframe step (``step.keyframe`` with ``step.observations``, at most one 
    first ``first_fixed_keyframes`` keyframes once the next has come, and with one alone the first
    baseline's length, while the first window fills; later the oldest ``fixed_keyframes`` of the
    window), and the views of up to ``frozen_keyframes`` older, frozen keyframes of the same
-   landmarks at their fixed poses. Keyframes leaving the window are frozen for good (the "fixed
+   landmarks at their fixed poses (the oldest ``frozen_views`` of each landmark). Keyframes leaving the window are frozen for good (the "fixed
    old poses" marginalisation: a windowed batch solve, chosen over ISAM2, whose marginals needed
    re-anchoring restarts in the pose graph, :mod:`vo_app.backend.smoother`), and landmarks only
    frozen keyframes saw are forgotten, so memory and time stay flat;
@@ -244,13 +244,19 @@ class GtsamBABackend:
             if p not in fixed:
                 self._add_odometry(graph, p)
         landmarks = self._select_landmarks(first, newest, fixed)
-        first = lo  # the landmarks' observations from the frozen keyframes count from here on
+        in_window, first = first, lo  # the landmarks' observations from the frozen keyframes count from here on
         self._n_landmarks.append(len(landmarks))
+        cap = cfg.frozen_views if cfg.frozen_views > 0 else len(self._kf_est)
         for lm in landmarks:
             values.insert(_L(lm.track_id), lm.point)
-            for p in lm.obs:
+            frozen = 0
+            for p in lm.obs:  # in keyframe order: the oldest frozen views (the longest lever) first
                 if p < first:
                     continue
+                if p < in_window:
+                    frozen += 1
+                    if frozen > cap:
+                        continue
                 factor = lm.factors.get(p)
                 if factor is None:
                     factor = lm.factors[p] = gtsam.GenericProjectionFactorCal3_S2(
