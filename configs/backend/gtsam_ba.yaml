@@ -97,7 +97,9 @@ options:
   # (each iteration one elimination, ~20 ms for 300 landmarks and 18 poses). klt (11 px LK window)
   # / hybrid, KITTI 00 / 01 / 03 (first_fixed_keyframes 1): 5 -> klt 0.428 / 0.352 / 0.510, hybrid
   # 0.230 / 0.569 / 0.549; 3 -> klt 0.418 / 0.296 / 0.486, hybrid 0.216 / 0.565 / 0.613; 2 (this) ->
-  # klt 0.403 / 0.268 / 0.488, hybrid 0.210 / 0.553 / 0.574, BA time 0.5-0.6 of 5's.
+  # klt 0.403 / 0.268 / 0.488, hybrid 0.210 / 0.553 / 0.574, BA time 0.5-0.6 of 5's. Two
+  # bench_backend_ba runs side by side (klt, KITTI 00 / 01 / 03, BA/FE): 5 iterations and every
+  # frozen view 0.69 / 0.60 / 1.09, this preset 0.34 / 0.34 / 0.54 (hybrid 0.10 / 0.07 / 0.11).
   max_iterations: 2
   # Landmarks per solve (the cost is linear in them): those seen by the newest keyframe first, then
   # by track length.
