@@ -497,7 +497,9 @@ class MonoVOFrontEnd(FrontEnd):
         is_kf = self._is_keyframe(est)
         # Skip measurements link keyframes to the keyframe before the last (what a keyframe pose
         # graph needs); other frames are leaves hanging off their keyframe.
-        if cfg.skip_measurements and is_kf and self._kf_prev is not None:
+        # Not computed when no back end reads them (vo-run without one): the poses are the same and a
+        # skip costs a second matching (orb, KITTI 00: 81 -> 61 ms CPU a frame without; klt 38 -> 35).
+        if cfg.skip_measurements and self.extra_measurements and is_kf and self._kf_prev is not None:
             skip = self._measure(self._kf_prev, feats, frame, check_static=False)
             diag["skip_measurement"] = skip.ok
             if skip.ok:

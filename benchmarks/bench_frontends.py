@@ -111,10 +111,19 @@ def row_threads(options: dict):
         cv2.setNumThreads(before[1])
 
 
+def build_row_frontend(name: str, opts: dict):
+    """The row's front end as ``vo-run`` without a back end drives it: no extra (pose-graph) measurements,
+    unless the row says ``extra_measurements=true`` (what ``--backend gtsam`` costs the front end)."""
+    extra = bool(opts.pop("extra_measurements", False))
+    frontend = frontend_class(name)(**opts)
+    frontend.set_extra_measurements(extra)
+    return frontend
+
+
 def frontend_pass(name: str, options: dict, frames: list) -> float:
     """Seconds of one pass of a front end over ``frames`` (built before the clock starts)."""
     with row_threads(dict(options)) as opts:
-        frontend = frontend_class(name)(**opts)
+        frontend = build_row_frontend(name, opts)
         start = time.perf_counter()
         frontend.run(frames)
         return time.perf_counter() - start
@@ -123,7 +132,7 @@ def frontend_pass(name: str, options: dict, frames: list) -> float:
 def profiled_pass(name: str, options: dict, frames: list) -> dict:
     """One pass under :class:`StageProfiler`: ms/frame per stage, ATE and lost frames."""
     with row_threads(dict(options)) as opts:
-        frontend = frontend_class(name)(**opts)
+        frontend = build_row_frontend(name, opts)
         with StageProfiler() as prof:
             start = time.perf_counter()
             result = frontend.run(frames)

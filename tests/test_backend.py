@@ -259,3 +259,32 @@ def test_long_sim3_run_reanchors_instead_of_failing():
     assert np.all(np.isfinite(result.poses))
     # Measured: raw 9.7 m, refined 6.8 m over 1 km.
     assert ate(result.poses, gt, sim3=True) < 0.85 * ate(raw_of(steps), gt, sim3=True)
+
+
+
+def test_pipeline_computes_skip_measurements_only_for_a_back_end_that_reads_them():
+    """vo-run without a back end skips the keyframe-to-keyframe measurements (a second matching
+    per keyframe) and must pose every frame exactly as with them; the pose graph still gets them."""
+    from baselines.opencv_vo import KltFrontEnd
+    from vo_app.pipeline import build_backend, run
+    from vo_core.sources.synthetic import SyntheticSource
+    from vo_core.synthetic import SyntheticConfig
+
+    def extra_measurements(outcome):  # beyond each frame's own measurement from its keyframe
+        return sum(max(len(s.measurements) - 1, 0) for s in outcome.result.steps)
+
+    source = SyntheticSource(SyntheticConfig(seed=5, num_frames=30))
+    frontend = KltFrontEnd()
+    alone = run(source, frontend)
+    with_graph = run(source, frontend, build_backend("gtsam", frontend))
+    assert extra_measurements(alone) == 0
+    assert extra_measurements(with_graph) > 0
+    np.testing.assert_array_equal(np.array(alone.result.poses), np.array(with_graph.result.poses))
+
+
+def test_back_ends_say_whether_they_read_skip_measurements():
+    from vo_app.backend.bundle_adjustment import GtsamBABackend
+
+    assert GtsamBackend().reads_extra_measurements
+    assert not GtsamBackend(use_skip_measurements=False).reads_extra_measurements
+    assert not GtsamBABackend().reads_extra_measurements

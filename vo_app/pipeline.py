@@ -104,6 +104,8 @@ def run(source, frontend: FrontEnd, backend=None, *,
     InputError when the front end posed no frame (nothing that looks like a trajectory is returned).
     """
     fed: list[StepResult] = []  # the steps the back end saw, in its order (its poses come back in this order)
+    # Only a back end reads the measurements beyond each frame's own (the pose graph's skips).
+    frontend.set_extra_measurements(backend is not None and getattr(backend, "reads_extra_measurements", True))
 
     def on_step(step: StepResult) -> None:
         if backend is not None:

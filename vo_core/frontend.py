@@ -176,6 +176,15 @@ class FrontEnd(ABC):
     #: ``weights``, ``camera_height_m``, ``work_dir``, ``clean``, ``verbose``.
     cli_options: ClassVar[frozenset[str]] = frozenset()
 
+    #: Whether the steps carry the measurements beyond each frame's own (e.g. keyframe-to-keyframe
+    #: skips for a pose graph); see :meth:`set_extra_measurements`.
+    extra_measurements: bool = True
+
+    def set_extra_measurements(self, enabled: bool) -> None:
+        """Say whether anything reads the extra relative-pose measurements (the pipeline turns them
+        off when no back end does): a front end may then skip computing them. Poses must not change."""
+        self.extra_measurements = bool(enabled)
+
     @abstractmethod
     def reset(self) -> None:
         """Forget all state; the next frame becomes the world origin."""

@@ -88,6 +88,8 @@ class GtsamBABackend:
     """
 
     name = "gtsam-ba"
+    #: keyframe poses and tracks only: the pose graph's skip measurements are not read (not computed)
+    reads_extra_measurements = False
 
     def __init__(self, config=None, frontend: str = "the front end", **overrides):
         self.config: GtsamBAConfig = load_ba_config(config, **overrides)

@@ -73,6 +73,11 @@ class GtsamBackend:
 
     name = "gtsam"
 
+    @property
+    def reads_extra_measurements(self) -> bool:
+        """The keyframe-to-keyframe skips are edges of the graph unless the config turns them off."""
+        return bool(self.config.use_skip_measurements)
+
     def __init__(self, config=None, **overrides):
         self.config: GtsamBackendConfig = load_backend_config(config, **overrides)
         self.reset()
