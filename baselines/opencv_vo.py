@@ -173,6 +173,9 @@ class KltConfig(MonoVOConfig):
     #: Lucas-Kanade's CPU time 41 → 18 ms a frame (1200 corners, 1 thread). The cost does not follow the
     #: area (12 px 23 ms, 13 px 29, 15 px 41, 16 px 22: OpenCV's vector loop). On the small synthetic
     #: frames (416×128) 21 px is better (synth25 1.15 vs 1.48 m with 15 px): pass 21 for such small frames.
+    #: Seeding Lucas-Kanade with each track's last displacement (OPTFLOW_USE_INITIAL_FLOW, for the ~1 px
+    #: lag on 60-100 px highway flows) measured worse: KITTI 01 / 00 0.210 / 0.496 m, 0.260 / 0.553 with
+    #: the backward pass seeded too, against 0.191 / 0.441.
     lk_window_px: int = 11
     lk_levels: int = 3
     lk_iterations: int = 30
