@@ -387,6 +387,24 @@ def test_learned_overlap_depth_is_the_sequential_run(drive, random_runner, depth
         [s.diagnostics.get("scale_chain") for s in runs[1].steps]
 
 
+def test_hybrid_overlap_depth_is_the_sequential_run(drive, random_runner):
+    """DepthNet of each frame in a second thread beside FlowNet and the geometry: the same poses, and
+    the depth the keyframes keep is the frame's own."""
+    frames = drive[0][:8]
+    runs = []
+    for overlap in (False, True):
+        random_runner.reset()
+        front = HybridFrontEnd(provider=random_runner, overlap_depth=overlap)
+        runs.append((front.run(frames), front))
+    np.testing.assert_array_equal(runs[0][0].poses, runs[1][0].poses)
+    assert [s.diagnostics.get("scale_ratio") for s in runs[0][0].steps] == \
+        [s.diagnostics.get("scale_ratio") for s in runs[1][0].steps]
+    front = runs[1][1]
+    assert front._depth_job is None  # nothing left running after a step
+    for index, kept in front._kf_depth.items():
+        np.testing.assert_array_equal(kept.depth, random_runner.depth(frames[index]))
+
+
 def test_network_runner_computes_each_depth_once(drive, random_runner):
     frames = drive[0]
     random_runner.reset()

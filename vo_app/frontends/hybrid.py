@@ -41,6 +41,7 @@ and PoseNet frames.
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -113,6 +114,10 @@ class HybridConfig(KltConfig, NetworkOptions):
     pnp_threshold_px: float = 2.0
     pnp_min_inliers: int = 40
     pnp_iterations: int = 200
+    #: Run DepthNet of each new frame in a second thread while FlowNet, the tracking and the geometry
+    #: run (its depth is read only if the frame becomes a keyframe, which ~90 % of KITTI frames do): two
+    #: single-threaded networks side by side on two cores, as ``learned`` does. The same poses (tested).
+    overlap_depth: bool = True
 
     def __post_init__(self):
         super().__post_init__()
@@ -186,9 +191,14 @@ class HybridFrontEnd(KltFrontEnd):
         self._depth_lo, self._depth_hi = lo * self.config.depth_margin, hi / self.config.depth_margin
         self.reset()
 
+    #: the thread of ``overlap_depth``, made on first use
+    _worker: ThreadPoolExecutor | None = None
+
     def reset(self) -> None:
         super().reset()
         self.provider.reset()
+        #: (frame index, DepthNet of that frame running in the worker) while a step is in progress
+        self._depth_job: tuple[int, Future] | None = None
         self._ref_frame: Frame | None = None
         self._ref_pose: np.ndarray | None = None
         self._kf_depth: dict[int, _KeyframeDepth] = {}
@@ -200,6 +210,26 @@ class HybridFrontEnd(KltFrontEnd):
         self._metric = False
         #: (network depth size, frame size) → the road pixels of the depth map and their rays, cached
         self._road_rays: tuple | None = None
+
+    def step(self, frame: Frame):
+        if not self.config.overlap_depth:
+            return super().step(frame)
+        self.provider.prepare(frame)  # the frame's input is made here, so the two threads only read it
+        if self._worker is None:
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="depthnet")
+        job = self._worker.submit(self.provider.depth, frame)
+        self._depth_job = (frame.index, job)
+        try:
+            return super().step(frame)
+        finally:
+            self._depth_job = None
+            wait([job])  # never leave DepthNet running into the next frame (a frame that was no keyframe)
+
+    def _depth(self, frame: Frame) -> np.ndarray:
+        """DepthNet of ``frame``: the overlapped run's result when there is one (computed once either way)."""
+        if self._depth_job is not None and self._depth_job[0] == frame.index:
+            return self._depth_job[1].result()
+        return self.provider.depth(frame)
 
     # --- correspondences ---------------------------------------------------------------------
     def _features(self, frame: Frame) -> Features:
@@ -265,7 +295,7 @@ class HybridFrontEnd(KltFrontEnd):
                       speed: float | None) -> None:
         super()._set_keyframe(frame, feats, T, struct_ids, struct_pts, struct_depth, speed)
         kf = self._kf
-        depth = self.provider.depth(frame)  # DepthNet runs on keyframes only
+        depth = self._depth(frame)  # DepthNet's depth is used on keyframes only
         d_net = self._net_depth_at(depth, kf.struct_pts, frame)
         factor, _ = depth_scale_ratio(kf.struct_depth, d_net, min_points=self.config.min_depth_points)
         if factor is None:  # no structure yet (the first keyframe): keep the last, network units at the start
