@@ -31,6 +31,7 @@ CV2_STAGES = {
     "ransac": ("findEssentialMat", "recoverPose", "solvePnPRansac", "solvePnP", "solvePnPRefineLM",
                "findFundamentalMat", "findHomography"),
     "triangulation": ("triangulatePoints",),
+    "matching": ("batchDistance",),
 }
 #: Methods of OpenCV objects, reached through proxies returned by their factories.
 CV2_OBJECT_STAGES = {
