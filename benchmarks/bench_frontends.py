@@ -21,7 +21,8 @@ Threads: ``--threads`` for the networks and ``--opencv-threads`` for OpenCV (0: 
 :func:`vo_core.threads.configure_threads`, 1 and 2 on a 2-core machine), both printed in the header;
 a row may set its own with the overrides ``network_threads=N`` / ``opencv_threads=N`` (the floor
 keeps the header's), so that thread policies are compared in one run. ``--device cuda`` runs the
-network front ends on a GPU.
+network front ends on a GPU. ``network_size=416x128`` runs the shipped networks at that input size
+(the cost of networks trained at it; their ATE there means nothing, they were trained at 208×64).
 """
 
 from __future__ import annotations
@@ -44,6 +45,9 @@ from stage_profiler import StageProfiler
 
 from eval.alignment import fit_alignment
 from vo_core.errors import InputError
+from jointgeo.checkpoint import load_networks
+from vo_app.frontends.network_runner import DEFAULT_WEIGHTS, NetworkRunner
+from vo_app.frontends.onnx_engine import file_sha256
 from vo_app.registry import frontend_class, frontend_names
 from vo_core.sources.base import SourceOptions
 from vo_core.sources.images import ImageFolderSource
@@ -111,10 +115,31 @@ def row_threads(options: dict):
         cv2.setNumThreads(before[1])
 
 
+def sized_runner(size: str, opts: dict) -> NetworkRunner:
+    """The shipped networks run at ``size`` (``"416x128"``) instead of their training resolution.
+
+    All three are fully convolutional, so this times the networks a checkpoint trained at that size
+    would be (what a larger training recipe costs), not their accuracy there.
+    """
+    try:
+        width, height = (int(v) for v in str(size).lower().split("x"))
+    except ValueError:
+        raise InputError(f"network_size {size!r} is not WxH", "write e.g. network_size=416x128") from None
+    device = torch.device(opts.pop("device", "cpu"))
+    depth_net, pose_net, flow_net, metadata = load_networks(DEFAULT_WEIGHTS, device)
+    return NetworkRunner(depth_net, pose_net, flow_net, (width, height), device, metadata=metadata,
+                         precision=opts.pop("precision", "fp32"), engine=opts.pop("engine", "auto"),
+                         engine_key=file_sha256(DEFAULT_WEIGHTS))
+
+
 def build_row_frontend(name: str, opts: dict):
     """The row's front end as ``vo-run`` without a back end drives it: no extra (pose-graph) measurements,
-    unless the row says ``extra_measurements=true`` (what ``--backend gtsam`` costs the front end)."""
+    unless the row says ``extra_measurements=true`` (what ``--backend gtsam`` costs the front end).
+    ``network_size=WxH`` runs a network front end's networks at that input size (:func:`sized_runner`)."""
     extra = bool(opts.pop("extra_measurements", False))
+    size = opts.pop("network_size", None)
+    if size is not None:
+        opts["provider"] = sized_runner(size, opts)
     frontend = frontend_class(name)(**opts)
     frontend.set_extra_measurements(extra)
     return frontend
@@ -173,7 +198,7 @@ def main(argv=None) -> int:
             options.setdefault("device", args.device)
         try:
             with row_threads(dict(options)) as opts:
-                frontend_class(name)(**opts)  # unavailable (no weights, no package): one line, not a crash
+                build_row_frontend(name, opts)  # unavailable (no weights, no package): one line, not a crash
         except InputError as err:
             print(f"  {spec:30s} unavailable: {err}")
             continue
