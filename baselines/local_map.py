@@ -46,6 +46,9 @@ class MapPoints:
         n_obs: (N,) int64 keyframes that observe the point.
         n_visible, n_found: (N,) int64 tracked frames that had the point in view / matched it
             (ORB-SLAM's found ratio, for culling).
+        angle_deg: (N,) widest triangulation angle seen so far (creation pair, then each new keyframe
+            against ``ref_centre``): the depth's relative uncertainty falls as its inverse.
+        ref_centre: N×3 camera centre of the older keyframe of the creating pair.
     """
 
     def __init__(self) -> None:
@@ -58,6 +61,8 @@ class MapPoints:
         self.n_obs = np.zeros(0, np.int64)
         self.n_visible = np.zeros(0, np.int64)
         self.n_found = np.zeros(0, np.int64)
+        self.angle_deg = np.zeros(0)
+        self.ref_centre = np.zeros((0, 3))
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -66,9 +71,14 @@ class MapPoints:
         """Drop every point; ids keep growing (a re-initialised map never reuses an id)."""
         self.cull(np.zeros(len(self), dtype=bool))
 
-    def add(self, X: np.ndarray, desc: np.ndarray, kf_counter: int) -> np.ndarray:
+    def add(self, X: np.ndarray, desc: np.ndarray, kf_counter: int, angle_deg: np.ndarray | None = None,
+            ref_centre: np.ndarray | None = None) -> np.ndarray:
         """Append N×3 world points observed by two keyframes; returns their new (N,) ids."""
         n = len(X)
+        angle = np.zeros(n) if angle_deg is None else np.broadcast_to(np.asarray(angle_deg, np.float64), (n,))
+        centre = np.zeros((n, 3)) if ref_centre is None else np.broadcast_to(np.asarray(ref_centre, np.float64), (n, 3))
+        self.angle_deg = np.concatenate([self.angle_deg, angle])
+        self.ref_centre = np.concatenate([self.ref_centre, centre])
         ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
         self.ids = np.concatenate([self.ids, ids])
@@ -89,10 +99,21 @@ class MapPoints:
         present = (self.ids[rows] == ids) if len(self.ids) else np.zeros(len(ids), dtype=bool)
         return rows, present
 
+    def widen_angles(self, rows: np.ndarray, centre: np.ndarray) -> None:
+        """Raise ``angle_deg`` of ``rows`` to the angle at each point between its rays to ``ref_centre``
+        and to ``centre`` (3, a new keyframe's camera centre, world frame) where that one is wider."""
+        a = self.ref_centre[rows] - self.X[rows]
+        b = np.asarray(centre, np.float64) - self.X[rows]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = np.sum(a * b, axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        angle = np.degrees(np.arccos(np.clip(np.nan_to_num(cos, nan=1.0), -1.0, 1.0)))
+        self.angle_deg[rows] = np.maximum(self.angle_deg[rows], angle)
+
     def cull(self, keep: np.ndarray) -> int:
         """Keep only rows where ``keep`` (N,) bool; returns how many were removed."""
         removed = int((~keep).sum())
-        for name in ("ids", "X", "desc", "first_kf", "last_kf", "n_obs", "n_visible", "n_found"):
+        for name in ("ids", "X", "desc", "first_kf", "last_kf", "n_obs", "n_visible", "n_found", "angle_deg",
+                     "ref_centre"):
             setattr(self, name, getattr(self, name)[keep])
         return removed
 

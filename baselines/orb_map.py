@@ -116,6 +116,10 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     refine_rounds: int = 3
     min_tracked: int = 30
     pose_min_observations: int = 3
+    #: The final pose uses only points whose widest triangulation angle reaches this (0: all): a depth's
+    #: relative error grows as 1 / angle, and the pose inherits the depths' scale. Smaller-angle points
+    #: are still matched and kept as inliers (they steer the rotation, not the scale).
+    pose_min_angle_deg: float = 1.5
     # Keyframes and new points.
     kf_track_ratio: float = 0.9
     kf_parallax_px: float = 5.0
@@ -153,7 +157,7 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
                  "local_keyframes", "relocalise_keyframes", "reloc_min_inliers", "ba_keyframes",
                  "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames", "subpixel_window_px",
                  "subpixel_max_shift_px")
-        at_least(self, 0.0, "ba_rel_tol")
+        at_least(self, 0.0, "ba_rel_tol", "pose_min_angle_deg")
         in_range(self, 0.0, 1.0, "init_ratio_test", "search_ratio", "new_point_ratio", "reloc_ratio_test",
                  "kf_track_ratio", "pnp_confidence", bounds="(]")
         at_least(self, self.min_features, "n_features")
@@ -415,7 +419,8 @@ class OrbMapFrontEnd(FrontEnd):
                              np.full(len(ref_pts), -1, np.int64))
         self._kf_counter += 1
         self._keyframes = [ref_kf]
-        ids = self._map.add(X_world, desc[cur_rows], self._kf_counter)
+        ids = self._map.add(X_world, desc[cur_rows], self._kf_counter, angle_deg=tri.angle_deg[v],
+                            ref_centre=T_world_ref[:3, 3])
         ref_kf.point_ids[ref_rows] = ids
         self._obs = Observations()
         self._obs.add(ids, ref_kf.counter, ref_rows, ref_pts[ref_rows])
@@ -473,8 +478,11 @@ class OrbMapFrontEnd(FrontEnd):
         # The final pose from confirmed points only (seen by pose_min_observations keyframes): a point
         # from two keyframes carries the selection bias of its triangulation-angle cut (near), and
         # posing with it shrank the scale on KITTI 03; unconfirmed points are still matched (that is
-        # how they get confirmed) and kept when they fit the pose.
+        # how they get confirmed) and kept when they fit the pose. Points triangulated under less than
+        # pose_min_angle_deg do not pose it either (their depth, and so the scale, is the least certain).
         confirmed = self._map.n_obs[mrows] >= cfg.pose_min_observations
+        if cfg.pose_min_angle_deg > 0:
+            confirmed &= self._map.angle_deg[mrows] >= cfg.pose_min_angle_deg
         if (inl & confirmed).sum() >= cfg.min_tracked:
             T, _ = self._refine(self._map.X[mrows], pts[krows], K, T, inl & confirmed, restrict=confirmed)
             inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= cfg.pnp_threshold_px
@@ -590,6 +598,7 @@ class OrbMapFrontEnd(FrontEnd):
         m = self._map
         m.n_obs[map_rows] += 1
         m.last_kf[map_rows] = counter
+        m.widen_angles(map_rows, T[:3, 3])
         m.desc[map_rows] = desc[kp_rows]  # the newest look of a point matches the next frames best
         kf = MapKeyframe(frame.index, counter, T.copy(), pts, desc, np.full(len(pts), -1, np.int64))
         kf.point_ids[kp_rows] = m.ids[map_rows]
@@ -637,7 +646,7 @@ class OrbMapFrontEnd(FrontEnd):
             return 0
         Tw = prev.T_world_cam
         X_world = tri.X_i[v] @ Tw[:3, :3].T + Tw[:3, 3]
-        ids = m.add(X_world, kf.desc[b[v]], counter)
+        ids = m.add(X_world, kf.desc[b[v]], counter, angle_deg=tri.angle_deg[v], ref_centre=Tw[:3, 3])
         prev.point_ids[a[v]] = ids
         kf.point_ids[b[v]] = ids
         self._obs.add(ids, prev.counter, a[v], prev.pts[a[v]])

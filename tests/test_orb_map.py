@@ -14,6 +14,7 @@ import pytest
 import yaml
 
 from baselines.opencv_vo import OrbFrontEnd
+from baselines.local_map import MapPoints
 from baselines.orb_map import LOSS_REASONS, OrbMapConfig, OrbMapFrontEnd, load_config
 from vo_core.errors import InputError
 from vo_core.frontend import TrackObservations
@@ -79,6 +80,33 @@ def test_map_holds_the_scale_where_the_frame_to_frame_chain_does_not(synthetic_3
         drift[name] = np.median(ratio[-100:]) / np.median(ratio[:100]) - 1.0
     assert abs(path_err["map"]) < 0.05, path_err
     assert abs(drift["map"]) < 0.10 and abs(drift["f2f"]) > 0.20, drift
+
+
+def test_map_points_keep_their_widest_triangulation_angle():
+    """A point 10 m ahead, created from a pair under 2 deg: a keyframe 10 m to the side sees it under
+    45 deg and widens it; a nearer keyframe (a narrower angle) leaves it; culling keeps rows aligned."""
+    m = MapPoints()
+    m.add(np.array([[0.0, 0.0, 10.0], [5.0, 0.0, 10.0]]), np.zeros((2, 32), np.uint8), 1, angle_deg=2.0,
+          ref_centre=np.zeros(3))
+    m.widen_angles(np.array([0]), np.array([10.0, 0.0, 0.0]))
+    np.testing.assert_allclose(m.angle_deg, [45.0, 2.0])
+    m.widen_angles(np.array([0, 1]), np.array([0.1, 0.0, 0.0]))
+    np.testing.assert_allclose(m.angle_deg, [45.0, 2.0])  # 0.3 and 0.46 deg from there: narrower
+    m.widen_angles(np.array([1]), np.array([15.0, 0.0, 0.0]))
+    np.testing.assert_allclose(m.angle_deg, [45.0, np.degrees(np.arctan2(5.0, 10.0) + np.arctan2(10.0, 10.0))])
+    m.cull(np.array([False, True]))
+    assert len(m.angle_deg) == len(m.ref_centre) == len(m) == 1
+
+
+def test_pose_uses_only_points_with_a_wide_enough_angle(kitti00):
+    """The angle gate decides which points pose a frame: at an impossible 179 deg no point qualifies and
+    every frame is posed as when no point is seen by enough keyframes; the default gate changes poses."""
+    frames = kitti00[:15]
+    runs = {key: OrbMapFrontEnd(**opts).run(frames).poses for key, opts in (
+        ("none", {"pose_min_angle_deg": 179.0}), ("unconfirmed", {"pose_min_observations": 10 ** 6}),
+        ("off", {"pose_min_angle_deg": 0.0}), ("default", {}))}
+    np.testing.assert_array_equal(runs["none"], runs["unconfirmed"])
+    assert not np.array_equal(runs["off"], runs["default"])
 
 
 # --- KITTI 00: accuracy, measurements, observations --------------------------------------------------

@@ -49,6 +49,11 @@ options:
   pose_min_observations: 3        # the final pose uses points seen by 3+ keyframes (when 30+ are matched):
                                   # two-view points carry their angle cut's near bias (KITTI 03, 300
                                   # frames: ATE 4.0 m with them, 3.2 m without; KITTI 01: 0.56 m with 2, 0.62 m with 3)
+  pose_min_angle_deg: 1.5         # ... and whose widest triangulation angle reaches this (0: off). KITTI 00 / 01 /
+                                  # 03 / synth25 ATE: 0 -> 0.224 / 0.620 / 1.191 / 3.50 m; 1 -> 0.226 / 0.597 / 1.116 / -;
+                                  # 1.5 -> 0.223 / 0.573 / 1.029 / 1.455; 2 -> 0.252 / 0.620 / 0.553 / -; 2.5 -> 0.270 /
+                                  # 0.633 / 1.202 / 1.397; 3 -> 0.291 / 0.592 / 0.341 / 3.979 (KITTI 03 is chaotic:
+                                  # its ATE swings 0.3-1.2 m between neighbouring settings). 1.5: the one better everywhere
   # --- keyframes and new map points ---
   kf_track_ratio: 0.9             # fewer tracked points than this x the last keyframe's: a keyframe (ORB-SLAM mono)
   kf_parallax_px: 5.0             # ... or this median derotated parallax to the last keyframe
@@ -92,6 +97,8 @@ options:
                                   # 10: 0.37/0.67/0.85 m (1.35 %); 10 with ba_rel_tol 0.001: 0.26/0.60/0.97 m (1.60 %)
   ba_huber_px: 2.45               # kernel threshold; observations beyond it afterwards are removed
   ba_rel_tol: 0.001               # stop the iterations once a step lowers the cost by less than this fraction
+                                  # Tried and removed: BA observations of points triangulated under a0 weighing
+                                  # (a/a0)^2: a0 = 2 deg KITTI 00 / 01 / 03 0.210 / 0.580 / 1.991 m, 5 deg 0.284 / 0.481 / 2.588
   # --- the local map and culling (ORB-SLAM's MapPointCulling) ---
   local_keyframes: 5              # points seen in the last 5 keyframes are searched in every frame
                                   # (10: KITTI 00/01/03 0.21/0.38/3.18 m against 0.22/0.62/0.62 m; 15, 20 as 10)
