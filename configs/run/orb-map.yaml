@@ -57,6 +57,9 @@ options:
   # --- keyframes and new map points ---
   kf_track_ratio: 0.9             # fewer tracked points than this x the last keyframe's: a keyframe (ORB-SLAM mono)
   kf_parallax_px: 5.0             # ... or this median derotated parallax to the last keyframe
+                                  # (pose_min_angle_deg 0, KITTI 00 / 01 / 03: 0.224 / 0.620 / 1.191 m; parallax 3:
+                                  # 0.349 / 0.547 / 1.003, 8: 0.364 / 0.620 / 1.695; track ratio 0.8: 0.224 / 0.620 /
+                                  # 1.920, 0.95: as 0.9)
   kf_max_frames: 2                # ... or this many frames since it: frequent keyframes keep the map dense
                                   # on a 10 fps car (with 10, KITTI 01 measured 1.29 m ATE; with 2, 0.26 m).
                                   # Every frame (kf_min_frames 1 too, local_keyframes 10, triangulation_keyframes 1)
