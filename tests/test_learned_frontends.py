@@ -405,6 +405,24 @@ def test_hybrid_overlap_depth_is_the_sequential_run(drive, random_runner):
         np.testing.assert_array_equal(kept.depth, random_runner.depth(frames[index]))
 
 
+def test_hybrid_flow_level_decodes_flownet_to_that_level(drive, random_runner):
+    frames = drive[0][:2]
+    try:
+        HybridFrontEnd(provider=random_runner, flow_level=3)
+        assert random_runner.flow_level == 3
+        coarse = random_runner.flow_pair(frames[0], frames[1])[0]
+        net, W, H = random_runner.flow_net, *random_runner.input_size
+        with torch.inference_mode():
+            pyr = [net.features(random_runner._entry(f)["image"]) for f in frames]
+            expected = net.decode(pyr[0], pyr[1], (H, W), finest_level=3)[0][0].permute(1, 2, 0).numpy()
+        np.testing.assert_allclose(coarse, expected, atol=1e-4 * np.abs(expected).max())
+    finally:
+        HybridFrontEnd(provider=random_runner)  # the default level again, for the fixture's other users
+    assert random_runner.flow_level == 2
+    with pytest.raises(InputError, match="flow_level"):
+        HybridConfig(flow_level=1)
+
+
 def test_network_runner_computes_each_depth_once(drive, random_runner):
     frames = drive[0]
     random_runner.reset()

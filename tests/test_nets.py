@@ -220,6 +220,24 @@ def test_bidirectional_flow_equals_two_calls_of_the_same_network(nets):
     assert not torch.allclose(fwd[0], bwd[0])
 
 
+def test_flow_decoded_to_a_coarser_level_is_that_level_of_the_full_pass(nets):
+    """``finest_level=3`` stops the coarse-to-fine pass early: its flow is the full pass's level-3 flow
+    (levels 6 … 3 do not depend on what follows), upsampled; the context network is not run."""
+    img1, img2 = _images(2, 416, 128, seed=7)
+    net = nets["flow_lite"]
+    with torch.no_grad():
+        pyr1, pyr2 = net.features(img1), net.features(img2)
+        full = net.decode(pyr1, pyr2, (128, 416))
+        early = net.decode(pyr1, pyr2, (128, 416), finest_level=3)
+    assert len(full) == 5 and len(early) == 4
+    for a, b in zip(early[1:], full[2:]):  # levels 3, 4, 5
+        np.testing.assert_array_equal(a.numpy(), b.numpy())
+    np.testing.assert_allclose(early[0].numpy(), resize_flow(full[2], (128, 416)).numpy(), atol=1e-6)
+    assert early[0].shape == full[0].shape and not torch.allclose(early[0], full[0])
+    with pytest.raises(ValueError, match="finest_level 1"):
+        net.decode(pyr1, pyr2, (128, 416), finest_level=1)
+
+
 # ---------------------------------------------------------------- training-relevant behaviour
 
 def _loss(name, net, imgs):

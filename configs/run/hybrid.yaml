@@ -9,6 +9,7 @@ options:
   torch_threads: 0                # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
   overlap_depth: true             # DepthNet of the new frame in a second thread beside FlowNet and the geometry (same poses)
   # --- correspondences: FlowNet's flow as the initial guess, Lucas-Kanade refinement ---
+  flow_level: 2                   # finest FlowNet level decoded: 2 the whole network; 3 / 4 coarser, cheaper LK seeds
   refine: true                    # false: the network flow alone (upsampled), checked by flow_fb_threshold_px
   lk_window_px: 15               # 11 measured worse (KITTI 00/01 0.324/0.122 m); 21 measured worse on KITTI 00 / 01 / 03 (0.324 / 0.132 / 1.191 m vs 0.320 / 0.106 / 0.789 m)
   lk_levels: 2                    # pyramid levels of the refinement around the network's guess

@@ -162,27 +162,41 @@ class FlowNet(nn.Module):
         """The 6-level pyramid of one image (finest first)."""
         return self.pyramid(normalize_image(image))
 
-    def decode(self, pyr1: list[torch.Tensor], pyr2: list[torch.Tensor], output_size: tuple[int, int]
-               ) -> list[torch.Tensor]:
-        """Flows ``1 → 2`` from two pyramids, as :meth:`forward` returns them."""
+    def decode(self, pyr1: list[torch.Tensor], pyr2: list[torch.Tensor], output_size: tuple[int, int],
+               finest_level: int = 2) -> list[torch.Tensor]:
+        """Flows ``1 → 2`` from two pyramids, as :meth:`forward` returns them.
+
+        ``finest_level`` > 2 stops the coarse-to-fine pass at that pyramid level, without the context
+        network: a coarser flow for a fraction of the cost (level 2 and the context network are most
+        of it), for callers that refine the flow themselves (``hybrid``'s Lucas-Kanade). The list is
+        then ``[that level's flow upsampled to output_size]`` + the flows of levels ``finest_level`` … 5.
+        """
+        if finest_level not in self.decoder_levels:
+            raise ValueError(f"finest_level {finest_level} is not one of the decoder levels {self.decoder_levels}")
         flow = None
         per_level = {}
-        for lv in self.decoder_levels:
-            f1, f2 = pyr1[lv - 1], pyr2[lv - 1]
-            if flow is None:
-                flow = f1.new_zeros(f1.shape[0], 2, *f1.shape[-2:])
-                f2_warped = f2
-            else:
-                flow = resize_flow(flow, f1.shape[-2:])
-                f2_warped, _ = warp_with_flow(f2, flow, padding_mode="zeros")
-            cv = nn.functional.leaky_relu(cost_volume(f1, f2_warped, self.config.search_range), 0.1)
-            residual, feats = self.estimators[str(lv)](torch.cat([cv, f1, flow], dim=1))
-            flow = flow + residual
+        for lv in self.decoder_levels[: self.decoder_levels.index(finest_level) + 1]:
+            flow, feats = self._level(lv, pyr1, pyr2, flow)
             per_level[lv] = flow
-        flow = flow + self.context(torch.cat([feats, flow], dim=1))
-        per_level[self.decoder_levels[-1]] = flow
+        if finest_level == self.decoder_levels[-1]:
+            flow = flow + self.context(torch.cat([feats, flow], dim=1))
+            per_level[finest_level] = flow
         finest = resize_flow(flow, output_size)
-        return [finest] + [per_level[lv] for lv in (2, 3, 4, 5)]
+        return [finest] + [per_level[lv] for lv in (2, 3, 4, 5) if lv in per_level]
+
+    def _level(self, lv: int, pyr1: list[torch.Tensor], pyr2: list[torch.Tensor], flow: torch.Tensor | None
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+        """One coarse-to-fine step at pyramid level ``lv``: (the level's flow, its estimator's features)."""
+        f1, f2 = pyr1[lv - 1], pyr2[lv - 1]
+        if flow is None:
+            flow = f1.new_zeros(f1.shape[0], 2, *f1.shape[-2:])
+            f2_warped = f2
+        else:
+            flow = resize_flow(flow, f1.shape[-2:])
+            f2_warped, _ = warp_with_flow(f2, flow, padding_mode="zeros")
+        cv = nn.functional.leaky_relu(cost_volume(f1, f2_warped, self.config.search_range), 0.1)
+        residual, feats = self.estimators[str(lv)](torch.cat([cv, f1, flow], dim=1))
+        return flow + residual, feats
 
     def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> list[torch.Tensor]:
         _check_pair(img1, img2)

@@ -118,6 +118,9 @@ class HybridConfig(KltConfig, NetworkOptions):
     #: run (its depth is read only if the frame becomes a keyframe, which ~90 % of KITTI frames do): two
     #: single-threaded networks side by side on two cores, as ``learned`` does. The same poses (tested).
     overlap_depth: bool = True
+    #: The finest FlowNet level decoded (2: the whole network; 3: one level coarser, without the
+    #: context network, a cheaper initial guess for the Lucas-Kanade refinement).
+    flow_level: int = 2
 
     def __post_init__(self):
         super().__post_init__()
@@ -126,6 +129,7 @@ class HybridConfig(KltConfig, NetworkOptions):
         in_range(self, 0.0, 1.0, "keyframe_track_ratio", "road_top", bounds="()")
         in_range(self, 0.0, 1.0, "depth_anchor", "ground_anchor")
         in_range(self, 0.0, 1.0, "depth_top_crop", bounds="[)")
+        one_of(self, "flow_level", choices=(2, 3, 4))
         in_range(self, 0.0, 0.5, "road_half_width", bounds="(]")
         require(self.depth_anchor + self.ground_anchor <= 1.0,
                 f"hybrid: depth_anchor + ground_anchor must be <= 1, got {self.depth_anchor!r} + {self.ground_anchor!r}")
@@ -187,6 +191,7 @@ class HybridFrontEnd(KltFrontEnd):
         self.gt_scale = False
         self.provider = open_provider(self.name, self.needs, weights, device, provider, self.config.precision,
                                       self.config.torch_threads, self.config.engine)
+        self.provider.flow_level = self.config.flow_level
         lo, hi = self.provider.depth_range()
         self._depth_lo, self._depth_hi = lo * self.config.depth_margin, hi / self.config.depth_margin
         self.reset()

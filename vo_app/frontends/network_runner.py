@@ -106,6 +106,11 @@ class GeometryProvider(ABC):
     def pose_triplet(self, prev: Frame, cur: Frame, nxt: Frame) -> tuple[np.ndarray, np.ndarray]:
         """``(T_cur_prev, T_cur_next)``, each 4×4."""
 
+    #: The finest PWC-Net pyramid level the flow is decoded to: 2 is the whole network; 3 stops one
+    #: level earlier without the context network (a coarser flow for a fraction of the cost, for a
+    #: caller that refines it, :meth:`jointgeo.nets.FlowNet.decode`). Providers without a network ignore it.
+    flow_level: int = 2
+
     @abstractmethod
     def flow_pair(self, a: Frame, b: Frame) -> tuple[np.ndarray, np.ndarray]:
         """``(flow a→b, flow b→a)``, each H×W×2 float32 (u, v) px at the working resolution."""
@@ -283,7 +288,7 @@ class NetworkRunner(GeometryProvider):
         pyr_1 = [torch.cat([pa, pb]) for pa, pb in zip(*pyr)]
         pyr_2 = [torch.cat([pb, pa]) for pa, pb in zip(*pyr)]
         W, H = self.input_size
-        flow = self.flow_net.decode(pyr_1, pyr_2, (H, W))[0].permute(0, 2, 3, 1).float().cpu().numpy()
+        flow = self.flow_net.decode(pyr_1, pyr_2, (H, W), finest_level=self.flow_level)[0].permute(0, 2, 3, 1).float().cpu().numpy()
         return flow[0], flow[1]
 
     def describe(self) -> dict:
