@@ -7,6 +7,9 @@ options:
   # klt makes ~98 % of KITTI frames keyframes (0.75 m apart); over such short baselines the window's
   # triangulation lets the scale drift, and each solve costs the same (klt, KITTI 00 0-150, this
   # preset: every 1 -> ATE 0.579 m, 2 -> 0.508 m, 3 -> 0.486 m; klt alone 0.491 m).
+  # With the 11 px klt (max_iterations 2, frozen_views 1; ATE KITTI 00 / 01 / 03): 2 -> 0.360 / 0.488 /
+  # 0.642, 3 (this) -> 0.378 / 0.268 / 0.473, 4 -> 0.393 / 0.215 / 1.077; window_keyframes 10 -> 0.420 /
+  # 0.298 / 1.039; fixed_keyframes 3 -> 0.376 / 0.445 / 0.704 (klt alone 0.441 / 0.191 / 0.786).
   keyframe_every: 3
   # Keyframes in one windowed Levenberg-Marquardt solve; older keyframes are frozen (the "fixed old
   # poses" marginalisation: no ISAM2 marginal can turn ill-conditioned, see smoother.py's restarts).

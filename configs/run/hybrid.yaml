@@ -10,9 +10,13 @@ options:
   overlap_depth: true             # DepthNet of the new frame in a second thread beside FlowNet and the geometry (same poses)
   # --- correspondences: FlowNet's flow as the initial guess, Lucas-Kanade refinement ---
   flow_level: 2                   # finest FlowNet level decoded: 2 the whole network; 3 / 4 coarser, cheaper LK seeds
+                                  # (bench_frontends KITTI 00, one quiet run: 22.1 / 30.9 / 34.1 fps for 2 / 3 / 4; ATE
+                                  # KITTI 01 0.143 / 0.673 / 0.583 m: the highway's large flows need the fine levels)
   refine: true                    # false: the network flow alone (upsampled), checked by flow_fb_threshold_px
   lk_window_px: 15               # 11 measured worse (KITTI 00/01 0.324/0.122 m); 21 measured worse on KITTI 00 / 01 / 03 (0.324 / 0.132 / 1.191 m vs 0.320 / 0.106 / 0.789 m)
   lk_levels: 2                    # pyramid levels of the refinement around the network's guess
+                                  # (3: KITTI 00 / 01 / 03 ATE 0.254 / 0.138 / 0.741 m against 0.314 / 0.143 / 0.730 m,
+                                  # 21.4 against 22.1 fps: better on the short clips, not on the 358 m video)
   lk_iterations: 30
   fb_threshold_px: 1.0            # refined forward-backward consistency
   flow_fb_threshold_px: 3.0       # unrefined network flow's forward-backward consistency
