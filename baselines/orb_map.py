@@ -118,8 +118,9 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     pose_min_observations: int = 3
     #: The final pose uses only points whose widest triangulation angle reaches this (0: all): a depth's
     #: relative error grows as 1 / angle, and the pose inherits the depths' scale. Smaller-angle points
-    #: are still matched and kept as inliers (they steer the rotation, not the scale).
-    pose_min_angle_deg: float = 1.5
+    #: are still matched and kept as inliers (they steer the rotation, not the scale). Off by default:
+    #: 1.5 helped the real clips a little but broke the 416×128 synthetic drive (configs/run/orb-map.yaml).
+    pose_min_angle_deg: float = 0.0
     # Keyframes and new points.
     kf_track_ratio: float = 0.9
     kf_parallax_px: float = 5.0

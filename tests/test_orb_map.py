@@ -100,13 +100,13 @@ def test_map_points_keep_their_widest_triangulation_angle():
 
 def test_pose_uses_only_points_with_a_wide_enough_angle(kitti00):
     """The angle gate decides which points pose a frame: at an impossible 179 deg no point qualifies and
-    every frame is posed as when no point is seen by enough keyframes; the default gate changes poses."""
+    every frame is posed as when no point is seen by enough keyframes; a 1.5 deg gate changes poses."""
     frames = kitti00[:15]
     runs = {key: OrbMapFrontEnd(**opts).run(frames).poses for key, opts in (
         ("none", {"pose_min_angle_deg": 179.0}), ("unconfirmed", {"pose_min_observations": 10 ** 6}),
-        ("off", {"pose_min_angle_deg": 0.0}), ("default", {}))}
+        ("off", {"pose_min_angle_deg": 0.0}), ("gate", {"pose_min_angle_deg": 1.5}))}
     np.testing.assert_array_equal(runs["none"], runs["unconfirmed"])
-    assert not np.array_equal(runs["off"], runs["default"])
+    assert not np.array_equal(runs["off"], runs["gate"])
 
 
 # --- KITTI 00: accuracy, measurements, observations --------------------------------------------------

@@ -49,11 +49,13 @@ options:
   pose_min_observations: 3        # the final pose uses points seen by 3+ keyframes (when 30+ are matched):
                                   # two-view points carry their angle cut's near bias (KITTI 03, 300
                                   # frames: ATE 4.0 m with them, 3.2 m without; KITTI 01: 0.56 m with 2, 0.62 m with 3)
-  pose_min_angle_deg: 1.5         # ... and whose widest triangulation angle reaches this (0: off). KITTI 00 / 01 /
+  pose_min_angle_deg: 0.0         # ... and whose widest triangulation angle reaches this (0: off). KITTI 00 / 01 /
                                   # 03 / synth25 ATE: 0 -> 0.224 / 0.620 / 1.191 / 3.50 m; 1 -> 0.226 / 0.597 / 1.116 / -;
                                   # 1.5 -> 0.223 / 0.573 / 1.029 / 1.455; 2 -> 0.252 / 0.620 / 0.553 / -; 2.5 -> 0.270 /
                                   # 0.633 / 1.202 / 1.397; 3 -> 0.291 / 0.592 / 0.341 / 3.979 (KITTI 03 is chaotic:
-                                  # its ATE swings 0.3-1.2 m between neighbouring settings). 1.5: the one better everywhere
+                                  # its ATE swings 0.3-1.2 m between neighbouring settings). 1.5 is better on all four
+                                  # but the held-out 416x128 synthetic drive (seed 2024, 120 frames): 0 -> 0.530 m,
+                                  # 1 -> 3.203, 1.5 -> 2.144, 2 -> 1.804 (fewer wide-angle points at low resolution): off
   # --- keyframes and new map points ---
   kf_track_ratio: 0.9             # fewer tracked points than this x the last keyframe's: a keyframe (ORB-SLAM mono)
   kf_parallax_px: 5.0             # ... or this median derotated parallax to the last keyframe
