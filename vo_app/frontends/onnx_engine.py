@@ -6,7 +6,9 @@ in PyTorch eager with channels-last (44.9 ms contiguous), PoseNet's triplet 2.4 
 to 4e-7. FlowNet is *not* exported yet: the runner computes each frame's feature pyramid once and
 reuses it for the next pair, which needs the pyramid and the decoder as two graphs; the whole
 bidirectional network measured 56.7 ms in ONNX Runtime vs 62.0 ms in torch (an earlier run on the
-loaded machine had it slower, 103 vs 64 ms), so it stays in torch whatever the engine.
+loaded machine had it slower, 103 vs 64 ms), and on an AMD EPYC (AVX-512) the decoder alone, exported
+separately, ran 25.0 ms against torch's 25.6 (the pyramid 0.7 vs 1.6 ms), so it stays in torch whatever the
+engine: its cost is the estimators' convolutions, which both engines run at the same speed.
 
 The graphs are exported once per checkpoint and input size with ``torch.onnx.export`` (the dynamo
 exporter: PoseNet's adaptive pooling to a grid that does not divide the feature map is beyond the
