@@ -49,15 +49,7 @@ def reprojection_residuals(R: np.ndarray, t: np.ndarray, X: np.ndarray, uv: np.n
     M×2 observed pixels.
     """
     Xc = np.einsum("mij,mj->mi", R, X) + t
-    z = Xc[:, 2]
-    zs = np.where(np.abs(z) < 1e-9, 1e-9, z)
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    proj = np.c_[fx * Xc[:, 0] / zs + cx, fy * Xc[:, 1] / zs + cy]
-    J = np.zeros((len(X), 2, 3))
-    J[:, 0, 0] = fx / zs
-    J[:, 0, 2] = -fx * Xc[:, 0] / zs ** 2
-    J[:, 1, 1] = fy / zs
-    J[:, 1, 2] = -fy * Xc[:, 1] / zs ** 2
+    proj, J = _project(Xc, K)
     return proj - uv, Xc, J
 
 
