@@ -106,10 +106,13 @@ options:
   max_iterations: 2
   # Landmarks per solve (the cost is linear in them): those seen by the newest keyframe first, then
   # by track length. One bench_backend_ba run, both settings (ATE KITTI 00 / 01 / 03, BA/FE cost):
-  # 300 -> klt 0.378 / 0.268 / 0.473 (0.36 / 0.26 / 0.48), hybrid 0.214 / 0.551 / 0.591 (0.11 / 0.09 /
-  # 0.15); 200 (this) -> klt 0.372 / 0.310 / 0.415 (0.27 / 0.18 / 0.33), hybrid 0.205 / 0.381 / 0.617
+  # 300 (this) -> klt 0.378 / 0.268 / 0.473 (0.36 / 0.26 / 0.48), hybrid 0.214 / 0.551 / 0.591 (0.11 / 0.09 /
+  # 0.15); 200 -> klt 0.372 / 0.310 / 0.415 (0.27 / 0.18 / 0.33), hybrid 0.205 / 0.381 / 0.617
   # (0.08 / 0.05 / 0.11): a quarter less cost, better on four of six; 150 -> klt 0.369 / 0.417 / 0.699.
-  max_landmarks: 200
+  # But the comparison suite with 200: hybrid+gtsam-ba KITTI 03 0.535 -> 0.861 m and the held-out
+  # synthetic drive 0.211 -> 0.324 m (KITTI 01 0.553 -> 0.388), klt's mean unchanged (0.453 -> 0.448):
+  # the longest clip decides, 300.
+  max_landmarks: 300
   # A track needs this many window keyframes to become a landmark (2: triangulable).
   min_observations: 2
   # Smallest ray angle to triangulate; below it the depth is too uncertain to initialise from.

@@ -58,7 +58,7 @@ class GtsamBAConfig:
     #: Levenberg-Marquardt iterations per keyframe (a warm start needs few).
     max_iterations: int = 2
     #: Landmarks of one solve, those with the most observations in the window first (cost cap).
-    max_landmarks: int = 200
+    max_landmarks: int = 300
     #: A track becomes a landmark once this many window keyframes saw it.
     min_observations: int = 2
     #: Smallest ray angle (deg) between a landmark's two most distant views to triangulate it.
