@@ -15,7 +15,8 @@ the ATE of the poses ``add`` returned as each frame arrived.
 
 Then the back end alone on ``--long-frames`` simulated frames (exact tracks + 0.5 px noise,
 :func:`vo_app.testing.simulated_tracks.simulate_track_steps`): ms per frame and landmarks held, per
-tenth of the run, and the least-squares slope of both against the frame index (flat = ~0).
+tenth of the run, the process's RSS (``/proc/self/statm``), and the least-squares slope of each against
+the frame index (flat = ~0).
 Nothing is asserted here; tests check correctness.
 """
 
@@ -39,6 +40,7 @@ from vo_app.registry import build_frontend
 from vo_core.threads import configure_threads
 
 from bench_real_clips import CLIPS, default_data_dir, open_clip  # noqa: E402  (benchmarks/ is the script's folder)
+from bench_memory import rss_mb  # noqa: E402
 
 
 def run_online(clip, name: str, config, overrides: dict):
@@ -76,14 +78,15 @@ def long_run(frames: int, config, overrides: dict) -> None:
     steps = simulate_track_steps(gt, np.array([0.004] * 3 + [0.05] * 3), pixel_noise_px=0.5, seed=7,
                                  points_per_frame=10)
     backend = build_backend(config, kind="gtsam-ba", frontend="simulated", **{"keyframe_every": 1, **overrides})
-    ms, held = [], []
+    ms, held, rss = [], [], []
     for s in steps:
         t0 = time.perf_counter()
         backend.add(s)
         ms.append(1e3 * (time.perf_counter() - t0))
         held.append(len(backend._table))
+        rss.append(rss_mb())  # after the step: what the window holds, not a solve's temporaries
     backend.finish()
-    ms, held, k = np.array(ms), np.array(held), np.arange(frames)
+    ms, held, rss, k = np.array(ms), np.array(held), np.array(rss), np.arange(frames)
     tenth = max(frames // 10, 1)
     print(f"\nlong simulated run, {frames} frames (every frame a keyframe, ~400 observations each):")
     print("  ms/frame per tenth :", " ".join(f"{ms[i:i + tenth].mean():6.1f}" for i in range(0, frames, tenth)))
@@ -91,8 +94,11 @@ def long_run(frames: int, config, overrides: dict) -> None:
     # Skip the first tenth (the window fills there): flatness is about the steady state.
     ms_slope = np.polyfit(k[tenth:], ms[tenth:], 1)[0] * 1000
     lm_slope = np.polyfit(k[tenth:], held[tenth:], 1)[0] * 1000
+    rss_slope = np.polyfit(k[tenth:], rss[tenth:], 1)[0] * 1000
+    print("  RSS MB per tenth   :", " ".join(f"{rss[i:i + tenth].mean():6.0f}" for i in range(0, frames, tenth)))
     print(f"  slope: {ms_slope:+.2f} ms per 1000 frames (mean {ms[tenth:].mean():.1f} ms), "
-          f"{lm_slope:+.1f} landmarks per 1000 frames (mean {held[tenth:].mean():.0f})")
+          f"{lm_slope:+.1f} landmarks per 1000 frames (mean {held[tenth:].mean():.0f}), "
+          f"RSS {rss_slope:+.2f} MB per 1000 frames")
 
 
 def _fmt(v, spec):
