@@ -115,11 +115,13 @@ class HybridConfig(KltConfig, NetworkOptions):
     pnp_min_inliers: int = 40
     pnp_iterations: int = 200
     #: Run DepthNet of each new frame in a second thread while FlowNet, the tracking and the geometry
-    #: run (its depth is read only if the frame becomes a keyframe, which ~90 % of KITTI frames do): two
-    #: single-threaded networks side by side on two cores, as ``learned`` does. The same poses (tested).
+    #: run (its depth is read only if the frame becomes a keyframe): two single-threaded networks side by
+    #: side on two cores, as ``learned`` does. The same poses (tested); KITTI 00 16.0 -> 20.7 fps, the
+    #: 25 fps synthetic drive 22.3 -> 26.1 fps, where fewer frames are keyframes.
     overlap_depth: bool = True
-    #: The finest FlowNet level decoded (2: the whole network; 3: one level coarser, without the
-    #: context network, a cheaper initial guess for the Lucas-Kanade refinement).
+    #: The finest FlowNet level decoded (2: the whole network; 3 or 4: coarser, without the context
+    #: network, a cheaper initial guess for the Lucas-Kanade refinement; configs/run/hybrid.yaml has
+    #: what each costs on KITTI).
     flow_level: int = 2
 
     def __post_init__(self):
