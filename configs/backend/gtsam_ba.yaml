@@ -10,6 +10,8 @@ options:
   # With the 11 px klt (max_iterations 2, frozen_views 1; ATE KITTI 00 / 01 / 03): 2 -> 0.360 / 0.488 /
   # 0.642, 3 (this) -> 0.378 / 0.268 / 0.473, 4 -> 0.393 / 0.215 / 1.077; window_keyframes 10 -> 0.420 /
   # 0.298 / 1.039; fixed_keyframes 3 -> 0.376 / 0.445 / 0.704 (klt alone 0.441 / 0.191 / 0.786).
+  # Cheaper solves, one run each against this preset (BA/FE 0.34 / 0.33 / 0.43): frozen_keyframes 5 ->
+  # 0.419 / 0.269 / 0.483 (0.34 / 0.22 / 0.40); max_iterations 1 -> 0.388 / 0.363 / 0.432 (0.28 / 0.28 / 0.34).
   keyframe_every: 3
   # Keyframes in one windowed Levenberg-Marquardt solve; older keyframes are frozen (the "fixed old
   # poses" marginalisation: no ISAM2 marginal can turn ill-conditioned, see smoother.py's restarts).
