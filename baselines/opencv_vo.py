@@ -175,7 +175,10 @@ class KltConfig(MonoVOConfig):
     #: frames (416×128) 21 px is better (synth25 1.15 vs 1.48 m with 15 px): pass 21 for such small frames.
     #: Seeding Lucas-Kanade with each track's last displacement (OPTFLOW_USE_INITIAL_FLOW, for the ~1 px
     #: lag on 60-100 px highway flows) measured worse: KITTI 01 / 00 0.210 / 0.496 m, 0.260 / 0.553 with
-    #: the backward pass seeded too, against 0.191 / 0.441.
+    #: the backward pass seeded too, against 0.191 / 0.441. Re-measuring each keyframe observation for
+    #: the back end from the track's first image (Lucas-Kanade started at the chained position) moved a
+    #: third of them by a median 0.03-0.19 px on KITTI 01 and left klt+gtsam-ba there at 0.27 m: the lag
+    #: is not drift accumulated along the chain, so that was not kept.
     lk_window_px: int = 11
     lk_levels: int = 3
     lk_iterations: int = 30
