@@ -39,7 +39,7 @@ from vo_app.testing.simulated_tracks import simulate_track_steps
 from vo_app.registry import build_frontend
 from vo_core.threads import configure_threads
 
-from bench_real_clips import CLIPS, default_data_dir, open_clip  # noqa: E402  (benchmarks/ is the script's folder)
+from bench_real_clips import CLIPS, default_data_dir, open_clip, parse_method  # noqa: E402  (benchmarks/ is the script's folder)
 from bench_memory import rss_mb  # noqa: E402
 
 
@@ -49,9 +49,10 @@ def run_online(clip, name: str, config, overrides: dict):
 
     Returns ``(steps, refined N×4×4, online N×4×4, front-end ms/frame, back-end ms/frame, diagnostics)``.
     """
-    frontend = build_frontend(name)
+    _, frontend_name, options = parse_method(name)  # "klt:anchor_observations=true": a front end's options
+    frontend = build_frontend(frontend_name, **options)
     frontend.reset()
-    backend = build_backend(config, kind="gtsam-ba", frontend=name, **overrides)
+    backend = build_backend(config, kind="gtsam-ba", frontend=frontend_name, **overrides)
     steps, online, fe, be = [], [], 0.0, 0.0
     for frame in clip:
         t0 = time.perf_counter()
