@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vo_core.pose import invert, so3_exp
+from vo_core.pose import invert, make_pose, so3_exp
 
 __all__ = ["BAResult", "local_bundle_adjustment", "reprojection_residuals"]
 
@@ -38,8 +38,8 @@ def _huber_weights(err: np.ndarray, delta: float) -> np.ndarray:
     return np.where(err <= delta, 1.0, delta / np.maximum(err, 1e-12))
 
 
-def _huber_cost(err: np.ndarray, delta: float) -> float:
-    return float(np.sum(np.where(err <= delta, 0.5 * err ** 2, delta * (err - 0.5 * delta))))
+def _huber_cost(err: np.ndarray, delta: float, weight=1.0) -> float:
+    return float(np.sum(weight * np.where(err <= delta, 0.5 * err ** 2, delta * (err - 0.5 * delta))))
 
 
 def reprojection_residuals(R: np.ndarray, t: np.ndarray, X: np.ndarray, uv: np.ndarray, K: np.ndarray):
@@ -69,7 +69,7 @@ def _project(Xc: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: np.ndarray, obs_cam: np.ndarray,
                             obs_uv: np.ndarray, K: np.ndarray, *, iterations: int = 5, huber_px: float = 2.45,
-                            rel_tol: float = 0.0) -> BAResult:
+                            rel_tol: float = 0.0, obs_weight: np.ndarray | None = None) -> BAResult:
     """Refine the poses of ``poses`` not in ``fixed`` and every point of ``X``.
 
     Args:
@@ -80,11 +80,14 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
         huber_px: the kernel's threshold (ORB-SLAM: √5.991 px at the finest level).
         rel_tol: stop early once an accepted step lowers the cost by less than this fraction (0: run
             all ``iterations``).
+        obs_weight: (M,) information weight of each observation (None: 1), e.g. ORB-SLAM's
+            ``scale_factor^(-2 octave)`` of the keypoint it is.
     """
     # Observations sorted by point: per-point sums become one np.add.reduceat (every point 0..P-1 has
     # observations); the caller's order is restored for error_px.
     perm = np.argsort(obs_point, kind="stable")
     obs_point, obs_cam, obs_uv = np.asarray(obs_point)[perm], np.asarray(obs_cam)[perm], np.asarray(obs_uv)[perm]
+    ow = 1.0 if obs_weight is None else np.asarray(obs_weight, np.float64)[perm]
     starts = np.flatnonzero(np.r_[True, np.diff(obs_point) != 0])
     keys = list(poses)
     free_keys = [k for k in keys if k not in fixed]
@@ -117,7 +120,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
 
     r = errors(T_cw, X)
     err = np.linalg.norm(r, axis=1)
-    cost0 = cost = _huber_cost(err, huber_px)
+    cost0 = cost = _huber_cost(err, huber_px, ow)
     lam = 1e-3
     done = 0
     fp, ff = obs_point[free_obs], fi[free_obs]  # point and free camera of each free observation
@@ -126,7 +129,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
         Xc = camera_points(T_cw, X)
         proj, Jproj = _project(Xc, K)
         r = proj - obs_uv
-        w = _huber_weights(np.linalg.norm(r, axis=1), huber_px)
+        w = _huber_weights(np.linalg.norm(r, axis=1), huber_px) * ow
         Jp = np.empty((M, 2, 3))  # d r / d X = Jproj R
         for c, idx in groups:
             Jp[idx] = (Jproj[idx].reshape(-1, 3) @ T_cw[c, :3, :3]).reshape(-1, 2, 3)
@@ -180,7 +183,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
                 T_new[cam_index[k]] = dT @ T_cw[cam_index[k]]
             X_new = X + dp
             err_new = np.linalg.norm(errors(T_new, X_new), axis=1)
-            cost_new = _huber_cost(err_new, huber_px) if np.all(np.isfinite(err_new)) else np.inf
+            cost_new = _huber_cost(err_new, huber_px, ow) if np.all(np.isfinite(err_new)) else np.inf
             if cost_new < cost:
                 converged = cost - cost_new < rel_tol * cost
                 T_cw, X, cost, err = T_new, X_new, cost_new, err_new
@@ -195,3 +198,57 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
     err_caller = np.empty_like(err)
     err_caller[perm] = err
     return BAResult({k: invert(T_cw[cam_index[k]]) for k in keys}, X, err_caller, cost0, cost, done)
+
+
+def refine_pose(T_world_cam: np.ndarray, X: np.ndarray, uv: np.ndarray, K: np.ndarray, weights: np.ndarray, *,
+                iterations: int = 10) -> np.ndarray:
+    """Motion-only weighted least squares (Levenberg-Marquardt) of a camera against fixed world points.
+
+    Minimises ``sum_i weights_i |proj(T_cam_world X_i) - uv_i|²`` over the 6 DoF of the pose (left
+    perturbation of ``T_cam_world``); ``weights`` (N,) are information weights, e.g. ORB-SLAM's
+    ``1 / scale_factor^(2 octave)`` for a keypoint detected on a coarse pyramid level. Returns the
+    refined ``T_world_cam``; a step that does not lower the cost is not taken.
+    """
+    T_cw = invert(T_world_cam)
+    X = np.asarray(X, np.float64)
+    uv = np.asarray(uv, np.float64)
+    w = np.asarray(weights, np.float64)
+
+    def cost_of(T):
+        Xc = X @ T[:3, :3].T + T[:3, 3]
+        proj, J = _project(Xc, K)
+        r = proj - uv
+        return float(np.sum(w * np.sum(r * r, axis=1))), Xc, r, J
+
+    cost, Xc, r, Jp = cost_of(T_cw)
+    lam = 1e-3
+    for _ in range(iterations):
+        # d Xc / d (v, ω) = [I | −[Xc]×] for Xc' = Xc + v + ω × Xc
+        Jx = np.zeros((len(X), 3, 6))
+        Jx[:, :, :3] = np.eye(3)
+        Jx[:, 0, 4], Jx[:, 0, 5] = Xc[:, 2], -Xc[:, 1]
+        Jx[:, 1, 3], Jx[:, 1, 5] = -Xc[:, 2], Xc[:, 0]
+        Jx[:, 2, 3], Jx[:, 2, 4] = Xc[:, 1], -Xc[:, 0]
+        J = np.einsum("nij,njk->nik", Jp, Jx)  # N×2×6
+        H = np.einsum("n,nij,nik->jk", w, J, J)
+        b = np.einsum("n,nij,ni->j", w, J, r)
+        while True:
+            try:
+                delta = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), b)
+            except np.linalg.LinAlgError:
+                return invert(T_cw)
+            dT = make_pose(so3_exp(delta[3:]), delta[:3])
+            T_new = dT @ T_cw
+            cost_new, Xc_new, r_new, Jp_new = cost_of(T_new)
+            if np.isfinite(cost_new) and cost_new < cost:
+                converged = cost - cost_new < 1e-10 * cost
+                T_cw, cost, Xc, r, Jp = T_new, cost_new, Xc_new, r_new, Jp_new
+                lam = max(lam / 10, 1e-9)
+                break
+            lam *= 10
+            if lam > 1e6:
+                return invert(T_cw)
+        if converged:
+            break
+    return invert(T_cw)
+

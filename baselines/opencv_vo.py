@@ -281,7 +281,7 @@ class _PairEstimate:
 
 
 def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_cols: int,
-                        grid_rows: int) -> tuple[np.ndarray, np.ndarray]:
+                        grid_rows: int, with_octaves: bool = False):
     """ORB keypoints spread over a ``grid_cols × grid_rows`` grid, and their descriptors.
 
     ``orb`` should detect more than ``n_features`` candidates; each cell keeps its strongest
@@ -289,11 +289,13 @@ def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_co
     by poor cells is filled with the strongest remaining keypoints anywhere.
 
     Returns:
-        ``(pts N×2 float32, descriptors N×32 uint8)``, N ≤ n_features (0 on a blank image).
+        ``(pts N×2 float32, descriptors N×32 uint8)``, N ≤ n_features (0 on a blank image), and with
+        ``with_octaves`` the (N,) int64 pyramid level each was detected on.
     """
     kps = orb.detect(gray, None)
     if not kps:
-        return np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8)
+        empty = (np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8))
+        return (*empty, np.zeros(0, np.int64)) if with_octaves else empty
     h, w = gray.shape[:2]
     xy = np.array([k.pt for k in kps], dtype=np.float32)
     response = np.array([k.response for k in kps])
@@ -314,8 +316,12 @@ def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_co
     keep = keep[np.argsort(-response[keep])][:n_features]
     kps_kept, desc = orb.compute(gray, [kps[i] for i in keep])
     if desc is None or not kps_kept:
-        return np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8)
-    return np.array([k.pt for k in kps_kept], dtype=np.float32), desc
+        empty = (np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8))
+        return (*empty, np.zeros(0, np.int64)) if with_octaves else empty
+    pts = np.array([k.pt for k in kps_kept], dtype=np.float32)
+    if with_octaves:
+        return pts, desc, np.array([k.octave for k in kps_kept], dtype=np.int64)
+    return pts, desc
 
 
 def detect_corners_bucketed(gray: np.ndarray, existing: np.ndarray, max_corners: int, grid_cols: int,

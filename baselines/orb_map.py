@@ -61,7 +61,7 @@ from vo_core.frame import Frame
 from vo_core.frontend import FrontEnd, ProgressFn, RelativePoseMeasurement, RunResult, StepResult, TrackObservations
 from vo_core.pose import invert, make_pose, pose_from_vector, pose_to_vector, relative_pose
 
-from .local_ba import local_bundle_adjustment
+from .local_ba import local_bundle_adjustment, refine_pose
 from .local_map import (MapKeyframe, MapPoints, Observations, best_per_query, knn2, project, search_by_projection,
                         search_epipolar)
 from .opencv_vo import OrbDetectionConfig, detect_orb_bucketed, load_config
@@ -116,6 +116,10 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     refine_rounds: int = 3
     min_tracked: int = 30
     pose_min_observations: int = 3
+    #: Weigh each keypoint by scale_factor^(-2 octave), ORB-SLAM's information of a keypoint found on a
+    #: coarser pyramid level (64 % of the 2000 are above level 0 on KITTI), in the motion-only
+    #: refinement (local_ba.refine_pose) and the local BA; off: unweighted (solvePnPRefineLM).
+    octave_weights: bool = True
     #: The final pose uses only points whose widest triangulation angle reaches this (0: all): a depth's
     #: relative error grows as 1 / angle, and the pose inherits the depths' scale. Smaller-angle points
     #: are still matched and kept as inliers (they steer the rotation, not the scale). Off by default:
@@ -322,7 +326,8 @@ class OrbMapFrontEnd(FrontEnd):
         up = max(1, int(np.ceil(cfg.min_detection_height_px / gray.shape[0])))
         if up > 1:  # small images are upsampled for detection (see OrbConfig.min_detection_height_px)
             gray = cv2.resize(gray, (gray.shape[1] * up, gray.shape[0] * up), interpolation=cv2.INTER_LINEAR)
-        pts, desc = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows)
+        pts, desc, self._octaves = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols,
+                                                       cfg.grid_rows, with_octaves=True)
         if cfg.subpixel and len(pts):
             pts = self._subpixel(gray, pts)
         if up > 1:  # pixel centres: u_small = (u_big + 0.5) / up − 0.5
@@ -366,13 +371,14 @@ class OrbMapFrontEnd(FrontEnd):
         cfg = self.config
         held = self._last_T if self._last_T is not None else np.eye(4)
         if self._init_ref is None:  # the very first usable frame anchors the world
-            self._init_ref = (frame.index, pts, desc, held.copy(), frame.T_world_cam)
+            self._init_ref = (frame.index, pts, desc, held.copy(), frame.T_world_cam, self._octaves.copy())
             self._accept(frame.index, held)
             diag.update(keyframe=True, pose_source="origin", scale_source="origin")
-            self._keyframes = [MapKeyframe(frame.index, 0, held.copy(), pts, desc, np.full(len(pts), -1, np.int64))]
+            self._keyframes = [MapKeyframe(frame.index, 0, held.copy(), pts, desc, np.full(len(pts), -1, np.int64),
+                                           self._octaves.copy())]
             self._kf_counter = 1
             return self._finish(frame, held, [], False, diag, t0, True, None)
-        ref_index, ref_pts, ref_desc, T_world_ref, T_gt_ref = self._init_ref
+        ref_index, ref_pts, ref_desc, T_world_ref, T_gt_ref, ref_octaves = self._init_ref
         K = frame.camera.K
         q, t = self._knn(ref_desc, desc, cfg.init_ratio_test, cfg.init_max_hamming)
         diag.update(n_matches=len(q), reference_keyframe=ref_index, initialising=True)
@@ -417,7 +423,7 @@ class OrbMapFrontEnd(FrontEnd):
         ref_rows, cur_rows = q[inl][v], t[inl][v]
         self._map.clear()
         ref_kf = MapKeyframe(ref_index, self._kf_counter, T_world_ref.copy(), ref_pts, ref_desc,
-                             np.full(len(ref_pts), -1, np.int64))
+                             np.full(len(ref_pts), -1, np.int64), ref_octaves)
         self._kf_counter += 1
         self._keyframes = [ref_kf]
         ids = self._map.add(X_world, desc[cur_rows], self._kf_counter, angle_deg=tri.angle_deg[v],
@@ -437,7 +443,7 @@ class OrbMapFrontEnd(FrontEnd):
         return self._finish(frame, T, [measurement], False, diag, t0, True, observations)
 
     def _restart_reference(self, frame: Frame, pts, desc, T_world: np.ndarray) -> None:
-        self._init_ref = (frame.index, pts, desc, T_world.copy(), frame.T_world_cam)
+        self._init_ref = (frame.index, pts, desc, T_world.copy(), frame.T_world_cam, self._octaves.copy())
 
     # --- tracking ----------------------------------------------------------------------------
     def _track_local_map(self, frame: Frame, pts, desc, tree: cKDTree, T_pred: np.ndarray, radius_px: float,
@@ -469,7 +475,7 @@ class OrbMapFrontEnd(FrontEnd):
         if T is None or inl.sum() < cfg.min_tracked:
             return _fail("pnp_failed", f"PnP-RANSAC on {len(mrows)} matches kept {0 if T is None else int(inl.sum())} "
                          f"inliers < {cfg.min_tracked}", len(mrows), 0 if T is None else int(inl.sum()))
-        T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl)
+        T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl, weights=self._weights(krows))
         # Second pass: the refined pose predicts much better, so a narrow window finds the rest.
         vrows, mrows, krows = search(T, cfg.refine_radius_px)
         if len(mrows) < cfg.min_tracked:
@@ -485,10 +491,11 @@ class OrbMapFrontEnd(FrontEnd):
         if cfg.pose_min_angle_deg > 0:
             confirmed &= self._map.angle_deg[mrows] >= cfg.pose_min_angle_deg
         if (inl & confirmed).sum() >= cfg.min_tracked:
-            T, _ = self._refine(self._map.X[mrows], pts[krows], K, T, inl & confirmed, restrict=confirmed)
+            T, _ = self._refine(self._map.X[mrows], pts[krows], K, T, inl & confirmed, restrict=confirmed,
+                                weights=self._weights(krows))
             inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= cfg.pnp_threshold_px
         else:
-            T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl)
+            T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl, weights=self._weights(krows))
         n_inl = int(inl.sum())
         if n_inl < cfg.min_tracked:
             return _fail("few_inliers", f"{n_inl} inliers after refinement < {cfg.min_tracked}", len(mrows), n_inl)
@@ -525,22 +532,26 @@ class OrbMapFrontEnd(FrontEnd):
         return _rt_to_pose(rvec, tvec), inl
 
     def _refine(self, X: np.ndarray, uv: np.ndarray, K: np.ndarray, T: np.ndarray,
-                inl: np.ndarray, restrict: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                inl: np.ndarray, restrict: np.ndarray | None = None,
+                weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Motion-only refinement: Levenberg-Marquardt on the inliers, outliers reclassified each round
         (ORB-SLAM's ``PoseOptimization`` rounds, with a hard threshold instead of its Huber kernel)."""
         cfg = self.config
         for _ in range(cfg.refine_rounds):
             if inl.sum() < 6:
                 break
-            rvec, tvec = _pose_to_rt(T)
-            try:
-                rvec, tvec = cv2.solvePnPRefineLM(X[inl].astype(np.float64), uv[inl].astype(np.float64), K, None,
-                                                  rvec, tvec)
-            except cv2.error:
-                break
-            if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
-                break
-            T = _rt_to_pose(rvec, tvec)
+            if weights is not None and cfg.octave_weights:
+                T = refine_pose(T, X[inl], uv[inl], K, weights[inl])
+            else:
+                rvec, tvec = _pose_to_rt(T)
+                try:
+                    rvec, tvec = cv2.solvePnPRefineLM(X[inl].astype(np.float64), uv[inl].astype(np.float64), K,
+                                                      None, rvec, tvec)
+                except cv2.error:
+                    break
+                if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+                    break
+                T = _rt_to_pose(rvec, tvec)
             new = _reprojection_px(X, uv, T, K) <= cfg.pnp_threshold_px
             if restrict is not None:
                 new &= restrict
@@ -548,6 +559,11 @@ class OrbMapFrontEnd(FrontEnd):
                 break
             inl = new
         return T, inl
+
+    def _weights(self, rows: np.ndarray) -> np.ndarray:
+        """Information weights of the current frame's keypoints ``rows``: ``scale_factor^(-2 octave)``,
+        ORB-SLAM's inverse variance of a keypoint found on a coarser pyramid level."""
+        return self.config.scale_factor ** (-2.0 * self._octaves[rows])
 
     def _relocalise(self, frame: Frame, pts, desc, tree: cKDTree) -> _Tracked:
         """Descriptor matches to the map points of the previous keyframes (newest first), PnP-RANSAC
@@ -601,7 +617,8 @@ class OrbMapFrontEnd(FrontEnd):
         m.last_kf[map_rows] = counter
         m.widen_angles(map_rows, T[:3, 3])
         m.desc[map_rows] = desc[kp_rows]  # the newest look of a point matches the next frames best
-        kf = MapKeyframe(frame.index, counter, T.copy(), pts, desc, np.full(len(pts), -1, np.int64))
+        kf = MapKeyframe(frame.index, counter, T.copy(), pts, desc, np.full(len(pts), -1, np.int64),
+                         self._octaves.copy())
         kf.point_ids[kp_rows] = m.ids[map_rows]
         self._obs.add(m.ids[map_rows], counter, kp_rows, pts[kp_rows])
         if triangulate_new:
@@ -675,9 +692,17 @@ class OrbMapFrontEnd(FrontEnd):
             return
         poses = {kf.counter: kf.T_world_cam for kf in window}
         fixed = {kf.counter for kf in window[: cfg.ba_fixed_keyframes]}
+        weight = None
+        if cfg.octave_weights:
+            octave = np.zeros(len(sel))
+            for c, kf in by_counter.items():
+                o = obs.kf[sel] == c
+                if o.any() and kf.octaves is not None:
+                    octave[o] = kf.octaves[obs.kp[sel][o]]
+            weight = cfg.scale_factor ** (-2.0 * octave)
         res = local_bundle_adjustment(poses, fixed, m.X[uniq], inv, obs.kf[sel], obs.uv[sel], K,
                                       iterations=cfg.ba_iterations, huber_px=cfg.ba_huber_px,
-                                      rel_tol=cfg.ba_rel_tol)
+                                      rel_tol=cfg.ba_rel_tol, obs_weight=weight)
         if not res.cost_after < res.cost_before:
             return
         for c, T in res.poses.items():

@@ -68,3 +68,46 @@ def test_rel_tol_stops_once_converged():
     assert early.iterations < full.iterations
     assert early.cost_after == pytest.approx(full.cost_after, rel=0.01)
     assert abs(_stride_error(early.poses, truth)) < 0.005
+
+
+def test_observation_weights_enter_the_solve():
+    """Unit weights are the unweighted solve; down-weighting the keyframes 2-5's views (a coarse
+    octave) moves the solution, and the cost reported is the weighted one."""
+    _, start, X0, p, c, uv = _window()
+    plain = local_bundle_adjustment(start, {0, 1}, X0, p, c, uv, K, iterations=5)
+    ones = local_bundle_adjustment(start, {0, 1}, X0, p, c, uv, K, iterations=5, obs_weight=np.ones(len(p)))
+    np.testing.assert_allclose(ones.X, plain.X, rtol=0, atol=1e-9)
+    for key in plain.poses:
+        np.testing.assert_allclose(ones.poses[key], plain.poses[key], rtol=0, atol=1e-9)
+    w = np.where((c >= 2) & (c <= 5), 0.01, 1.0)
+    weighted = local_bundle_adjustment(start, {0, 1}, X0, p, c, uv, K, iterations=5, obs_weight=w)
+    assert weighted.cost_before < 0.9 * plain.cost_before
+    assert np.abs(weighted.X - plain.X).max() > 1e-4
+
+
+def test_refine_pose_recovers_the_camera_and_its_weights_discount_noisy_points():
+    """Motion-only refinement from a pose 0.5 m and 1 deg off: exact points give the pose back; with
+    half the observations 3 px noisy (a coarse pyramid level), weighting them 1/4 (ORB-SLAM's
+    1 / 1.2^(2 octave) for octave ~4) lands nearer the truth than weighting all alike."""
+    from baselines.local_ba import refine_pose
+    from vo_core.pose import invert, so3_exp
+
+    rng = np.random.default_rng(3)
+    T_true = make_pose(so3_exp(np.array([0.01, -0.02, 0.005])), np.array([0.3, -0.1, 2.0]))  # T_world_cam
+    X = np.c_[rng.uniform(-10, 10, 300), rng.uniform(-3, 2, 300), rng.uniform(8, 50, 300)] + T_true[:3, 3]
+    Xc = (X - T_true[:3, 3]) @ T_true[:3, :3]  # camera coordinates: R^T (X - t)
+    uv = Xc[:, :2] / Xc[:, 2:3] * K[0, 0] + K[:2, 2]
+    T_start = T_true @ make_pose(so3_exp(np.radians([1.0, 0.0, 0.0])), np.array([0.5, 0.0, 0.0]))
+    exact = refine_pose(T_start, X, uv, K, np.ones(len(X)))
+    np.testing.assert_allclose(exact, T_true, atol=1e-7)
+
+    noisy = uv.copy()
+    coarse = np.arange(len(X)) % 2 == 1
+    noisy[coarse] += rng.normal(0.0, 3.0, (coarse.sum(), 2))
+    noisy[~coarse] += rng.normal(0.0, 0.5, ((~coarse).sum(), 2))
+    err = {}
+    for name, w in (("alike", np.ones(len(X))), ("weighted", np.where(coarse, 0.25, 1.0))):
+        T = refine_pose(T_start, X, noisy, K, w)
+        err[name] = np.linalg.norm(T[:3, 3] - T_true[:3, 3])
+    assert err["weighted"] < err["alike"], err
+    assert invert(exact).shape == (4, 4)

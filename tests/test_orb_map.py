@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from baselines.opencv_vo import OrbFrontEnd
+from baselines.opencv_vo import OrbFrontEnd, detect_orb_bucketed
 from baselines.local_map import MapPoints
 from baselines.orb_map import LOSS_REASONS, OrbMapConfig, OrbMapFrontEnd, load_config
 from vo_core.errors import InputError
@@ -107,6 +107,28 @@ def test_pose_uses_only_points_with_a_wide_enough_angle(kitti00):
         ("off", {"pose_min_angle_deg": 0.0}), ("gate", {"pose_min_angle_deg": 1.5}))}
     np.testing.assert_array_equal(runs["none"], runs["unconfirmed"])
     assert not np.array_equal(runs["off"], runs["gate"])
+
+
+def test_keypoints_carry_their_octave_and_weigh_by_it(kitti00):
+    """Every keyframe keeps the pyramid level of each keypoint (ORB's 8 levels, most above 0 on KITTI);
+    with octave_weights off the poses differ (the weights are used), and the detector's positions and
+    descriptors are the same with or without the octaves asked for."""
+    frames = kitti00[:15]
+    front = OrbMapFrontEnd()
+    weighted = front.run(frames).poses
+    cfg = front.config
+    for kf in front._keyframes:
+        assert kf.octaves is not None and len(kf.octaves) == len(kf.pts)
+        assert kf.octaves.min() >= 0 and kf.octaves.max() < cfg.n_levels
+    assert np.mean(np.concatenate([kf.octaves for kf in front._keyframes]) > 0) > 0.3
+    plain = OrbMapFrontEnd(octave_weights=False).run(frames).poses
+    assert not np.array_equal(weighted, plain)
+    pts, desc = detect_orb_bucketed(frames[0].gray, front._orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows)
+    pts2, desc2, octaves = detect_orb_bucketed(frames[0].gray, front._orb, cfg.n_features, cfg.grid_cols,
+                                               cfg.grid_rows, with_octaves=True)
+    np.testing.assert_array_equal(pts, pts2)
+    np.testing.assert_array_equal(desc, desc2)
+    assert len(octaves) == len(pts)
 
 
 # --- KITTI 00: accuracy, measurements, observations --------------------------------------------------
