@@ -81,7 +81,8 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
         rel_tol: stop early once an accepted step lowers the cost by less than this fraction (0: run
             all ``iterations``).
         obs_weight: (M,) information weight of each observation (None: 1), e.g. ORB-SLAM's
-            ``scale_factor^(-2 octave)`` of the keypoint it is.
+            ``scale_factor^(-2 octave)`` of the keypoint it is; the kernel acts on the whitened error
+            ``sqrt(weight) × error`` (so ``huber_px`` is in sigmas of a level-0 keypoint).
     """
     # Observations sorted by point: per-point sums become one np.add.reduceat (every point 0..P-1 has
     # observations); the caller's order is restored for error_px.
@@ -120,7 +121,8 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
 
     r = errors(T_cw, X)
     err = np.linalg.norm(r, axis=1)
-    cost0 = cost = _huber_cost(err, huber_px, ow)
+    whiten = np.sqrt(ow)  # the kernel acts on the whitened error (g2o's robust kernel on the chi-square)
+    cost0 = cost = _huber_cost(err * whiten, huber_px)
     lam = 1e-3
     done = 0
     fp, ff = obs_point[free_obs], fi[free_obs]  # point and free camera of each free observation
@@ -129,7 +131,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
         Xc = camera_points(T_cw, X)
         proj, Jproj = _project(Xc, K)
         r = proj - obs_uv
-        w = _huber_weights(np.linalg.norm(r, axis=1), huber_px) * ow
+        w = _huber_weights(np.linalg.norm(r, axis=1) * whiten, huber_px) * ow
         Jp = np.empty((M, 2, 3))  # d r / d X = Jproj R
         for c, idx in groups:
             Jp[idx] = (Jproj[idx].reshape(-1, 3) @ T_cw[c, :3, :3]).reshape(-1, 2, 3)
@@ -183,7 +185,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
                 T_new[cam_index[k]] = dT @ T_cw[cam_index[k]]
             X_new = X + dp
             err_new = np.linalg.norm(errors(T_new, X_new), axis=1)
-            cost_new = _huber_cost(err_new, huber_px, ow) if np.all(np.isfinite(err_new)) else np.inf
+            cost_new = _huber_cost(err_new * whiten, huber_px) if np.all(np.isfinite(err_new)) else np.inf
             if cost_new < cost:
                 converged = cost - cost_new < rel_tol * cost
                 T_cw, X, cost, err = T_new, X_new, cost_new, err_new

@@ -118,7 +118,9 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     pose_min_observations: int = 3
     #: Weigh each keypoint by scale_factor^(-2 octave), ORB-SLAM's information of a keypoint found on a
     #: coarser pyramid level (64 % of the 2000 are above level 0 on KITTI), in the motion-only
-    #: refinement (local_ba.refine_pose) and the local BA; off: unweighted (solvePnPRefineLM).
+    #: refinement (local_ba.refine_pose) and the local BA (its kernel on the whitened error), and scale
+    #: its inlier thresholds by scale_factor^octave (the chi-square test); off: unweighted
+    #: (solvePnPRefineLM) with fixed thresholds.
     octave_weights: bool = True
     #: The final pose uses only points whose widest triangulation angle reaches this (0: all): a depth's
     #: relative error grows as 1 / angle, and the pose inherits the depths' scale. Smaller-angle points
@@ -481,7 +483,7 @@ class OrbMapFrontEnd(FrontEnd):
         if len(mrows) < cfg.min_tracked:
             return _fail("few_inliers", f"{len(mrows)} map points near their projections at the refined pose "
                          f"< {cfg.min_tracked}", len(mrows))
-        inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= 2.0 * cfg.pnp_threshold_px
+        inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= 2.0 * self._threshold(krows)
         # The final pose from confirmed points only (seen by pose_min_observations keyframes): a point
         # from two keyframes carries the selection bias of its triangulation-angle cut (near), and
         # posing with it shrank the scale on KITTI 03; unconfirmed points are still matched (that is
@@ -493,7 +495,7 @@ class OrbMapFrontEnd(FrontEnd):
         if (inl & confirmed).sum() >= cfg.min_tracked:
             T, _ = self._refine(self._map.X[mrows], pts[krows], K, T, inl & confirmed, restrict=confirmed,
                                 weights=self._weights(krows))
-            inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= cfg.pnp_threshold_px
+            inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= self._threshold(krows)
         else:
             T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl, weights=self._weights(krows))
         n_inl = int(inl.sum())
@@ -552,13 +554,20 @@ class OrbMapFrontEnd(FrontEnd):
                 if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
                     break
                 T = _rt_to_pose(rvec, tvec)
-            new = _reprojection_px(X, uv, T, K) <= cfg.pnp_threshold_px
+            new = _reprojection_px(X, uv, T, K) <= (cfg.pnp_threshold_px if weights is None or not cfg.octave_weights
+                                                    else cfg.pnp_threshold_px / np.sqrt(weights))
             if restrict is not None:
                 new &= restrict
             if np.array_equal(new, inl):
                 break
             inl = new
         return T, inl
+
+    def _threshold(self, rows: np.ndarray):
+        """The inlier threshold (px) of the current frame's keypoints ``rows``: ``pnp_threshold_px`` times
+        the keypoint's octave sigma with ``octave_weights`` (ORB-SLAM's chi-square test), else as it is."""
+        cfg = self.config
+        return cfg.pnp_threshold_px / np.sqrt(self._weights(rows)) if cfg.octave_weights else cfg.pnp_threshold_px
 
     def _weights(self, rows: np.ndarray) -> np.ndarray:
         """Information weights of the current frame's keypoints ``rows``: ``scale_factor^(-2 octave)``,
@@ -709,7 +718,7 @@ class OrbMapFrontEnd(FrontEnd):
             by_counter[c].T_world_cam = T
         m.X[uniq] = res.X
         # Outlier observations (ORB-SLAM's chi-square test after local BA) and points behind a camera.
-        bad = sel[res.error_px > cfg.ba_huber_px]
+        bad = sel[res.error_px * (1.0 if weight is None else np.sqrt(weight)) > cfg.ba_huber_px]
         depth_bad = np.zeros(len(sel), dtype=bool)
         for c, kf in by_counter.items():
             o = obs.kf[sel] == c

@@ -129,6 +129,11 @@ def test_keypoints_carry_their_octave_and_weigh_by_it(kitti00):
     np.testing.assert_array_equal(pts, pts2)
     np.testing.assert_array_equal(desc, desc2)
     assert len(octaves) == len(pts)
+    # ORB-SLAM's chi-square test: the inlier threshold grows with the octave's sigma (1.2^octave).
+    front._octaves = np.array([0, 1, 4])
+    np.testing.assert_allclose(front._threshold(np.arange(3)), cfg.pnp_threshold_px * 1.2 ** np.array([0, 1, 4]))
+    np.testing.assert_allclose(front._weights(np.arange(3)), 1.2 ** (-2.0 * np.array([0, 1, 4])))
+    assert OrbMapFrontEnd(octave_weights=False)._threshold(np.arange(3)) == cfg.pnp_threshold_px
 
 
 # --- KITTI 00: accuracy, measurements, observations --------------------------------------------------

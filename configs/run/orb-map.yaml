@@ -49,14 +49,16 @@ options:
   pose_min_observations: 3        # the final pose uses points seen by 3+ keyframes (when 30+ are matched):
                                   # two-view points carry their angle cut's near bias (KITTI 03, 300
                                   # frames: ATE 4.0 m with them, 3.2 m without; KITTI 01: 0.56 m with 2, 0.62 m with 3)
-  octave_weights: true            # keypoints weigh scale_factor^(-2 octave) in the pose refinement and the local BA
-                                  # (ORB-SLAM's per-level information; 64 % of the keypoints are above level 0). ATE
-                                  # KITTI 00 / 01 / 03 / synth25 / held-out synthetic: off 0.224 / 0.620 / 1.191 /
-                                  # 3.653 / 0.530 m, on 0.234 / 0.641 / 1.003 / 3.885 / 0.543 m; the video's rotation
-                                  # drift r_err 0.37 -> 0.28 deg/100 m (t_err 1.78 -> 1.53 %). With neighbouring settings
-                                  # (ba_huber_px 2.3 / 2.6, pose_min_observations 2 / 4) on: ATE 1.02 / 1.13 / 1.04 /
-                                  # 1.21 m, r_err 0.26-0.29; off: 1.29 / 1.23 / 1.14 / 0.39 m, r_err 0.34-0.37. The
-                                  # long clip's rotation is what it buys, and its ATE stops swinging (1.0-1.2 m)
+  octave_weights: true            # ORB-SLAM's per-level information (64 % of the keypoints are above level 0): a keypoint
+                                  # weighs scale_factor^(-2 octave) in the pose refinement and the local BA, whose Huber
+                                  # kernel acts on the whitened error, and its inlier thresholds (pnp_threshold_px,
+                                  # ba_huber_px) grow by scale_factor^octave (the chi-square test). ATE KITTI 00 / 01 /
+                                  # 03 / synth25 / held-out synthetic: off 0.224 / 0.620 / 1.191 / 3.653 / 0.530 m, on
+                                  # 0.301 / 0.453 / 0.406 / 3.434 / 0.551 m (video t_err 1.78 -> 1.05 %). With four
+                                  # neighbouring settings (ba_huber_px 2.3 / 2.6, pose_min_observations 2 / 4) on:
+                                  # KITTI 01 0.45 / 0.45 / 0.58 / 0.42, the video 0.23 / 0.81 / 0.53 / 1.23, KITTI 00
+                                  # 0.31 / 0.36 / 0.26 / 0.26; off: the video 1.29 / 1.23 / 1.14 / 0.39. The weights
+                                  # alone (no thresholds, kernel on the raw error): 0.234 / 0.641 / 1.003 / 3.885 / 0.543
   pose_min_angle_deg: 0.0         # ... and whose widest triangulation angle reaches this (0: off). KITTI 00 / 01 /
                                   # 03 / synth25 ATE: 0 -> 0.224 / 0.620 / 1.191 / 3.50 m; 1 -> 0.226 / 0.597 / 1.116 / -;
                                   # 1.5 -> 0.223 / 0.573 / 1.029 / 1.455; 2 -> 0.252 / 0.620 / 0.553 / -; 2.5 -> 0.270 /
