@@ -9,6 +9,12 @@
 #   nohup .venv/bin/vo-train --config configs/train/real_416.yaml --out runs/real_416 \
 #       --init vo_app/weights/default.pt > runs/real_416.log 2>&1 &
 #   .venv/bin/vo-train --out runs/real_416 --resume     # after an interruption
+# Measured (2026-12-24, AMD EPYC, one thread, 4.2 s/it, the whole schedule in 72 min), v1 -> stage 1 ->
+# joint -> epipolar, `python -m jointgeo.validation` on frames never trained on: KITTI 03 701-800 depth
+# slope 0.178 -> 0.527 -> 0.585 -> 0.491, scale-invariant error 0.277 -> 0.437 -> 0.480 -> 0.476, PoseNet
+# rotation 0.663 -> 0.513 -> 0.513 -> 0.529 deg/frame; KITTI LiDAR AbsRel 0.241 -> 0.271 -> 0.250 -> 0.221;
+# learned on KITTI 01 3.21 -> 3.65 (stage 1) / 3.56 m (epipolar), hybrid 0.143 -> 0.122 / 0.262 m. Not
+# shipped: no target met, and it trains on the KITTI 03 frames the README's video row scores.
 base: real_finetune.yaml
 
 data:
