@@ -38,8 +38,8 @@ def _huber_weights(err: np.ndarray, delta: float) -> np.ndarray:
     return np.where(err <= delta, 1.0, delta / np.maximum(err, 1e-12))
 
 
-def _huber_cost(err: np.ndarray, delta: float, weight=1.0) -> float:
-    return float(np.sum(weight * np.where(err <= delta, 0.5 * err ** 2, delta * (err - 0.5 * delta))))
+def _huber_cost(err: np.ndarray, delta: float) -> float:
+    return float(np.sum(np.where(err <= delta, 0.5 * err ** 2, delta * (err - 0.5 * delta))))
 
 
 def reprojection_residuals(R: np.ndarray, t: np.ndarray, X: np.ndarray, uv: np.ndarray, K: np.ndarray):

@@ -155,7 +155,7 @@ class MapKeyframe:
         T_world_cam: 4×4 pose when it was inserted.
         pts: N×2 float32 keypoints; desc: N×32 uint8 their descriptors.
         point_ids: (N,) int64 map point id each keypoint observes, −1 where none.
-        octaves: (N,) int64 pyramid level each keypoint was detected on (None: not kept).
+        octaves: (N,) int64 pyramid level each keypoint was detected on.
     """
 
     index: int
@@ -164,7 +164,7 @@ class MapKeyframe:
     pts: np.ndarray
     desc: np.ndarray
     point_ids: np.ndarray
-    octaves: np.ndarray | None = None
+    octaves: np.ndarray
 
 
 def project(X_world: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -281,7 +281,7 @@ class _PairEstimate:
 
 
 def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_cols: int,
-                        grid_rows: int, with_octaves: bool = False):
+                        grid_rows: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ORB keypoints spread over a ``grid_cols × grid_rows`` grid, and their descriptors.
 
     ``orb`` should detect more than ``n_features`` candidates; each cell keeps its strongest
@@ -289,13 +289,13 @@ def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_co
     by poor cells is filled with the strongest remaining keypoints anywhere.
 
     Returns:
-        ``(pts N×2 float32, descriptors N×32 uint8)``, N ≤ n_features (0 on a blank image), and with
-        ``with_octaves`` the (N,) int64 pyramid level each was detected on.
+        ``(pts N×2 float32, descriptors N×32 uint8, octaves (N,) int64)``, N ≤ n_features (0 on a
+        blank image); ``octaves`` is the pyramid level each keypoint was detected on.
     """
+    empty = (np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8), np.zeros(0, np.int64))
     kps = orb.detect(gray, None)
     if not kps:
-        empty = (np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8))
-        return (*empty, np.zeros(0, np.int64)) if with_octaves else empty
+        return empty
     h, w = gray.shape[:2]
     xy = np.array([k.pt for k in kps], dtype=np.float32)
     response = np.array([k.response for k in kps])
@@ -316,12 +316,9 @@ def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_co
     keep = keep[np.argsort(-response[keep])][:n_features]
     kps_kept, desc = orb.compute(gray, [kps[i] for i in keep])
     if desc is None or not kps_kept:
-        empty = (np.zeros((0, 2), np.float32), np.zeros((0, 32), np.uint8))
-        return (*empty, np.zeros(0, np.int64)) if with_octaves else empty
-    pts = np.array([k.pt for k in kps_kept], dtype=np.float32)
-    if with_octaves:
-        return pts, desc, np.array([k.octave for k in kps_kept], dtype=np.int64)
-    return pts, desc
+        return empty
+    return (np.array([k.pt for k in kps_kept], dtype=np.float32), desc,
+            np.array([k.octave for k in kps_kept], dtype=np.int64))
 
 
 def detect_corners_bucketed(gray: np.ndarray, existing: np.ndarray, max_corners: int, grid_cols: int,
@@ -686,7 +683,7 @@ class OrbFrontEnd(MonoVOFrontEnd):
         up = max(1, int(np.ceil(cfg.min_detection_height_px / gray.shape[0])))
         if up > 1:
             gray = cv2.resize(gray, (gray.shape[1] * up, gray.shape[0] * up), interpolation=cv2.INTER_LINEAR)
-        pts, desc = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows)
+        pts, desc, _ = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows)
         if up > 1:  # pixel centres: u_small = (u_big + 0.5) / up − 0.5
             pts = ((pts + 0.5) / up - 0.5).astype(np.float32)
         return Features(np.arange(len(pts), dtype=np.int64), pts, desc)

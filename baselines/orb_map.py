@@ -329,7 +329,7 @@ class OrbMapFrontEnd(FrontEnd):
         if up > 1:  # small images are upsampled for detection (see OrbConfig.min_detection_height_px)
             gray = cv2.resize(gray, (gray.shape[1] * up, gray.shape[0] * up), interpolation=cv2.INTER_LINEAR)
         pts, desc, self._octaves = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols,
-                                                       cfg.grid_rows, with_octaves=True)
+                                                       cfg.grid_rows)
         if cfg.subpixel and len(pts):
             pts = self._subpixel(gray, pts)
         if up > 1:  # pixel centres: u_small = (u_big + 0.5) / up − 0.5
@@ -483,7 +483,8 @@ class OrbMapFrontEnd(FrontEnd):
         if len(mrows) < cfg.min_tracked:
             return _fail("few_inliers", f"{len(mrows)} map points near their projections at the refined pose "
                          f"< {cfg.min_tracked}", len(mrows))
-        inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= 2.0 * self._threshold(krows)
+        weights = self._weights(krows)
+        inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= 2.0 * self._threshold(weights)
         # The final pose from confirmed points only (seen by pose_min_observations keyframes): a point
         # from two keyframes carries the selection bias of its triangulation-angle cut (near), and
         # posing with it shrank the scale on KITTI 03; unconfirmed points are still matched (that is
@@ -494,10 +495,10 @@ class OrbMapFrontEnd(FrontEnd):
             confirmed &= self._map.angle_deg[mrows] >= cfg.pose_min_angle_deg
         if (inl & confirmed).sum() >= cfg.min_tracked:
             T, _ = self._refine(self._map.X[mrows], pts[krows], K, T, inl & confirmed, restrict=confirmed,
-                                weights=self._weights(krows))
-            inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= self._threshold(krows)
+                                weights=weights)
+            inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= self._threshold(weights)
         else:
-            T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl, weights=self._weights(krows))
+            T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl, weights=weights)
         n_inl = int(inl.sum())
         if n_inl < cfg.min_tracked:
             return _fail("few_inliers", f"{n_inl} inliers after refinement < {cfg.min_tracked}", len(mrows), n_inl)
@@ -539,10 +540,11 @@ class OrbMapFrontEnd(FrontEnd):
         """Motion-only refinement: Levenberg-Marquardt on the inliers, outliers reclassified each round
         (ORB-SLAM's ``PoseOptimization`` rounds, with a hard threshold instead of its Huber kernel)."""
         cfg = self.config
+        threshold = self._threshold(weights)
         for _ in range(cfg.refine_rounds):
             if inl.sum() < 6:
                 break
-            if weights is not None and cfg.octave_weights:
+            if weights is not None:
                 T = refine_pose(T, X[inl], uv[inl], K, weights[inl])
             else:
                 rvec, tvec = _pose_to_rt(T)
@@ -554,8 +556,7 @@ class OrbMapFrontEnd(FrontEnd):
                 if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
                     break
                 T = _rt_to_pose(rvec, tvec)
-            new = _reprojection_px(X, uv, T, K) <= (cfg.pnp_threshold_px if weights is None or not cfg.octave_weights
-                                                    else cfg.pnp_threshold_px / np.sqrt(weights))
+            new = _reprojection_px(X, uv, T, K) <= threshold
             if restrict is not None:
                 new &= restrict
             if np.array_equal(new, inl):
@@ -563,16 +564,18 @@ class OrbMapFrontEnd(FrontEnd):
             inl = new
         return T, inl
 
-    def _threshold(self, rows: np.ndarray):
-        """The inlier threshold (px) of the current frame's keypoints ``rows``: ``pnp_threshold_px`` times
-        the keypoint's octave sigma with ``octave_weights`` (ORB-SLAM's chi-square test), else as it is."""
-        cfg = self.config
-        return cfg.pnp_threshold_px / np.sqrt(self._weights(rows)) if cfg.octave_weights else cfg.pnp_threshold_px
+    def _threshold(self, weights: np.ndarray | None):
+        """The inlier threshold (px) of keypoints of these information ``weights``: ``pnp_threshold_px``
+        times each keypoint's octave sigma (ORB-SLAM's chi-square test), or as it is without weights."""
+        return self.config.pnp_threshold_px if weights is None else self.config.pnp_threshold_px / np.sqrt(weights)
 
-    def _weights(self, rows: np.ndarray) -> np.ndarray:
-        """Information weights of the current frame's keypoints ``rows``: ``scale_factor^(-2 octave)``,
-        ORB-SLAM's inverse variance of a keypoint found on a coarser pyramid level."""
-        return self.config.scale_factor ** (-2.0 * self._octaves[rows])
+    def _octave_information(self, octaves: np.ndarray) -> np.ndarray:
+        """``scale_factor^(-2 octave)``: ORB-SLAM's inverse variance of a keypoint found on a coarser level."""
+        return self.config.scale_factor ** (-2.0 * octaves)
+
+    def _weights(self, rows: np.ndarray) -> np.ndarray | None:
+        """Information weights of the current frame's keypoints ``rows`` (None without ``octave_weights``)."""
+        return self._octave_information(self._octaves[rows]) if self.config.octave_weights else None
 
     def _relocalise(self, frame: Frame, pts, desc, tree: cKDTree) -> _Tracked:
         """Descriptor matches to the map points of the previous keyframes (newest first), PnP-RANSAC
@@ -706,9 +709,8 @@ class OrbMapFrontEnd(FrontEnd):
             octave = np.zeros(len(sel))
             for c, kf in by_counter.items():
                 o = obs.kf[sel] == c
-                if o.any() and kf.octaves is not None:
-                    octave[o] = kf.octaves[obs.kp[sel][o]]
-            weight = cfg.scale_factor ** (-2.0 * octave)
+                octave[o] = kf.octaves[obs.kp[sel][o]]
+            weight = self._octave_information(octave)
         res = local_bundle_adjustment(poses, fixed, m.X[uniq], inv, obs.kf[sel], obs.uv[sel], K,
                                       iterations=cfg.ba_iterations, huber_px=cfg.ba_huber_px,
                                       rel_tol=cfg.ba_rel_tol, obs_weight=weight)

@@ -111,8 +111,8 @@ def test_pose_uses_only_points_with_a_wide_enough_angle(kitti00):
 
 def test_keypoints_carry_their_octave_and_weigh_by_it(kitti00):
     """Every keyframe keeps the pyramid level of each keypoint (ORB's 8 levels, most above 0 on KITTI);
-    with octave_weights off the poses differ (the weights are used), and the detector's positions and
-    descriptors are the same with or without the octaves asked for."""
+    with octave_weights off the poses differ (the weights are used); the detector gives one octave
+    per keypoint."""
     frames = kitti00[:15]
     front = OrbMapFrontEnd()
     weighted = front.run(frames).poses
@@ -123,17 +123,16 @@ def test_keypoints_carry_their_octave_and_weigh_by_it(kitti00):
     assert np.mean(np.concatenate([kf.octaves for kf in front._keyframes]) > 0) > 0.3
     plain = OrbMapFrontEnd(octave_weights=False).run(frames).poses
     assert not np.array_equal(weighted, plain)
-    pts, desc = detect_orb_bucketed(frames[0].gray, front._orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows)
-    pts2, desc2, octaves = detect_orb_bucketed(frames[0].gray, front._orb, cfg.n_features, cfg.grid_cols,
-                                               cfg.grid_rows, with_octaves=True)
-    np.testing.assert_array_equal(pts, pts2)
-    np.testing.assert_array_equal(desc, desc2)
-    assert len(octaves) == len(pts)
+    pts, desc, octaves = detect_orb_bucketed(frames[0].gray, front._orb, cfg.n_features, cfg.grid_cols,
+                                             cfg.grid_rows)
+    assert len(octaves) == len(pts) == len(desc) and octaves.max() < cfg.n_levels
     # ORB-SLAM's chi-square test: the inlier threshold grows with the octave's sigma (1.2^octave).
     front._octaves = np.array([0, 1, 4])
-    np.testing.assert_allclose(front._threshold(np.arange(3)), cfg.pnp_threshold_px * 1.2 ** np.array([0, 1, 4]))
-    np.testing.assert_allclose(front._weights(np.arange(3)), 1.2 ** (-2.0 * np.array([0, 1, 4])))
-    assert OrbMapFrontEnd(octave_weights=False)._threshold(np.arange(3)) == cfg.pnp_threshold_px
+    weights = front._weights(np.arange(3))
+    np.testing.assert_allclose(front._threshold(weights), cfg.pnp_threshold_px * 1.2 ** np.array([0, 1, 4]))
+    np.testing.assert_allclose(weights, 1.2 ** (-2.0 * np.array([0, 1, 4])))
+    off = OrbMapFrontEnd(octave_weights=False)
+    assert off._weights(np.arange(3)) is None and off._threshold(off._weights(np.arange(3))) == cfg.pnp_threshold_px
 
 
 # --- KITTI 00: accuracy, measurements, observations --------------------------------------------------
