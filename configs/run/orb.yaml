@@ -44,3 +44,7 @@ options:
   min_detection_height_px: 256    # smaller images are upsampled x2, x3, ... for detection
   ratio_test: 0.8                 # Lowe's ratio, k = 2 nearest neighbours (Hamming)
   max_hamming: 80
+                                  # Tried and removed: matching each keyframe feature only within a window around
+                                  # its position (ORB-SLAM's SearchForInitialization, ratio test in the window):
+                                  # 1.2-1.7x faster but ATE KITTI 00 / 01 / 03 0.576 / 0.319 / 3.01 m ->
+                                  # 100 px 1.61 / 0.46 / 16.6, 150 px 1.52 / 1.16 / 6.3, 200 px 1.35 / 0.53 / 12.5
