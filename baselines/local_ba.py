@@ -206,21 +206,24 @@ def refine_pose(T_world_cam: np.ndarray, X: np.ndarray, uv: np.ndarray, K: np.nd
                 iterations: int = 10) -> np.ndarray:
     """Motion-only weighted least squares (Levenberg-Marquardt) of a camera against fixed world points.
 
-    Minimises ``sum_i weights_i |proj(T_cam_world X_i) - uv_i|²`` over the 6 DoF of the pose (left
-    perturbation of ``T_cam_world``); ``weights`` (N,) are information weights, e.g. ORB-SLAM's
-    ``1 / scale_factor^(2 octave)`` for a keypoint detected on a coarse pyramid level. Returns the
-    refined ``T_world_cam``; a step that does not lower the cost is not taken.
+    Minimises ``sum_i r_iᵀ W_i r_i`` with ``r_i = proj(T_cam_world X_i) - uv_i`` over the 6 DoF of the
+    pose (left perturbation of ``T_cam_world``). ``weights`` are information weights: (N,) scalars
+    (``W_i = w_i I``), e.g. ORB-SLAM's ``1 / scale_factor^(2 octave)`` for a keypoint detected on a
+    coarse pyramid level, or N×2×2 information matrices (e.g. a pixel sigma plus a point's depth
+    uncertainty along its projected ray). Returns the refined ``T_world_cam``; a step that does not
+    lower the cost is not taken.
     """
     T_cw = invert(T_world_cam)
     X = np.asarray(X, np.float64)
     uv = np.asarray(uv, np.float64)
     w = np.asarray(weights, np.float64)
+    W = w if w.ndim == 3 else w[:, None, None] * np.eye(2)  # N×2×2
 
     def cost_of(T):
         Xc = X @ T[:3, :3].T + T[:3, 3]
         proj, J = _project(Xc, K)
         r = proj - uv
-        return float(np.sum(w * np.sum(r * r, axis=1))), Xc, r, J
+        return float(np.einsum("ni,nij,nj->", r, W, r)), Xc, r, J
 
     cost, Xc, r, Jp = cost_of(T_cw)
     lam = 1e-3
@@ -232,8 +235,9 @@ def refine_pose(T_world_cam: np.ndarray, X: np.ndarray, uv: np.ndarray, K: np.nd
         Jx[:, 1, 3], Jx[:, 1, 5] = -Xc[:, 2], Xc[:, 0]
         Jx[:, 2, 3], Jx[:, 2, 4] = Xc[:, 1], -Xc[:, 0]
         J = np.einsum("nij,njk->nik", Jp, Jx)  # N×2×6
-        H = np.einsum("n,nij,nik->jk", w, J, J)
-        b = np.einsum("n,nij,ni->j", w, J, r)
+        WJ = np.einsum("nab,nbk->nak", W, J)  # N×2×6
+        H = np.einsum("naj,nak->jk", J, WJ)
+        b = np.einsum("nak,na->k", WJ, r)
         while True:
             try:
                 delta = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), b)

@@ -127,6 +127,12 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     #: are still matched and kept as inliers (they steer the rotation, not the scale). Off by default:
     #: 1.5 helped the real clips a little but broke the 416×128 synthetic drive (configs/run/orb-map.yaml).
     pose_min_angle_deg: float = 0.0
+    #: The soft form of that gate: a map point's depth is uncertain by ``Z · σ / angle`` along the ray
+    #: from the keyframe that created it (σ this angular sigma of the triangulation, in degrees; 0: off),
+    #: and the motion-only refinement whitens each keypoint by its pixel sigma (octave) plus that depth
+    #: uncertainty projected into the frame, so a low-angle point still steers the rotation but barely
+    #: the translation along its flow (the information a 2×2 matrix, as a BA would marginalise it).
+    pose_depth_sigma_deg: float = 0.0
     # Keyframes and new points.
     kf_track_ratio: float = 0.9
     kf_parallax_px: float = 5.0
@@ -164,7 +170,7 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
                  "local_keyframes", "relocalise_keyframes", "reloc_min_inliers", "ba_keyframes",
                  "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames", "subpixel_window_px",
                  "subpixel_max_shift_px")
-        at_least(self, 0.0, "ba_rel_tol", "pose_min_angle_deg")
+        at_least(self, 0.0, "ba_rel_tol", "pose_min_angle_deg", "pose_depth_sigma_deg")
         in_range(self, 0.0, 1.0, "init_ratio_test", "search_ratio", "new_point_ratio", "reloc_ratio_test",
                  "kf_track_ratio", "pnp_confidence", bounds="(]")
         at_least(self, self.min_features, "n_features")
@@ -495,10 +501,10 @@ class OrbMapFrontEnd(FrontEnd):
             confirmed &= self._map.angle_deg[mrows] >= cfg.pose_min_angle_deg
         if (inl & confirmed).sum() >= cfg.min_tracked:
             T, _ = self._refine(self._map.X[mrows], pts[krows], K, T, inl & confirmed, restrict=confirmed,
-                                weights=weights)
+                                weights=weights, map_rows=mrows)
             inl = _reprojection_px(self._map.X[mrows], pts[krows], T, K) <= self._threshold(weights)
         else:
-            T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl, weights=weights)
+            T, inl = self._refine(self._map.X[mrows], pts[krows], K, T, inl, weights=weights, map_rows=mrows)
         n_inl = int(inl.sum())
         if n_inl < cfg.min_tracked:
             return _fail("few_inliers", f"{n_inl} inliers after refinement < {cfg.min_tracked}", len(mrows), n_inl)
@@ -535,8 +541,8 @@ class OrbMapFrontEnd(FrontEnd):
         return _rt_to_pose(rvec, tvec), inl
 
     def _refine(self, X: np.ndarray, uv: np.ndarray, K: np.ndarray, T: np.ndarray,
-                inl: np.ndarray, restrict: np.ndarray | None = None,
-                weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                inl: np.ndarray, restrict: np.ndarray | None = None, weights: np.ndarray | None = None,
+                map_rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Motion-only refinement: Levenberg-Marquardt on the inliers, outliers reclassified each round
         (ORB-SLAM's ``PoseOptimization`` rounds, with a hard threshold instead of its Huber kernel)."""
         cfg = self.config
@@ -545,7 +551,8 @@ class OrbMapFrontEnd(FrontEnd):
             if inl.sum() < 6:
                 break
             if weights is not None:
-                T = refine_pose(T, X[inl], uv[inl], K, weights[inl])
+                info = weights if map_rows is None else self._depth_information(map_rows, T, K, weights)
+                T = refine_pose(T, X[inl], uv[inl], K, info[inl])
             else:
                 rvec, tvec = _pose_to_rt(T)
                 try:
@@ -568,6 +575,32 @@ class OrbMapFrontEnd(FrontEnd):
         """The inlier threshold (px) of keypoints of these information ``weights``: ``pnp_threshold_px``
         times each keypoint's octave sigma (ORB-SLAM's chi-square test), or as it is without weights."""
         return self.config.pnp_threshold_px if weights is None else self.config.pnp_threshold_px / np.sqrt(weights)
+
+    def _depth_information(self, rows: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray,
+                           weights: np.ndarray) -> np.ndarray:
+        """Information (N×2×2, octave-0 pixels) of the map points ``rows`` seen at ``T_world_cam`` with
+        keypoint ``weights``: the inverse of ``I / w + δ δᵀ``, δ the pixel shift of a one-sigma depth
+        error along the point's creation ray (``pose_depth_sigma_deg``); scalar ``weights`` when off."""
+        sigma = np.radians(self.config.pose_depth_sigma_deg)
+        if sigma <= 0:
+            return weights
+        m = self._map
+        X = m.X[rows]
+        ray = X - m.ref_centre[rows]
+        depth = np.linalg.norm(ray, axis=1)
+        angle = np.radians(np.maximum(m.angle_deg[rows], 1e-3))
+        step = (ray / np.maximum(depth, 1e-12)[:, None]) * (depth * sigma / angle)[:, None]  # N×3, world
+        R_cw = T_world_cam[:3, :3].T
+        Xc = (X - T_world_cam[:3, 3]) @ R_cw.T
+        z = np.maximum(Xc[:, 2], 1e-6)
+        d = step @ R_cw.T  # the step in camera coordinates
+        fx, fy = K[0, 0], K[1, 1]
+        delta = np.c_[fx * (d[:, 0] - Xc[:, 0] / z * d[:, 2]) / z, fy * (d[:, 1] - Xc[:, 1] / z * d[:, 2]) / z]
+        # (I/w + δδᵀ)⁻¹ = w (I − w δδᵀ / (1 + w |δ|²))   (Sherman-Morrison)
+        w = np.asarray(weights, np.float64)
+        outer = delta[:, :, None] * delta[:, None, :]
+        shrink = (w / (1.0 + w * np.sum(delta ** 2, axis=1)))[:, None, None]
+        return w[:, None, None] * (np.eye(2) - shrink * outer)
 
     def _octave_information(self, octaves: np.ndarray) -> np.ndarray:
         """``scale_factor^(-2 octave)``: ORB-SLAM's inverse variance of a keypoint found on a coarser level."""

@@ -111,3 +111,30 @@ def test_refine_pose_recovers_the_camera_and_its_weights_discount_noisy_points()
         err[name] = np.linalg.norm(T[:3, 3] - T_true[:3, 3])
     assert err["weighted"] < err["alike"], err
     assert invert(exact).shape == (4, 4)
+
+
+def test_refine_pose_takes_2x2_information_and_it_discounts_noise_along_one_direction():
+    """Scalar weights w and matrices w·I give the same pose; with half the points 4 px noisy along u
+    only, information that discounts u for them (as a depth uncertainty along a horizontal flow would)
+    lands nearer the truth than the isotropic weight that ignores the direction."""
+    from baselines.local_ba import refine_pose
+    from vo_core.pose import so3_exp
+
+    rng = np.random.default_rng(5)
+    T_true = make_pose(so3_exp(np.array([0.01, -0.02, 0.005])), np.array([0.3, -0.1, 2.0]))
+    X = np.c_[rng.uniform(-10, 10, 300), rng.uniform(-3, 2, 300), rng.uniform(8, 50, 300)] + T_true[:3, 3]
+    Xc = (X - T_true[:3, 3]) @ T_true[:3, :3]
+    uv = Xc[:, :2] / Xc[:, 2:3] * K[0, 0] + K[:2, 2]
+    T_start = T_true @ make_pose(so3_exp(np.radians([1.0, 0.0, 0.0])), np.array([0.5, 0.0, 0.0]))
+    w = rng.uniform(0.3, 1.0, len(X))
+    np.testing.assert_allclose(refine_pose(T_start, X, uv + 0.3, K, w),
+                               refine_pose(T_start, X, uv + 0.3, K, w[:, None, None] * np.eye(2)), atol=1e-9)
+
+    noisy = uv + rng.normal(0.0, 0.3, uv.shape)
+    bad = np.arange(len(X)) % 2 == 1
+    noisy[bad, 0] += rng.normal(0.0, 4.0, bad.sum())
+    directional = np.repeat(np.eye(2)[None], len(X), axis=0)
+    directional[bad, 0, 0] = 1.0 / 16.0
+    err = {name: np.linalg.norm(refine_pose(T_start, X, noisy, K, info)[:3, 3] - T_true[:3, 3])
+           for name, info in (("isotropic", np.ones(len(X))), ("directional", directional))}
+    assert err["directional"] < 0.7 * err["isotropic"], err

@@ -109,6 +109,41 @@ def test_pose_uses_only_points_with_a_wide_enough_angle(kitti00):
     assert not np.array_equal(runs["off"], runs["gate"])
 
 
+def test_depth_information_discounts_a_low_angle_point_along_its_projected_ray():
+    """pose_depth_sigma_deg: a point triangulated under 0.5 deg at 80 m keeps its full information across
+    its projected creation ray and loses it along the ray by the pixel shift of a one-sigma depth error
+    (checked by projecting the moved point); a 30 deg point is barely touched; off, the scalar weights
+    come back unchanged."""
+    K = np.array([[718.0, 0.0, 607.0], [0.0, 718.0, 185.0], [0.0, 0.0, 1.0]])
+    front = OrbMapFrontEnd(pose_depth_sigma_deg=0.02)
+    m = MapPoints()
+    centre = np.array([0.0, 0.0, 0.0])
+    X = np.array([[12.0, 1.0, 80.0], [3.0, 0.5, 20.0]])
+    m.add(X, np.zeros((2, 32), np.uint8), 0, angle_deg=np.array([0.5, 30.0]), ref_centre=centre)
+    front._map = m
+    T = np.eye(4)
+    T[:3, 3] = [4.0, 0.0, 10.0]  # the frame, 10 m further along and 4 m aside (T_world_cam)
+    w = np.array([1.0, 1.0 / 1.44])
+    info = front._depth_information(np.arange(2), T, K, w)
+
+    def pixel(P):
+        Pc = P - T[:3, 3]
+        return K[:2, :2] @ (Pc[:2] / Pc[2]) + K[:2, 2]
+
+    ray = (X[0] - centre) / np.linalg.norm(X[0] - centre)
+    step = np.linalg.norm(X[0]) * np.radians(0.02) / np.radians(0.5)  # 3.2 m
+    delta = (pixel(X[0] + step * ray) - pixel(X[0] - step * ray)) / 2  # ~1.2 px, central difference
+    along = delta / np.linalg.norm(delta)
+    across = np.array([-along[1], along[0]])
+    assert across @ info[0] @ across == pytest.approx(w[0], rel=1e-6)
+    assert along @ info[0] @ along == pytest.approx(w[0] / (1 + w[0] * delta @ delta), rel=0.05)
+    assert along @ info[0] @ along < 0.5 * w[0]
+    np.testing.assert_allclose(info[1], w[1] * np.eye(2), rtol=0.05, atol=0.01)
+    off = OrbMapFrontEnd()
+    off._map = m
+    assert off._depth_information(np.arange(2), T, K, w) is w
+
+
 def test_keypoints_carry_their_octave_and_weigh_by_it(kitti00):
     """Every keyframe keeps the pyramid level of each keypoint (ORB's 8 levels, most above 0 on KITTI);
     with octave_weights off the poses differ (the weights are used); the detector gives one octave

@@ -66,6 +66,13 @@ options:
                                   # its ATE swings 0.3-1.2 m between neighbouring settings). 1.5 is better on all four
                                   # but the held-out 416x128 synthetic drive (seed 2024, 120 frames): 0 -> 0.530 m,
                                   # 1 -> 3.203, 1.5 -> 2.144, 2 -> 1.804 (fewer wide-angle points at low resolution): off
+  pose_depth_sigma_deg: 0.0       # the soft gate: each point whitened by its depth uncertainty (Z sigma / angle) along
+                                  # its creation ray, projected into the frame (0: off). ATE KITTI 00 / 01 / 03 /
+                                  # synth25: 0 -> 0.301 / 0.453 / 0.406 / 3.434 m; 0.02 -> 0.339 / 0.410 / - / -;
+                                  # 0.03 -> 0.295 / 0.554 / - / -; 0.05 -> 0.301 / 0.600 / 0.323 / 3.431; 0.1 ->
+                                  # 0.215 / 0.597 / 0.892 / 3.564; 0.3 -> 0.287 / 0.663; 1.0 -> 0.235 / 0.636: it
+                                  # helps KITTI 00 and the video but costs the highway, where the far points are
+                                  # what steer the scale well: off
   # --- keyframes and new map points ---
   kf_track_ratio: 0.9             # fewer tracked points than this x the last keyframe's: a keyframe (ORB-SLAM mono)
   kf_parallax_px: 5.0             # ... or this median derotated parallax to the last keyframe
