@@ -97,6 +97,23 @@ def test_no_gauge_drift_without_pixel_noise(gt):
     assert np.degrees(max(rot_err)) < 0.01
 
 
+def test_frames_between_keyframes_take_the_correction_of_both_neighbours(gt):
+    """keyframe_every 3 over exact tracks and a noisy odometry chain: the keyframes come out right, and
+    a frame between two of them, blended from both (interpolate_frames), is nearer the truth than the
+    same frame composed onto its own keyframe alone; keyframes and the online poses are untouched."""
+    steps = simulate_track_steps(gt, SIGMAS, pixel_noise_px=0.0, seed=6, points_per_frame=POINTS)
+    runs = {on: run_online(steps, keyframe_every=3, interpolate_frames=on) for on in (True, False)}
+    kf = np.arange(len(gt)) % 3 == 0
+    np.testing.assert_allclose(runs[True][0].poses[kf], runs[False][0].poses[kf], atol=1e-12)
+    np.testing.assert_array_equal(runs[True][1], runs[False][1])
+    alignment = fit_alignment(gt[kf, :3, 3], runs[False][0].poses[kf, :3, 3], "7dof")
+    between = {on: np.linalg.norm(alignment.apply(runs[on][0].poses)[~kf, :3, 3] - gt[~kf, :3, 3], axis=1).mean()
+               for on in runs}
+    # Measured: 0.081 m blended, 0.102 m composed (keyframes 0.043 m; each step's odometry noise, 5 % of
+    # its length, still reaches the frames from both sides).
+    assert between[True] < 0.85 * between[False], between
+
+
 def test_robust_kernel_keeps_the_result_with_outlier_tracks(gt, clean_run):
     # 10 % of the tracks slide 25 px onto another corner from some frame on.
     steps = simulate_track_steps(gt, SIGMAS, pixel_noise_px=0.5, seed=3, outlier_fraction=0.1, points_per_frame=POINTS)

@@ -160,3 +160,10 @@ options:
   # 0.569 -> 0.206) but undoes the gain elsewhere (KITTI 00 klt 0.405 -> 0.491, hybrid 0.230 -> 0.286;
   # KITTI 03 klt 0.559 -> 1.020, hybrid 0.549 -> 0.777): off.
   scale_sigma_rel: 0.0
+  # The final trajectory's frames between keyframes: the front end's motion from both neighbouring
+  # keyframes, scaled to the interval's refined length and blended by the frame's place in it (false:
+  # composed onto the frame's own keyframe, as online, which jumps at the next keyframe). ATE
+  # KITTI 01 / 00 / 03 (benchmarks/bench_backend_ba.py): klt+gtsam-ba 0.268 / 0.378 / 0.473 ->
+  # 0.251 / 0.374 / 0.469 m, hybrid+gtsam-ba 0.551 / 0.214 / 0.591 -> 0.548 / 0.225 / 0.592,
+  # orb-map+gtsam-ba - / 0.344 / 1.435 -> 0.525 / 0.347 / 1.433.
+  interpolate_frames: true

@@ -91,6 +91,11 @@ class GtsamBAConfig:
     #: Keyframe steps whose length ratio (BA / front end) gives the front end's current scale in
     #: the back end's unit (median over that many recent steps).
     scale_ratio_steps: int = 0
+    #: The final trajectory's frames between two keyframes: the front end's motion from each of them,
+    #: scaled to the interval's refined length, blended by the frame's place between them (the
+    #: refinement's correction spread over the interval, no jump at the next keyframe); False: each
+    #: frame composed onto its own keyframe's final estimate, as online. Online poses are unchanged.
+    interpolate_frames: bool = True
 
     def __post_init__(self):
         one_of(self, "kernel", choices=BA_KERNELS, what="robust kernel")

@@ -47,7 +47,7 @@ import numpy as np
 
 from vo_core.errors import InputError
 from vo_core.frontend import RunResult, StepResult
-from vo_core.pose import invert
+from vo_core.pose import invert, make_pose, so3_exp, so3_log
 from .ba_config import GtsamBAConfig, load_ba_config
 from .landmarks import LandmarkTable, project, triangulate_midpoint
 from .smoother import BackendResult, replay_run
@@ -76,6 +76,13 @@ def _scaled(T: np.ndarray, ratio: float) -> np.ndarray:
     out = np.array(T, dtype=np.float64)
     out[:3, 3] *= ratio
     return out
+
+
+def _blend(T_a: np.ndarray, T_b: np.ndarray, f: float) -> np.ndarray:
+    """The pose a fraction ``f`` of the way from ``T_a`` to ``T_b``: rotation along the geodesic,
+    centre on the straight line."""
+    R = T_a[:3, :3] @ so3_exp(f * so3_log(T_a[:3, :3].T @ T_b[:3, :3]))
+    return make_pose(R, (1.0 - f) * T_a[:3, 3] + f * T_b[:3, 3])
 
 
 class GtsamBABackend:
@@ -425,14 +432,34 @@ class GtsamBABackend:
                 lm.point = None  # re-triangulated when seen again
 
     # --------------------------------------------------------------------------------------------
+    def _final_poses(self) -> np.ndarray:
+        """N×4×4 ``T_world_cam`` of every added frame from the keyframes' final estimates (see
+        ``GtsamBAConfig.interpolate_frames``)."""
+        out = []
+        for k, (ref, rel) in enumerate(zip(self._ref, self._rel)):
+            nxt = None if ref is None else ref + 1
+            if (ref is None or not self.config.interpolate_frames or nxt >= len(self._kf_est)
+                    or self._frames[k] == self._kf_index[ref]):
+                out.append(rel if ref is None else self._kf_est[ref] @ rel)
+                continue
+            raw_a, raw_b, raw = self._kf_raw[ref], self._kf_raw[nxt], self._raw[k]
+            raw_len = np.linalg.norm((invert(raw_a) @ raw_b)[:3, 3])
+            est_len = np.linalg.norm((invert(self._kf_est[ref]) @ self._kf_est[nxt])[:3, 3])
+            ratio = est_len / raw_len if raw_len > 1e-12 and est_len > 1e-12 else self.ratio
+            from_a = self._kf_est[ref] @ _scaled(invert(raw_a) @ raw, ratio)
+            from_b = self._kf_est[nxt] @ _scaled(invert(raw_b) @ raw, ratio)
+            f = (self._frames[k] - self._kf_index[ref]) / (self._kf_index[nxt] - self._kf_index[ref])
+            out.append(_blend(from_a, from_b, float(np.clip(f, 0.0, 1.0))))
+        return np.stack(out)
+
     def finish(self) -> BackendResult:
-        """Refined poses of every added frame (each frame composed onto its keyframe's final
-        estimate), the online ones, the front end's, and diagnostics."""
+        """Refined poses of every added frame (from its keyframes' final estimates, see
+        ``GtsamBAConfig.interpolate_frames``), the online ones, the front end's, and diagnostics."""
         if not self._frames:
             raise InputError("the back end got no frames", "run a front end that poses at least one frame")
         if not self._kf_est:
             raise no_tracks_error(self.frontend)
-        poses = np.stack([rel if ref is None else self._kf_est[ref] @ rel for ref, rel in zip(self._ref, self._rel)])
+        poses = self._final_poses()
         ms = 1e3 * np.asarray(self._seconds)
         solve = np.asarray(self._solve_ms) if self._solve_ms else np.zeros(1)
         diagnostics = {
