@@ -102,6 +102,12 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     init_min_inliers: int = 80
     init_min_parallax_px: float = 3.0
     init_min_points: int = 60
+    #: ORB-SLAM's model selection, as a gate: while a homography (RANSAC, the same threshold) explains more
+    #: than this fraction of the essential matrix's inliers, the motion is too close to a rotation for E
+    #: to be trusted and the pair waits (low_parallax). On the 416×128 synthetic drive at 25 fps the first
+    #: pair's ratio was 0.80 with E's translation 48 deg off; KITTI's first pairs are 0.2-0.56. 1: off.
+    #: ATE on that drive 3.43 -> 0.16 m (the map starts 3 frames later); KITTI 00 / 01 / 03 unchanged.
+    init_max_homography_ratio: float = 0.7
     # Triangulation (initial map and new points); RANSAC and the rest: TwoViewConfig.
     min_triangulation_angle_deg: float = 0.3
     # Tracking by guided search.
@@ -171,6 +177,7 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
                  "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames", "subpixel_window_px",
                  "subpixel_max_shift_px")
         at_least(self, 0.0, "ba_rel_tol", "pose_min_angle_deg", "pose_depth_sigma_deg")
+        in_range(self, 0.0, 1.0, "init_max_homography_ratio", bounds="(]")
         in_range(self, 0.0, 1.0, "init_ratio_test", "search_ratio", "new_point_ratio", "reloc_ratio_test",
                  "kf_track_ratio", "pnp_confidence", bounds="(]")
         at_least(self, self.min_features, "n_features")
@@ -403,6 +410,16 @@ class OrbMapFrontEnd(FrontEnd):
         if not two.ok:
             return self._lost(frame, None, "init_failed", two.reason, diag, t0, keep_reference=True)
         inl = two.inliers
+        if cfg.init_max_homography_ratio < 1.0:
+            _, h_mask = cv2.findHomography(ref_pts[q], pts[t], cv2.USAC_ACCURATE, cfg.ransac_threshold_px,
+                                           confidence=cfg.ransac_confidence, maxIters=cfg.ransac_max_iters)
+            h_ratio = 0.0 if h_mask is None else float(h_mask.sum()) / max(two.n_inliers, 1)
+            diag["homography_ratio"] = h_ratio
+            if h_ratio > cfg.init_max_homography_ratio:
+                return self._lost(frame, None, "low_parallax",
+                                  f"a homography explains {h_ratio:.2f} of the essential matrix's inliers > "
+                                  f"{cfg.init_max_homography_ratio} (reference {ref_index})", diag, t0,
+                                  keep_reference=True)
         parallax = float(np.median(derotated_parallax(ref_pts[q][inl], pts[t][inl], K, two.T_i_j)))
         diag["derotated_parallax_px"] = parallax
         if parallax < cfg.init_min_parallax_px:

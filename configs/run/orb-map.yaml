@@ -32,6 +32,11 @@ options:
   init_min_inliers: 80            # fewer matches than this: the reference is replaced by the current frame
   init_min_parallax_px: 3.0       # median derotated parallax below this: low_parallax, wait for more motion
   init_min_points: 60             # triangulated points the first map needs
+  init_max_homography_ratio: 0.7  # wait while a homography explains more than this fraction of E's inliers (ORB-SLAM's
+                                  # H-or-F choice as a gate; 1: off): the 25 fps 416x128 synthetic drive's first pair
+                                  # had 0.80 and E's translation 48 deg off, KITTI's first pairs 0.2-0.56. ATE synth25
+                                  # 3.434 -> 0.164 m (0.6-0.75 alike; 0.5: 0.257), KITTI 00 / 01 / 03 and the held-out
+                                  # synthetic drive unchanged (0.301 / 0.453 / 0.406 / 0.551 m)
   # --- triangulation checks (the initial map, and new points when the map is thin) ---
   max_reprojection_px: 2.0        # in both views
   min_triangulation_angle_deg: 0.3
