@@ -87,6 +87,10 @@ class MonoVOConfig(TwoViewConfig):
     # Keyframes.
     keyframe_flow_px: float = 8.0
     keyframe_min_matches: int = 300
+    #: ... the count rule capped at this fraction of the keyframe's own features: a fixed count makes every
+    #: frame of a small or plain image a keyframe (klt on the 416×128 synthetic drive at 25 fps tracks
+    #: ~350 corners, under 400 from the start, so its scale chain ran on one-frame baselines).
+    keyframe_min_match_fraction: float = 0.5
     # Relative scale.
     min_scale_points: int = 15
     #: A measured pose must move the keyframe's known points (pixel + depth) onto their matches in
@@ -108,6 +112,7 @@ class MonoVOConfig(TwoViewConfig):
     def __post_init__(self):
         super().__post_init__()
         positive(self, "min_inliers", "min_features", "min_matches", "keyframe_flow_px", "min_scale_points",
+                 "keyframe_min_match_fraction",
                  "max_structure_error_px")
         one_of(self, "cheirality", choices=CHEIRALITY_TESTS)
         require(5 <= self.min_inliers <= self.min_matches,
@@ -450,7 +455,8 @@ class MonoVOFrontEnd(FrontEnd):
     def _is_keyframe(self, est: _PairEstimate) -> bool:
         """Whether the measured frame becomes the next keyframe."""
         cfg = self.config
-        return est.flow_px >= cfg.keyframe_flow_px or est.n_matches < cfg.keyframe_min_matches
+        min_matches = min(cfg.keyframe_min_matches, cfg.keyframe_min_match_fraction * len(self._kf.features))
+        return est.flow_px >= cfg.keyframe_flow_px or est.n_matches < min_matches
 
     # --- state -------------------------------------------------------------------------------
     def reset(self) -> None:

@@ -71,6 +71,24 @@ def test_synthetic_drive_against_ground_truth(synthetic_drive, name):
     assert sources.count("triangulation") >= 90
 
 
+def test_klt_keyframes_follow_its_own_track_count_on_a_small_image():
+    """The drive as a 25 fps camera sees it (416×128, 0.4 m a frame): klt tracks ~300 corners, so the
+    fixed 400-track keyframe rule alone made every frame a keyframe and the scale chain ran on one-frame
+    baselines (measured: 150 keyframes, ATE 2.01 m over 60 m). Capped at half the keyframe's own
+    tracks it keyframes every ~5 frames: 30 keyframes, 0.12 m."""
+    synthetic = pytest.importorskip("vo_core.sources.synthetic")
+    from baselines.opencv_vo import KltFrontEnd
+    from vo_core.synthetic import SyntheticConfig
+
+    frames = list(synthetic.SyntheticSource(SyntheticConfig(seed=2024, num_frames=150, fps=25.0, speed=0.4),
+                                            with_flow=False))
+    gt = np.stack([f.T_world_cam for f in frames])
+    runs = {fraction: KltFrontEnd(keyframe_min_match_fraction=fraction).run(frames) for fraction in (0.5, 1.0)}
+    keyframes = {fraction: sum(s.keyframe for s in r.steps) for fraction, r in runs.items()}
+    assert keyframes[1.0] == len(frames) and keyframes[0.5] < 0.4 * len(frames), keyframes
+    assert ate_sim3_m(runs[0.5].poses, gt) < 0.3 < 1.0 < ate_sim3_m(runs[1.0].poses, gt)
+
+
 # --- KITTI 00 at the learned models' input size -----------------------------------------------------
 
 def test_resized_kitti_frames_still_track(shared_data):

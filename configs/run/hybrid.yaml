@@ -45,6 +45,7 @@ options:
   keyframe_track_ratio: 0.7       # ... or when fewer than this fraction of the keyframe's tracks remain
   keyframe_flow_px: 8.0           # (klt's rules, unused by hybrid: raw flow, absolute track count)
   keyframe_min_matches: 400
+  keyframe_min_match_fraction: 0.5
   # --- triangulation, the scale chain and DepthNet's anchor ---
   max_reprojection_px: 2.0
   min_triangulation_angle_deg: 0.2

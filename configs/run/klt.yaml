@@ -19,6 +19,10 @@ options:
   # --- keyframes ---
   keyframe_flow_px: 8.0           # median flow to the keyframe that makes a new keyframe
   keyframe_min_matches: 400       # ... or fewer shared tracks than this
+  keyframe_min_match_fraction: 0.5  # ... capped at this fraction of the keyframe's own tracks: on a 416x128 image klt
+                                  # tracks ~300 corners and the fixed count keyframed every frame. ATE synthetic
+                                  # drive at 25 fps / held-out synthetic 2.010 / 0.905 -> 0.123 / 0.568 m (0.3: 0.115,
+                                  # 0.7: 0.104 on the first); KITTI 00 / 01 / 03 unchanged (0.441 / 0.191 / 0.786 m)
   # --- triangulation and relative scale ---
   max_reprojection_px: 2.0
   min_triangulation_angle_deg: 0.2

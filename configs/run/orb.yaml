@@ -21,6 +21,7 @@ options:
   # --- keyframes ---
   keyframe_flow_px: 8.0           # median flow to the keyframe that makes a new keyframe
   keyframe_min_matches: 300       # ... or fewer correspondences than this
+  keyframe_min_match_fraction: 0.5  # ... capped at this fraction of the keyframe's features (as klt; orb keeps 2000, so KITTI and synthetic are unchanged)
   # --- triangulation and relative scale ---
   max_reprojection_px: 2.0
   min_triangulation_angle_deg: 0.2
