@@ -1,10 +1,11 @@
 # ORB monocular VO tracked against a local map (baselines.orb_map.OrbMapFrontEnd, the tracking thread of
 # ORB-SLAM plus a local bundle adjustment). baselines.orb_map.OrbMapConfig mirrors these values (a test
 # checks). Pixels refer to the input images. `vo-run --config FILE` reads a copy; a partial `options:`
-# mapping overrides only what it names. Experimental (`orb-map`): measured better than the frame-to-frame
-# `orb` (configs/run/orb.yaml) on KITTI 00 (0.22 vs 0.58 m ATE) and, since its local BA converges, on the
-# KITTI 03 video (0.62 vs 3.01 m, t_err 1.27 %; klt 0.99 m, 1.46 %); worse on KITTI 01 (0.62 vs 0.32 m; klt
-# 0.25 m) and the 25 fps synthetic drive (3.65 m; klt 1.48 m), so `orb` stays the default.
+# mapping overrides only what it names. Experimental (`orb-map`), ATE against the frame-to-frame `orb`
+# (configs/run/orb.yaml) and klt (benchmarks/bench_real_clips.py): KITTI 00 0.301 m (orb 0.576, klt 0.441), the
+# KITTI 03 video 0.406 m, t_err 1.05 % (orb 3.013 m, 3.84 %; klt 0.786 m, 1.31 %), the 25 fps 416x128 synthetic
+# drive 0.164 m (orb 0.542, klt 0.123); worse on the KITTI 01 highway (0.453 m; orb 0.319, klt 0.191) and at half
+# orb's frame rate, so `orb` stays vo-run's default.
 frontend: orb-map
 options:
   # --- ORB detection (as orb) ---
