@@ -76,7 +76,11 @@ options:
   # 1.146 (BA ~ the front end: two-view landmarks add little), 3 -> 1.109 / 0.307 / 1.551, 4 ->
   # 0.600 / - / 1.336; hybrid KITTI 01: 2 -> 0.111, 3 -> 0.212; the synthetic test drive: 4 -> 0.15 m against
   # 0.06 m uncut (the raw chain 0.18 m). Off: the age-grown sigma above
-  # keeps the long tracks' baseline and helps where cutting does not.
+  # keeps the long tracks' baseline and helps where cutting does not. Re-measured with the age-grown
+  # sigma and the blended frames (klt / hybrid KITTI 01 / 00 / 03): 4 -> klt 0.145 / 0.527 / 0.947,
+  # hybrid 0.271 / 0.482 / 1.043; 6 -> klt 0.138 / 0.519 / 0.877, hybrid 0.185 / 0.293 / 0.755; 0 ->
+  # klt 0.251 / 0.374 / 0.469, hybrid 0.548 / 0.225 / 0.592: the highway still wants short landmarks
+  # and the city long ones.
   max_track_keyframes: 0
   # > 0: also cut a track once it moved this many pixels from its segment's first view. Projected
   # with GT poses, KITTI 01 (highway, 60-100 px of flow per keyframe) tracks lag the geometry by
