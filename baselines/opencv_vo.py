@@ -302,7 +302,7 @@ def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_co
     if not kps:
         return empty
     h, w = gray.shape[:2]
-    xy = np.array([k.pt for k in kps], dtype=np.float32)
+    xy = cv2.KeyPoint_convert(kps).reshape(-1, 2)  # C++ loop: a Python one over ~6000 cost 1.2 ms a frame
     response = np.array([k.response for k in kps])
     cell = (np.minimum((xy[:, 1] * grid_rows / h).astype(int), grid_rows - 1) * grid_cols
             + np.minimum((xy[:, 0] * grid_cols / w).astype(int), grid_cols - 1))
@@ -322,7 +322,7 @@ def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_co
     kps_kept, desc = orb.compute(gray, [kps[i] for i in keep])
     if desc is None or not kps_kept:
         return empty
-    return (np.array([k.pt for k in kps_kept], dtype=np.float32), desc,
+    return (cv2.KeyPoint_convert(kps_kept).reshape(-1, 2).astype(np.float32), desc,
             np.array([k.octave for k in kps_kept], dtype=np.int64))
 
 
