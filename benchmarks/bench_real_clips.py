@@ -4,8 +4,10 @@
 
 Clips (all real KITTI, left gray camera, full resolution, read through the project's sources):
 ``kitti00`` frames 0-150 (110 m, image folder), ``kitti01`` frames 0-50 (52 m, highway, image folder),
-``kitti03`` frames 301-800 (358 m, the H.264 video); and ``synth25``, the embedded synthetic drive as a
-25 fps camera sees it (0.4 m per frame, seed 2024). Frames are decoded before the clock starts.
+``kitti03`` frames 301-800 (358 m, the H.264 video); ``synth25``, the embedded synthetic drive as a
+25 fps camera sees it (416×128, 0.4 m per frame, seed 2024); and ``dash25``, the synthetic drive as a 25 fps
+dashcam sees it (960×540, 60° horizontal field of view, 1 m per frame: a highway at 90 km/h, seed 11, 150
+frames). Frames are decoded (rendered) before the clock starts.
 
 Methods are front-end names with optional ``key=value`` overrides after a colon, e.g.
 ``hybrid:refine=false``. Protocol of every number (eval's defaults): **ATE** RMSE after Sim(3)
@@ -43,6 +45,13 @@ CLIPS = {
 }
 
 
+#: Synthetic drives (seeds never trained on): the embedded drive at 25 fps, and as a 25 fps dashcam.
+SYNTHETIC_CLIPS = {
+    "synth25": dict(seed=2024, num_frames=150, fps=25.0, speed=0.4),
+    "dash25": dict(seed=11, num_frames=150, width=960, height=540, fov_deg=60.0, fps=25.0, speed=1.0),
+}
+
+
 def default_data_dir() -> Path:
     return Path(os.environ.get("MONOVO_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 
@@ -73,12 +82,11 @@ class _Preloaded:
 
 
 def open_clip(name: str, data: Path, max_frames: int | None) -> _Preloaded:
-    if name == "synth25":
-        # The embedded drive as a 25 fps camera sees it (0.4 m per frame), a seed never trained on.
+    if name in SYNTHETIC_CLIPS:
         from vo_core.sources.synthetic import SyntheticSource
         from vo_core.synthetic import SyntheticConfig
 
-        return _Preloaded(SyntheticSource(SyntheticConfig(seed=2024, num_frames=150, fps=25.0, speed=0.4)), max_frames)
+        return _Preloaded(SyntheticSource(SyntheticConfig(**SYNTHETIC_CLIPS[name]), with_flow=False), max_frames)
     spec = {k: str(data / v) for k, v in CLIPS[name].items()}
     # A video carries no ground truth: the clip's poses file (sequence world frame; eval re-bases it).
     gt_file = data / "kitti03_f301-800_video" / "poses.txt" if name == "kitti03" else None
@@ -119,7 +127,7 @@ def _fmt(v, spec):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--clips", nargs="+", default=list(CLIPS), choices=[*CLIPS, "synth25"])
+    p.add_argument("--clips", nargs="+", default=list(CLIPS), choices=[*CLIPS, *SYNTHETIC_CLIPS])
     p.add_argument("--methods", nargs="+", default=["klt", "hybrid", "hybrid:refine=false", "learned"])
     p.add_argument("--max-frames", type=int, default=None)
     p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: vo_core.threads default)")
