@@ -48,6 +48,7 @@ covisibility graph, loop closure.
 from __future__ import annotations
 
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Iterable
 
@@ -167,6 +168,13 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     reloc_ratio_test: float = 0.8
     reloc_min_inliers: int = 40
     max_lost_frames: int = 10
+    #: A keyframe's mapping (new points along epipolar lines, the local BA, culling) runs in a second
+    #: thread while the next frame is decoded and its ORB keypoints detected, as ORB-SLAM's local-mapping
+    #: thread does; the next frame is tracked against the finished map, so the map and every tracked pose
+    #: are the same as without it. What differs: a keyframe reports its tracked pose (not the BA's
+    #: refinement of it) and, to a track back end, the map points it tracked (not those it then
+    #: triangulated).
+    async_mapping: bool = True
 
     def __post_init__(self):
         super().__post_init__()
@@ -257,10 +265,15 @@ class OrbMapFrontEnd(FrontEnd):
         self._orb = cv2.ORB_create(nfeatures=int(cfg.n_features * cfg.oversample), scaleFactor=cfg.scale_factor,
                                    nlevels=cfg.n_levels, fastThreshold=cfg.fast_threshold,
                                    edgeThreshold=cfg.patch_size, patchSize=cfg.patch_size)
+        #: the mapping thread (async_mapping), made on first use
+        self._worker: ThreadPoolExecutor | None = None
+        self._pending: tuple[Future, MapKeyframe] | None = None
         self.reset()
 
     # --- state -------------------------------------------------------------------------------
     def reset(self) -> None:
+        if getattr(self, "_pending", None) is not None:
+            self._join_mapping()  # a keyframe of the last run must not write into this one's map
         self._map = MapPoints()
         self._obs = Observations()
         self._keyframes: list[MapKeyframe] = []
@@ -288,6 +301,7 @@ class OrbMapFrontEnd(FrontEnd):
             raise InputError(f"{self.name} needs ground-truth poses in the frames (frame {frame.index} has none)",
                              "use a source with ground truth or drop --gt-scale")
         pts, desc = self._detect(frame.gray)
+        self._join_mapping()  # the last keyframe's mapping ran while this frame was detected
         diag: dict = {"n_features": len(pts), "n_matches": 0, "n_inliers": 0, "keyframe": False,
                       "scale_source": "map", "pose_source": None, "reference_keyframe": None,
                       "reprojection_px": None, "n_map_points": len(self._map)}
@@ -322,6 +336,12 @@ class OrbMapFrontEnd(FrontEnd):
         is_kf &= since >= cfg.kf_min_frames or trk.n_inliers < cfg.thin_map_points
         self._accept(frame.index, T)
         observations = None
+        if is_kf and cfg.async_mapping:
+            # Everything this step reports is read before the mapping thread starts writing the map.
+            measurement = self._measurement(kf_ref, frame.index, T, trk, K)
+            diag.update(keyframe=True, n_map_points=len(self._map))
+            observations = self._insert_keyframe(frame, pts, desc, T, trk.kp_rows, trk.map_rows, defer=True)
+            return self._finish(frame, T, [measurement], False, diag, t0, True, observations)
         if is_kf:  # local BA refines this frame's pose too: report the refined one
             observations = self._insert_keyframe(frame, pts, desc, T, trk.kp_rows, trk.map_rows)
             T = self._last_T.copy()
@@ -331,8 +351,21 @@ class OrbMapFrontEnd(FrontEnd):
 
     def run(self, frames: Iterable[Frame], progress: ProgressFn | None = None) -> RunResult:
         result = super().run(frames, progress)
+        self._join_mapping()
         result.notes.update(self._counts)
         return result
+
+    # --- the mapping thread ------------------------------------------------------------------
+    def _join_mapping(self) -> None:
+        """Wait for the last keyframe's mapping (re-raising its error); the motion model then starts
+        from the keyframe's refined pose, as when the mapping runs in line."""
+        if self._pending is None:
+            return
+        job, kf = self._pending
+        self._pending = None
+        job.result()
+        if self._last_index == kf.index:
+            self._last_T = kf.T_world_cam.copy()
 
     # --- features ----------------------------------------------------------------------------
     def _detect(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -666,9 +699,10 @@ class OrbMapFrontEnd(FrontEnd):
 
     # --- keyframes and the map ---------------------------------------------------------------
     def _insert_keyframe(self, frame: Frame, pts, desc, T: np.ndarray, kp_rows: np.ndarray, map_rows: np.ndarray,
-                         triangulate_new: bool = True) -> TrackObservations:
-        """Make the frame a keyframe: record its observations, triangulate new points with the previous
-        keyframes, cull; returns its observations for a bundle-adjustment back end."""
+                         triangulate_new: bool = True, defer: bool = False) -> TrackObservations:
+        """Make the frame a keyframe: record its observations, then map it (:meth:`_map_keyframe`: new
+        points with the previous keyframes, local BA, culling), in the mapping thread when ``defer``;
+        returns its observations for a bundle-adjustment back end (``defer``: those it tracked)."""
         cfg = self.config
         K = frame.camera.K
         counter = self._kf_counter
@@ -683,22 +717,42 @@ class OrbMapFrontEnd(FrontEnd):
                          self._octaves.copy())
         kf.point_ids[kp_rows] = m.ids[map_rows]
         self._obs.add(m.ids[map_rows], counter, kp_rows, pts[kp_rows])
-        if triangulate_new:
-            # Oldest first: the widest baseline triangulates a keypoint when several could.
-            for prev in self._keyframes[-cfg.triangulation_keyframes:]:
-                self._new_points(prev, kf, K, counter)
+        # Oldest first: the widest baseline triangulates a keypoint when several could.
+        partners = self._keyframes[-cfg.triangulation_keyframes:] if triangulate_new else []
         keep = max(cfg.relocalise_keyframes, cfg.triangulation_keyframes, cfg.ba_keyframes)
         self._keyframes = (self._keyframes + [kf])[-keep:]
+        self._kf_tracked = len(map_rows)
+        if defer:
+            observations = self._observations(kf, K)
+            self._pending = (self._mapping_worker().submit(self._map_keyframe, kf, partners, K), kf)
+            return observations
+        self._map_keyframe(kf, partners, K)
+        if self._last_index == kf.index:
+            self._last_T = kf.T_world_cam.copy()
+        return self._observations(kf, K)
+
+    def _map_keyframe(self, kf: MapKeyframe, partners: list[MapKeyframe], K: np.ndarray) -> None:
+        """New points between ``kf`` and each of ``partners``, the local BA (which refines ``kf``'s
+        pose too), culling."""
+        cfg = self.config
+        for prev in partners:
+            self._new_points(prev, kf, K, kf.counter)
         if cfg.local_ba and len(self._keyframes) > cfg.ba_fixed_keyframes:
             self._local_ba(K)
-            T = kf.T_world_cam
-            self._last_T = T.copy()
-        self._cull(counter)
+        self._cull(kf.counter)
+
+    def _observations(self, kf: MapKeyframe, K: np.ndarray) -> TrackObservations:
+        """The map points ``kf`` observes now: ids, pixels and depths at its pose."""
+        m = self._map
         rows, present = m.rows(kf.point_ids)
         seen = (kf.point_ids >= 0) & present
-        self._kf_tracked = len(map_rows)
-        _, depth = project(m.X[rows[seen]], T, K)
-        return TrackObservations(kf.point_ids[seen], pts[seen], K, depth)
+        _, depth = project(m.X[rows[seen]], kf.T_world_cam, K)
+        return TrackObservations(kf.point_ids[seen], kf.pts[seen], K, depth)
+
+    def _mapping_worker(self) -> ThreadPoolExecutor:
+        if self._worker is None:
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="orb-map-mapping")
+        return self._worker
 
     def _new_points(self, prev: MapKeyframe, kf: MapKeyframe, K: np.ndarray, counter: int) -> int:
         """Triangulate keypoints unmapped in both keyframes (matched along epipolar lines)."""

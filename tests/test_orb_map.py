@@ -362,6 +362,36 @@ def test_run_resets_state_and_is_deterministic(kitti00):
     assert min(ids[0]) == 0  # a new run numbers its points from 0 again
 
 
+def test_mapping_in_its_thread_builds_the_same_map_and_poses(kitti00):
+    """async_mapping runs each keyframe's mapping while the next frame is detected; the next frame is
+    tracked against the finished map, so every non-keyframe pose, the keyframes and the final map are
+    the same as with the mapping in line. A keyframe reports its tracked pose (the BA's refinement of it
+    stays internal), and its track observations are the points it tracked."""
+    frames = kitti00[:30]
+    runs = {}
+    for threaded in (True, False):
+        front = OrbMapFrontEnd(async_mapping=threaded)
+        runs[threaded] = (front.run(frames), front._map.X.copy(), [kf.T_world_cam for kf in front._keyframes])
+    (a, map_a, kf_a), (b, map_b, kf_b) = runs[True], runs[False]
+    is_kf = [s.keyframe for s in b.steps]
+    assert [s.keyframe for s in a.steps] == is_kf and 5 < sum(is_kf) < len(frames)
+    plain = ~np.array(is_kf)
+    np.testing.assert_array_equal(a.poses[plain], b.poses[plain])
+    np.testing.assert_array_equal(map_a, map_b)
+    np.testing.assert_array_equal(np.stack(kf_a), np.stack(kf_b))
+    moved = [np.linalg.norm(pa[:3, 3] - pb[:3, 3]) for pa, pb, k in zip(a.poses, b.poses, is_kf) if k]
+    assert max(moved) > 0  # the keyframes' reported poses are the tracked ones
+    # In line, a keyframe also reports the points it has just triangulated: new ids, above every id it
+    # tracked; in the thread it reports only what it tracked.
+    with_new = 0
+    for sa, sb in zip(a.steps[2:], b.steps[2:]):
+        if sa.observations is not None:
+            tracked, new = set(sa.observations.track_ids), set(sb.observations.track_ids) - set(sa.observations.track_ids)
+            assert len(tracked) >= 30 and all(i > max(tracked) for i in new)
+            with_new += bool(new)
+    assert with_new >= sum(is_kf) // 2
+
+
 # --- configuration and registry ----------------------------------------------------------------------
 
 def test_preset_mirrors_the_dataclass_and_the_registry_names(repo_root):
