@@ -172,9 +172,11 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     #: thread while the next frame is decoded and its ORB keypoints detected, as ORB-SLAM's local-mapping
     #: thread does; the next frame is tracked against the finished map, so the map and every tracked pose
     #: are the same as without it. What differs: a keyframe reports its tracked pose (not the BA's
-    #: refinement of it) and, to a track back end, the map points it tracked (not those it then
-    #: triangulated).
-    async_mapping: bool = True
+    #: refinement of it), and so does its relative-pose measurement. Off: with OpenCV's two threads
+    #: (the policy on two cores) it gained 2 % (KITTI 00 27.5 -> 28.0 fps), with one 15 % (22.7 ->
+    #: 26.2), and the pose graph lost the refined keyframes (orb-map+gtsam on the KITTI 03 video 0.33
+    #: -> 0.45 m).
+    async_mapping: bool = False
 
     def __post_init__(self):
         super().__post_init__()
@@ -722,14 +724,18 @@ class OrbMapFrontEnd(FrontEnd):
         keep = max(cfg.relocalise_keyframes, cfg.triangulation_keyframes, cfg.ba_keyframes)
         self._keyframes = (self._keyframes + [kf])[-keep:]
         self._kf_tracked = len(map_rows)
+        # What a track back end gets: the map points this keyframe tracked, not the two-view points it is
+        # about to triangulate (unconfirmed, many culled within two keyframes; the back end meets the
+        # survivors in the next keyframes). orb-map+gtsam-ba KITTI 00 / 01 / 03 0.347 / 0.525 / 1.433 m
+        # with them, 0.366 / 0.498 / 0.644 m without.
+        observations = self._observations(kf, K)
         if defer:
-            observations = self._observations(kf, K)
             self._pending = (self._mapping_worker().submit(self._map_keyframe, kf, partners, K), kf)
             return observations
         self._map_keyframe(kf, partners, K)
         if self._last_index == kf.index:
             self._last_T = kf.T_world_cam.copy()
-        return self._observations(kf, K)
+        return observations
 
     def _map_keyframe(self, kf: MapKeyframe, partners: list[MapKeyframe], K: np.ndarray) -> None:
         """New points between ``kf`` and each of ``partners``, the local BA (which refines ``kf``'s

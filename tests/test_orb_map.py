@@ -366,7 +366,7 @@ def test_mapping_in_its_thread_builds_the_same_map_and_poses(kitti00):
     """async_mapping runs each keyframe's mapping while the next frame is detected; the next frame is
     tracked against the finished map, so every non-keyframe pose, the keyframes and the final map are
     the same as with the mapping in line. A keyframe reports its tracked pose (the BA's refinement of it
-    stays internal), and its track observations are the points it tracked."""
+    stays internal); in both, its track observations are the points it tracked."""
     frames = kitti00[:30]
     runs = {}
     for threaded in (True, False):
@@ -381,15 +381,15 @@ def test_mapping_in_its_thread_builds_the_same_map_and_poses(kitti00):
     np.testing.assert_array_equal(np.stack(kf_a), np.stack(kf_b))
     moved = [np.linalg.norm(pa[:3, 3] - pb[:3, 3]) for pa, pb, k in zip(a.poses, b.poses, is_kf) if k]
     assert max(moved) > 0  # the keyframes' reported poses are the tracked ones
-    # In line, a keyframe also reports the points it has just triangulated: new ids, above every id it
-    # tracked; in the thread it reports only what it tracked.
-    with_new = 0
-    for sa, sb in zip(a.steps[2:], b.steps[2:]):
+    # Both report the points each keyframe tracked, not those it then triangulated (ids above them).
+    for sa, sb in zip(a.steps, b.steps):
         if sa.observations is not None:
-            tracked, new = set(sa.observations.track_ids), set(sb.observations.track_ids) - set(sa.observations.track_ids)
-            assert len(tracked) >= 30 and all(i > max(tracked) for i in new)
-            with_new += bool(new)
-    assert with_new >= sum(is_kf) // 2
+            np.testing.assert_array_equal(sa.observations.track_ids, sb.observations.track_ids)
+            np.testing.assert_array_equal(sa.observations.depths, sb.observations.depths)
+    # A keyframe's new points reach the back end through the next keyframes that track them.
+    tracked = [s.observations.track_ids for s in b.steps[2:] if s.observations is not None]
+    assert all(len(ids) >= 30 for ids in tracked)
+    assert all(a.max() < b_.max() for a, b_ in zip(tracked, tracked[1:]))
 
 
 # --- configuration and registry ----------------------------------------------------------------------

@@ -139,13 +139,13 @@ options:
   reloc_min_inliers: 40
   max_lost_frames: 10             # consecutive losses before the map is dropped and re-initialised
   # --- threads ---
-  async_mapping: true             # a keyframe's mapping (new points, local BA, culling) runs while the next frame is
+  async_mapping: false            # a keyframe's mapping (new points, local BA, culling) runs while the next frame is
                                   # detected (ORB-SLAM's local-mapping thread); the map and the tracked poses are the
-                                  # same, keyframes report their tracked pose and, to a track back end, the points they
-                                  # tracked. bench_frontends KITTI 00, async / in line: 28.0 / 27.5 fps with 2 OpenCV
-                                  # threads (OpenCV already fills both cores), 26.2 / 22.7 with 1; ATE KITTI 00 / 01 /
-                                  # 03 0.300 / 0.446 / 0.408 m (in line 0.301 / 0.453 / 0.406); orb-map+gtsam-ba 0.363 /
-                                  # 0.487 / 0.723 m (in line 0.347 / 0.525 / 1.433: the back end gets no two-view points)
+                                  # same, keyframes report their tracked pose. bench_frontends KITTI 00, on / off:
+                                  # 28.0 / 27.5 fps with 2 OpenCV threads (OpenCV already fills both cores), 26.2 /
+                                  # 22.7 with 1; ATE KITTI 00 / 01 / 03 0.300 / 0.446 / 0.408 m (off 0.301 / 0.453 /
+                                  # 0.406); orb-map+gtsam on the video 0.448 m (off 0.330: the pose graph wants the
+                                  # refined keyframes): off
   # --- measurements for the pose-graph back end (sigmas are heuristic, as orb's) ---
   sigma_px_floor: 0.5
   sigma_rot_floor_rad: 0.002
