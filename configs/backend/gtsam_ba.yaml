@@ -162,7 +162,9 @@ options:
   # against GT (klt, constant sigma) ran 0.88 -> 1.12 over the clip, the front end's 0.93 -> 1.02.
   # With track_drift_px 0.3, 0.01 pulls KITTI 01 towards the front end (klt 0.491 -> 0.312, hybrid
   # 0.569 -> 0.206) but undoes the gain elsewhere (KITTI 00 klt 0.405 -> 0.491, hybrid 0.230 -> 0.286;
-  # KITTI 03 klt 0.559 -> 1.020, hybrid 0.549 -> 0.777): off.
+  # KITTI 03 klt 0.559 -> 1.020, hybrid 0.549 -> 0.777): off. For hybrid alone, whose scale is
+  # anchored to the road (today's back end, KITTI 01 / 00 / 03 0.548 / 0.225 / 0.592 without): 0.02 ->
+  # 0.349 / 0.243 / 0.690, 0.05 -> 0.495 / 0.209 / 0.667: not the front end's 0.149 on the highway.
   scale_sigma_rel: 0.0
   # The final trajectory's frames between keyframes: the front end's motion from both neighbouring
   # keyframes, scaled to the interval's refined length and blended by the frame's place in it (false:
