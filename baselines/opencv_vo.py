@@ -58,7 +58,7 @@ from vo_core.errors import InputError
 from vo_core.presets import at_least, in_range, load_preset_config, non_negative, one_of, positive, require
 from vo_core.frame import Frame
 from vo_core.frontend import FrontEnd, RelativePoseMeasurement, StepResult, TrackObservations
-from vo_core.pose import relative_pose
+from vo_core.pose import invert, make_pose, relative_pose
 
 from .two_view import (CHEIRALITY_TESTS, TwoViewConfig, depth_scale_ratio, derotated_parallax, estimate_relative_pose,
                        measurement_sigmas, median_flow_px, transfer_px, triangulate)
@@ -108,11 +108,18 @@ class MonoVOConfig(TwoViewConfig):
     #: ``linear`` (vectorised) gave klt bit-identical poses on KITTI 00 and the same ATE on 00 / 01 / 03,
     #: hybrid the same ATE, orb 0.576 / 0.319 / 3.013 m (was 3.011 on 03); klt's CPU time 41.9 → 36.7 ms a frame.
     cheirality: str = "linear"
+    #: When the essential matrix fails (degenerate: a car creeping at a light, little parallax), pose the
+    #: frame by PnP-RANSAC on the keyframe's triangulated points (the depths its own pair gave them),
+    #: counted as a fallback; off: the frame is lost and holds the previous pose.
+    structure_pnp: bool = True
+    pnp_threshold_px: float = 2.0
+    pnp_min_inliers: int = 40
+    pnp_iterations: int = 200
 
     def __post_init__(self):
         super().__post_init__()
         positive(self, "min_inliers", "min_features", "min_matches", "keyframe_flow_px", "min_scale_points",
-                 "keyframe_min_match_fraction",
+                 "keyframe_min_match_fraction", "pnp_threshold_px", "pnp_min_inliers", "pnp_iterations",
                  "max_structure_error_px")
         one_of(self, "cheirality", choices=CHEIRALITY_TESTS)
         require(5 <= self.min_inliers <= self.min_matches,
@@ -153,6 +160,10 @@ class OrbConfig(MonoVOConfig, OrbDetectionConfig):
 
     ratio_test: float = 0.8
     max_hamming: int = 80
+    #: Off for ORB: its keyframes' triangulated points are noisier than KLT's, and on the 416×128 synthetic
+    #: drive at 25 fps the four frames PnP posed took the ATE from 0.54 to 1.20 m (it helped the 10 fps
+    #: held-out drive, 1.37 -> 0.73 m, and left KITTI as it was).
+    structure_pnp: bool = False
 
     def __post_init__(self):
         super().__post_init__()
@@ -443,10 +454,69 @@ class MonoVOFrontEnd(FrontEnd):
         """Called for every frame that was measured (or re-anchors); returns the features to keep."""
         return feats
 
+    def run(self, frames, progress=None):
+        result = super().run(frames, progress)
+        result.notes.update(fallbacks=dict(self._fallbacks), fallback_frames=int(sum(self._fallbacks.values())))
+        return result
+
     def _recover(self, kf: _Keyframe, feats: Features, frame: Frame, est: _PairEstimate) -> _PairEstimate:
-        """A second way to pose ``frame`` when the essential matrix failed (``est.ok`` False); the
-        classical front ends have none (the frame is lost)."""
+        """A second way to pose ``frame`` when the essential matrix failed (``est.ok`` False): PnP on the
+        keyframe's structure (``structure_pnp``), else the frame is lost. A static frame (repeated or
+        frozen image) stays lost: there is no motion to measure, and holding the pose is the answer."""
+        cfg = self.config
+        if not cfg.structure_pnp or (est.static_flow_px is not None and est.static_flow_px < cfg.static_flow_px):
+            return est
+        alt = self._structure_pnp(kf, feats, frame, est)
+        if alt.ok:
+            self._fallbacks["pnp"] += 1
+            alt.recovered_from = est.reason
+            return alt
         return est
+
+    def _structure_pnp(self, kf: _Keyframe, feats: Features, frame: Frame, est: _PairEstimate,
+                       other_depth=None) -> _PairEstimate:
+        """PnP-RANSAC (EPnP, then Levenberg-Marquardt) of the keyframe's points of known depth onto their
+        correspondences in ``frame``: triangulated depths where the keyframe has them, ``other_depth(kf_pts)``
+        ((N,) depths of the N corresponding keyframe pixels, NaN unknown) elsewhere when given (hybrid:
+        DepthNet's). The pose and its points carry the structure's scale."""
+        cfg = self.config
+        fail = _PairEstimate(False, reason=est.reason, n_matches=est.n_matches)
+        kf_ids, kf_pts, cur_ids, cur_pts = self._correspond(kf, feats)
+        if len(kf_ids) < cfg.pnp_min_inliers:
+            return fail
+        depth = np.full(len(kf_ids), np.nan) if other_depth is None else other_depth(kf_pts)
+        _, a, b = np.intersect1d(kf_ids, kf.struct_ids, assume_unique=True, return_indices=True)
+        depth[a] = kf.struct_depth[b]
+        use = np.isfinite(depth) & (depth > 0)
+        if use.sum() < cfg.pnp_min_inliers:
+            return fail
+        K = frame.camera.K
+        rays = np.hstack([kf_pts[use].astype(np.float64), np.ones((int(use.sum()), 1))]) @ np.linalg.inv(K).T
+        X_k = rays * np.asarray(depth[use], dtype=np.float64).reshape(-1, 1)  # keyframe camera
+        x_j = cur_pts[use].astype(np.float64)
+        try:
+            found, rvec, tvec, inl = cv2.solvePnPRansac(X_k, x_j, K, None, iterationsCount=cfg.pnp_iterations,
+                                                        reprojectionError=cfg.pnp_threshold_px, confidence=0.999,
+                                                        flags=cv2.SOLVEPNP_EPNP)
+        except cv2.error:
+            return fail
+        if not found or inl is None or len(inl) < cfg.pnp_min_inliers:
+            return fail
+        inl = inl.ravel()
+        rvec, tvec = cv2.solvePnPRefineLM(X_k[inl], x_j[inl], K, None, rvec, tvec)
+        T_j_k = make_pose(cv2.Rodrigues(rvec)[0], tvec.ravel())
+        T_k_j = invert(T_j_k)
+        proj, _ = cv2.projectPoints(X_k[inl], rvec, tvec, K, None)
+        reproj = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - x_j[inl]) ** 2, axis=1))))
+        X_j = X_k[inl] @ T_j_k[:3, :3].T + T_j_k[:3, 3]
+        front = X_j[:, 2] > 0
+        step = float(np.linalg.norm(T_k_j[:3, 3]))
+        return _PairEstimate(True, T_k_j=T_k_j, n_matches=est.n_matches, n_inliers=len(inl), flow_px=est.flow_px,
+                             reprojection_px=reproj, scale=step, scale_source="pnp", n_scale_points=len(inl),
+                             kf_ids=kf_ids, cur_pts=cur_pts, cur_ids=cur_ids[use][inl][front],
+                             cur_pts_struct=x_j[inl][front], cur_depth=X_j[front, 2],
+                             sigmas=measurement_sigmas(cfg, len(inl), reproj, step, frame.camera.fx, max(est.flow_px, 1.0)),
+                             parallax_px=est.parallax_px, pose_source="pnp")
 
     def _enough_parallax(self, est: _PairEstimate) -> bool:
         """Whether E's translation is well posed (the classical front ends rely on the structure check)."""
@@ -468,6 +538,8 @@ class MonoVOFrontEnd(FrontEnd):
         self._n_lost = 0
         #: The newest keyframe's observations, handed out with its StepResult by :meth:`_finish`.
         self._pending_observations: TrackObservations | None = None
+        #: frames posed by each fallback of :meth:`_recover`
+        self._fallbacks: dict[str, int] = {"pnp": 0}
 
     # --- the step ----------------------------------------------------------------------------
     def step(self, frame: Frame) -> StepResult:

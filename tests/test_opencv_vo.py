@@ -284,3 +284,24 @@ def test_linear_cheirality_chooses_recover_pose_s_decomposition():
         np.testing.assert_array_equal(R_lin, R_cv)
         np.testing.assert_array_equal(t_lin, t_cv)
         assert abs(n - n_cv) <= 0.05 * n_cv  # points apart only at the 50-baseline limit
+
+
+def test_klt_poses_a_creeping_frame_by_pnp_on_the_keyframe_structure(kitti00):
+    """A frame that barely moves (frame 12 again, shifted 1.5 px: past the static test, too little parallax
+    for the essential matrix) is posed by PnP on the keyframe's triangulated points (structure_pnp): not
+    lost, counted as a fallback, near frame 12's own pose; without it the frame is lost."""
+    import cv2
+
+    frames = list(kitti00[:13])
+    shifted = cv2.warpAffine(frames[12].image, np.float32([[1, 0, 1.5], [0, 1, 0]]),
+                             frames[12].image.shape[1::-1], borderMode=cv2.BORDER_REPLICATE)
+    frames.append(dataclasses.replace(frames[12], index=13, timestamp=1.3, image=shifted))
+    runs = {on: KltFrontEnd(structure_pnp=on).run(frames) for on in (True, False)}
+    creep = runs[True].steps[13]
+    assert not creep.tracking_lost and creep.diagnostics.get("pose_source") == "pnp"
+    assert runs[True].notes["fallback_frames"] == 1 and runs[True].notes["fallbacks"] == {"pnp": 1}
+    step = relative_pose(runs[True].poses[12], runs[True].poses[13])
+    one_frame = np.linalg.norm(relative_pose(runs[True].poses[11], runs[True].poses[12])[:3, 3])
+    assert np.linalg.norm(step[:3, 3]) < 0.2 * one_frame  # the image hardly moved: neither did the camera
+    assert rotation_angle_deg(step[:3, :3]) < 0.5
+    assert runs[False].steps[13].tracking_lost and runs[False].notes["fallback_frames"] == 0

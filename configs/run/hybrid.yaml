@@ -65,6 +65,7 @@ options:
   road_half_width: 0.3            # ... within this fraction of the width of the principal point
   ground_min_points: 20
   # --- PnP fallback on the keyframe's 3-D points (triangulated, else DepthNet) ---
+  structure_pnp: true             # the PnP fallback below (off: straight to PoseNet)
   pnp_threshold_px: 2.0
   pnp_min_inliers: 40
   pnp_iterations: 200

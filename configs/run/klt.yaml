@@ -29,6 +29,13 @@ options:
   min_scale_points: 15            # points known from the previous pair needed for the depth-ratio scale
   max_structure_error_px: 3.0     # known points must land within this (+ fraction x flow) of their matches
   structure_error_flow_fraction: 0.2
+  # --- fallback when the essential matrix fails ---
+  structure_pnp: true             # PnP-RANSAC on the keyframe's triangulated points when E fails (a car creeping at a
+                                  # light); off: lost. KITTI 03: 6 lost -> 6 posed by PnP, ATE 0.786 -> 0.787 m, rotation
+                                  # error 0.045 -> 0.034 deg/frame; KITTI 00 / 01 and the synthetic drives unchanged
+  pnp_threshold_px: 2.0
+  pnp_min_inliers: 40
+  pnp_iterations: 200
   # --- measurements for the back end (sigmas are heuristic, see MonoVOFrontEnd._sigmas) ---
   skip_measurements: true         # also measure against the keyframe before the last
   sigma_px_floor: 0.5

@@ -28,6 +28,13 @@ options:
   min_scale_points: 15            # points known from the previous pair needed for the depth-ratio scale
   max_structure_error_px: 3.0     # known points must land within this (+ fraction x flow) of their matches
   structure_error_flow_fraction: 0.2
+  # --- fallback when the essential matrix fails ---
+  structure_pnp: false            # PnP-RANSAC on the keyframe's triangulated points when E fails (klt's default); for orb
+                                  # ATE KITTI 00 / 01 / 03 0.576 / 0.319 / 3.030 m (off 3.013 on 03, 2 frames lost there),
+                                  # synthetic drive at 25 fps 1.199 (off 0.542), held-out synthetic 0.733 (off 1.373): off
+  pnp_threshold_px: 2.0
+  pnp_min_inliers: 40
+  pnp_iterations: 200
   # --- measurements for the back end (sigmas are heuristic, see MonoVOFrontEnd._sigmas) ---
   skip_measurements: true         # also measure against the keyframe before the last
   sigma_px_floor: 0.5

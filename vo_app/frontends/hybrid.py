@@ -49,9 +49,9 @@ import cv2
 import numpy as np
 
 from baselines.opencv_vo import Features, KltConfig, KltFrontEnd, _Keyframe, _PairEstimate, load_config
-from baselines.two_view import depth_scale_ratio, fit_ground_plane, measurement_sigmas
+from baselines.two_view import depth_scale_ratio, fit_ground_plane
 from vo_core.frame import Frame
-from vo_core.pose import invert, make_pose
+from vo_core.pose import invert
 from vo_core.presets import at_least, in_range, non_negative, one_of, positive, require
 from .base import NetworkOptions, open_provider, posenet_sigmas
 from .depth_scale import back_project, sample_nearest
@@ -110,10 +110,6 @@ class HybridConfig(KltConfig, NetworkOptions):
     road_top: float = 0.6
     road_half_width: float = 0.3
     ground_min_points: int = 20
-    # PnP on the keyframe's 3-D points (cv2.solvePnPRansac, EPnP + Levenberg-Marquardt refinement).
-    pnp_threshold_px: float = 2.0
-    pnp_min_inliers: int = 40
-    pnp_iterations: int = 200
     #: Run DepthNet of each new frame in a second thread while FlowNet, the tracking and the geometry
     #: run (its depth is read only if the frame becomes a keyframe): two single-threaded networks side by
     #: side on two cores, as ``learned`` does. The same poses (tested); KITTI 00 16.0 -> 20.7 fps, the
@@ -126,8 +122,7 @@ class HybridConfig(KltConfig, NetworkOptions):
 
     def __post_init__(self):
         super().__post_init__()
-        positive(self, "flow_fb_threshold_px", "keyframe_parallax_px", "min_depth_points", "pnp_threshold_px",
-                 "pnp_min_inliers", "pnp_iterations", "anchor_gate")
+        positive(self, "flow_fb_threshold_px", "keyframe_parallax_px", "min_depth_points", "anchor_gate")
         in_range(self, 0.0, 1.0, "keyframe_track_ratio", "road_top", bounds="()")
         in_range(self, 0.0, 1.0, "depth_anchor", "ground_anchor")
         in_range(self, 0.0, 1.0, "depth_top_crop", bounds="[)")
@@ -428,6 +423,8 @@ class HybridFrontEnd(KltFrontEnd):
     def _recover(self, kf: _Keyframe, feats: Features, frame: Frame, est: _PairEstimate) -> _PairEstimate:
         reason = est.reason.split(" (")[0].split(":")[0]
         for source in FALLBACKS:
+            if source == "pnp" and not self.config.structure_pnp:
+                continue
             alt = self._pnp(kf, feats, frame, est) if source == "pnp" else self._posenet(kf, frame, est)
             if alt.ok:
                 self._fallbacks[source] += 1
@@ -437,45 +434,12 @@ class HybridFrontEnd(KltFrontEnd):
         return est
 
     def _pnp(self, kf: _Keyframe, feats: Features, frame: Frame, est: _PairEstimate) -> _PairEstimate:
-        cfg: HybridConfig = self.config
-        fail = _PairEstimate(False, reason=est.reason, n_matches=est.n_matches)
-        kf_ids, kf_pts, cur_ids, cur_pts = self._correspond(kf, feats)
-        net = self._kf_depth.get(kf.index)
-        if len(kf_ids) < cfg.pnp_min_inliers or net is None:
-            return fail
         # Triangulated depth where the keyframe knows it, DepthNet's (in trajectory units) elsewhere.
-        depth = net.factor * self._net_depth_at(net.depth, kf_pts, frame)
-        _, a, b = np.intersect1d(kf_ids, kf.struct_ids, assume_unique=True, return_indices=True)
-        depth[a] = kf.struct_depth[b]
-        use = np.isfinite(depth) & (depth > 0)
-        if use.sum() < cfg.pnp_min_inliers:
-            return fail
-        K = frame.camera.K
-        X_k = back_project(kf_pts[use].astype(np.float64), depth[use], K)
-        x_j = cur_pts[use].astype(np.float64)
-        try:
-            found, rvec, tvec, inl = cv2.solvePnPRansac(X_k, x_j, K, None, iterationsCount=cfg.pnp_iterations,
-                                                        reprojectionError=cfg.pnp_threshold_px, confidence=0.999,
-                                                        flags=cv2.SOLVEPNP_EPNP)
-        except cv2.error:
-            return fail
-        if not found or inl is None or len(inl) < cfg.pnp_min_inliers:
-            return fail
-        inl = inl.ravel()
-        rvec, tvec = cv2.solvePnPRefineLM(X_k[inl], x_j[inl], K, None, rvec, tvec)
-        T_j_k = make_pose(cv2.Rodrigues(rvec)[0], tvec.ravel())
-        T_k_j = invert(T_j_k)
-        proj, _ = cv2.projectPoints(X_k[inl], rvec, tvec, K, None)
-        reproj = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - x_j[inl]) ** 2, axis=1))))
-        X_j = X_k[inl] @ T_j_k[:3, :3].T + T_j_k[:3, 3]
-        front = X_j[:, 2] > 0
-        step = float(np.linalg.norm(T_k_j[:3, 3]))
-        return _PairEstimate(True, T_k_j=T_k_j, n_matches=est.n_matches, n_inliers=len(inl), flow_px=est.flow_px,
-                             reprojection_px=reproj, scale=step, scale_source="pnp", n_scale_points=len(inl),
-                             kf_ids=kf_ids, cur_pts=cur_pts, cur_ids=cur_ids[use][inl][front],
-                             cur_pts_struct=x_j[inl][front], cur_depth=X_j[front, 2],
-                             sigmas=measurement_sigmas(cfg, len(inl), reproj, step, frame.camera.fx, max(est.flow_px, 1.0)),
-                             parallax_px=est.parallax_px, pose_source="pnp")
+        net = self._kf_depth.get(kf.index)
+        if net is None:
+            return _PairEstimate(False, reason=est.reason, n_matches=est.n_matches)
+        return self._structure_pnp(kf, feats, frame, est,
+                                   lambda kf_pts: net.factor * self._net_depth_at(net.depth, kf_pts, frame))
 
     def _posenet(self, kf: _Keyframe, frame: Frame, est: _PairEstimate) -> _PairEstimate:
         cfg: HybridConfig = self.config
