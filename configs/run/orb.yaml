@@ -47,7 +47,11 @@ options:
   grid_rows: 4
   fast_threshold: 10
   scale_factor: 1.2
-  n_levels: 8
+  n_levels: 8                     # Cheaper detection, measured for speed (bench_real_clips, one thread; ATE KITTI 00 /
+                                  # 01 / 03, this preset 0.576 / 0.319 / 3.013 m at 30 fps): n_features 1500 (41 fps)
+                                  # 0.447 / 0.659 / 2.223; oversample 1.5 1.117 / 1.149 / 6.277; n_levels 4 0.389 /
+                                  # 0.222 / 11.145; both 2.375 / 0.832 / 2.403: the frame-to-frame chain swings either
+                                  # way with any change of its features, so none is a speed-up at equal accuracy
   patch_size: 31                  # descriptor patch and image border
   min_detection_height_px: 256    # smaller images are upsampled x2, x3, ... for detection
   ratio_test: 0.8                 # Lowe's ratio, k = 2 nearest neighbours (Hamming)
