@@ -145,7 +145,9 @@ options:
                                   # 28.0 / 27.5 fps with 2 OpenCV threads (OpenCV already fills both cores), 26.2 /
                                   # 22.7 with 1; ATE KITTI 00 / 01 / 03 0.300 / 0.446 / 0.408 m (off 0.301 / 0.453 /
                                   # 0.406); orb-map+gtsam on the video 0.448 m (off 0.330: the pose graph wants the
-                                  # refined keyframes): off
+                                  # refined keyframes): off. Tracking the next frame against the map as it was before
+                                  # the mapping (ORB-SLAM's full concurrency, emulated in sequence): KITTI 00 / 01 / 03
+                                  # 0.398 / 0.406 / 2.433 m, synth25 0.294, dash25 0.070: the next frame needs the new points
   # --- measurements for the pose-graph back end (sigmas are heuristic, as orb's) ---
   sigma_px_floor: 0.5
   sigma_rot_floor_rad: 0.002
