@@ -704,7 +704,7 @@ class OrbMapFrontEnd(FrontEnd):
                          triangulate_new: bool = True, defer: bool = False) -> TrackObservations:
         """Make the frame a keyframe: record its observations, then map it (:meth:`_map_keyframe`: new
         points with the previous keyframes, local BA, culling), in the mapping thread when ``defer``;
-        returns its observations for a bundle-adjustment back end (``defer``: those it tracked)."""
+        returns its observations for a bundle-adjustment back end (the map points it tracked)."""
         cfg = self.config
         K = frame.camera.K
         counter = self._kf_counter
