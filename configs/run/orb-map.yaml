@@ -148,6 +148,11 @@ options:
                                   # refined keyframes): off. Tracking the next frame against the map as it was before
                                   # the mapping (ORB-SLAM's full concurrency, emulated in sequence): KITTI 00 / 01 / 03
                                   # 0.398 / 0.406 / 2.433 m, synth25 0.294, dash25 0.070: the next frame needs the new points
+  # Tried and removed: a road-plane scale anchor (two_view.fit_ground_plane on the map points in the road region
+  # at each keyframe, the map rescaled about the keyframe towards the first 5 keyframes' median camera height by
+  # gain x the log ratio beyond a dead band, over an 8-10 keyframe median). KITTI 01 / 00 ATE: gain 0.3, band 0.03
+  # -> 0.367 / 0.954 m; 0.1, 0.05 -> 0.442 / 0.545; 0.2, 0.08 -> 0.451 / 0.775 (0.453 / 0.301 without): ORB finds
+  # 14-220 road points a keyframe and their height scatters ~8 %, as much as the drift it should correct
   # --- measurements for the pose-graph back end (sigmas are heuristic, as orb's) ---
   sigma_px_floor: 0.5
   sigma_rot_floor_rad: 0.002
