@@ -71,6 +71,9 @@ options:
   # more than 20 px a frame: KITTI 01 klt 0.268 -> 0.250, KITTI 00 0.403 -> 0.693 (11 px klt,
   # max_iterations 2).
   track_drift_px: 0.3
+  # Re-measured with the blended frames (klt KITTI 00 / 01, preset 0.374 / 0.251 m): track_drift_px 0.2 ->
+  # 0.371 / 0.278, 0.4 -> 0.394 / 0.215; pixel_sigma 0.7 -> 0.363 / 0.420; window_keyframes 10 -> 0.421 /
+  # 0.292; frozen_views 2 -> 0.410 / 0.250; max_iterations 5 -> 0.396 / 0.342 (and 1.5x the cost).
   # > 0: cut each front-end track into landmarks of at most this many keyframes (a drifting track's
   # segments as separate points). klt, KITTI 00 / 01 / 03 with constant sigma: 2 -> 0.502 / 0.241 /
   # 1.146 (BA ~ the front end: two-view landmarks add little), 3 -> 1.109 / 0.307 / 1.551, 4 ->
