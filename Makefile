@@ -1,5 +1,5 @@
 # The two commands of the README do all set-up on a fresh machine:
-#   make demo   — venv + install + vo-run (orb, then hybrid) on the embedded synthetic drive
+#   make demo   — venv + install + vo-run (klt, then hybrid) on the embedded synthetic drive
 #   make test   — venv + install + the test suite (fast subset; `make test-all` includes slow tests)
 PYTHON ?= python3
 VENV   := .venv
@@ -15,9 +15,9 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/vo-run --frontend orb --out runs/demo --overwrite
+	MPLBACKEND=Agg $(BIN)/vo-run --frontend klt --out runs/demo --overwrite
 	MPLBACKEND=Agg $(BIN)/vo-run --frontend hybrid --out runs/demo_hybrid --overwrite
-	@echo "outputs: runs/demo (orb) and runs/demo_hybrid (the shipped networks): trajectory.kitti, trajectory.tum, trajectory.png, summary.json"
+	@echo "outputs: runs/demo (klt) and runs/demo_hybrid (the shipped networks): trajectory.kitti, trajectory.tum, trajectory.png, summary.json"
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q

@@ -170,3 +170,10 @@ def test_a_run_is_never_overwritten_silently(tmp_path, capsys, monkeypatch):
     assert code == 0 and "holds a run; writing to" in err
     runs = sorted(p.name for p in (tmp_path / "runs").iterdir())
     assert len(runs) == 2 and runs[1].startswith(runs[0] + "_")
+
+
+def test_the_default_front_end_is_klt(tmp_path, capsys):
+    """Without --frontend, vo-run runs klt: no networks, ahead of orb on every clip the README measures."""
+    out = tmp_path / "run"
+    assert _run(["--max-frames", "8", "--out", out], capsys)[0] == 0
+    assert json.loads((out / "summary.json").read_text())["frontend"] == "klt"

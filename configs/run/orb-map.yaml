@@ -5,7 +5,7 @@
 # (configs/run/orb.yaml) and klt (benchmarks/bench_real_clips.py): KITTI 00 0.301 m (orb 0.576, klt 0.441), the
 # KITTI 03 video 0.406 m, t_err 1.05 % (orb 3.013 m, 3.84 %; klt 0.786 m, 1.31 %), the 25 fps 416x128 synthetic
 # drive 0.164 m (orb 0.542, klt 0.123); worse on the KITTI 01 highway (0.453 m; orb 0.319, klt 0.191) and at half
-# orb's frame rate, so `orb` stays vo-run's default.
+# orb's frame rate, so it is not vo-run's default (klt is).
 frontend: orb-map
 options:
   # --- ORB detection (as orb) ---

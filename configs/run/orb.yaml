@@ -1,7 +1,8 @@
 # The ORB VO, `orb` (baselines.opencv_vo.OrbFrontEnd): an essential matrix per frame against the last
 # keyframe and a depth-ratio scale chain. baselines.opencv_vo.OrbConfig mirrors these values (a test
 # checks). Pixels refer to the input images. The map-based tracker is `orb-map` (configs/run/orb-map.yaml):
-# better on KITTI 00, the KITTI 03 video and the 25 fps synthetic drive, worse on KITTI 01, so not the default yet.
+# better on KITTI 00, the KITTI 03 video and the 25 fps synthetic drive, worse on KITTI 01. vo-run's default is klt
+# (configs/run/klt.yaml), ahead of orb on every clip measured.
 frontend: orb
 options:
   # --- essential matrix (cv2.findEssentialMat + recoverPose) ---

@@ -33,7 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Monocular visual odometry on a video, an image folder, a KITTI/EuRoC/TUM "
                     "sequence or (no input given) the embedded synthetic drive.")
     add_source_arguments(p, with_gt=True)
-    p.add_argument("--frontend", default="orb", help=f"front end: {', '.join(frontend_names())} (default orb)")
+    # klt: no networks, and ahead of orb on every clip measured (README), at twice its frame rate.
+    p.add_argument("--frontend", default="klt", help=f"front end: {', '.join(frontend_names())} (default klt)")
     p.add_argument("--config", type=Path, help="YAML overriding the front end's defaults")
     p.add_argument("--backend", default="none", choices=BACKEND_CHOICES,
                    help="back end: gtsam (pose graph over the front end's relative poses) or gtsam-ba "
