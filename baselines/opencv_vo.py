@@ -60,8 +60,8 @@ from vo_core.frame import Frame
 from vo_core.frontend import FrontEnd, RelativePoseMeasurement, StepResult, TrackObservations
 from vo_core.pose import invert, make_pose, relative_pose
 
-from .two_view import (CHEIRALITY_TESTS, TwoViewConfig, depth_scale_ratio, derotated_parallax, estimate_relative_pose,
-                       measurement_sigmas, median_flow_px, transfer_px, triangulate)
+from .two_view import (CHEIRALITY_TESTS, TwoViewConfig, back_project, depth_scale_ratio, derotated_parallax,
+                       estimate_relative_pose, measurement_sigmas, median_flow_px, transfer_px, triangulate)
 
 __all__ = [
     "MonoVOConfig", "OrbDetectionConfig", "OrbConfig", "KltConfig", "load_config", "MonoVOFrontEnd", "OrbFrontEnd",
@@ -491,8 +491,7 @@ class MonoVOFrontEnd(FrontEnd):
         if use.sum() < cfg.pnp_min_inliers:
             return fail
         K = frame.camera.K
-        rays = np.hstack([kf_pts[use].astype(np.float64), np.ones((int(use.sum()), 1))]) @ np.linalg.inv(K).T
-        X_k = rays * np.asarray(depth[use], dtype=np.float64).reshape(-1, 1)  # keyframe camera
+        X_k = back_project(kf_pts[use].astype(np.float64), depth[use], K)  # keyframe camera
         x_j = cur_pts[use].astype(np.float64)
         try:
             found, rvec, tvec, inl = cv2.solvePnPRansac(X_k, x_j, K, None, iterationsCount=cfg.pnp_iterations,

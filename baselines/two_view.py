@@ -29,7 +29,7 @@ CHEIRALITY_TESTS = ("opencv", "linear")
 __all__ = [
     "RANSAC_METHODS", "CHEIRALITY_TESTS", "TwoViewConfig", "measurement_sigmas",
     "TwoViewPose", "Triangulation", "opencv_to_T_i_j", "median_flow_px", "estimate_relative_pose",
-    "triangulate", "depth_scale_ratio", "transfer_px", "derotated_parallax", "GroundPlane", "fit_ground_plane",
+    "triangulate", "depth_scale_ratio", "back_project", "transfer_px", "derotated_parallax", "GroundPlane", "fit_ground_plane",
 ]
 
 
@@ -324,6 +324,13 @@ def depth_scale_ratio(depth_known: np.ndarray, depth_new: np.ndarray, *,
     if keep.sum() < min_points:
         return None, int(keep.sum())
     return float(np.exp(np.median(log_r[keep]))), int(keep.sum())
+
+
+def back_project(pixels: np.ndarray, depth: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """N×2 pixels with depths (N,) along z → N×3 points in that camera."""
+    ones = np.ones((len(pixels), 1))
+    rays = np.hstack([pixels, ones]) @ np.linalg.inv(K).T
+    return rays * np.asarray(depth, dtype=np.float64).reshape(-1, 1)
 
 
 def transfer_px(pts_i: np.ndarray, depth_i: np.ndarray, K: np.ndarray, T_i_j: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines.two_view import depth_scale_ratio
+from baselines.two_view import back_project, depth_scale_ratio
 from vo_core.pose import invert
 
 __all__ = ["grid_pixels", "back_project", "project", "sample_nearest", "implied_depth_ratio",
@@ -38,13 +38,6 @@ def grid_pixels(width: int, height: int, step: int, border: int = 0) -> np.ndarr
     vs = np.arange(border, height - border, step, dtype=np.float64)
     u, v = np.meshgrid(us, vs)
     return np.stack([u.ravel(), v.ravel()], axis=1)
-
-
-def back_project(pixels: np.ndarray, depth: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """N×2 pixels with depths (N,) along z → N×3 points in that camera."""
-    ones = np.ones((len(pixels), 1))
-    rays = np.hstack([pixels, ones]) @ np.linalg.inv(K).T
-    return rays * np.asarray(depth, dtype=np.float64).reshape(-1, 1)
 
 
 def project(points: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
