@@ -465,9 +465,9 @@ class HybridFrontEnd(KltFrontEnd):
         return super()._finish(frame, T, measurements, lost, diag, t0)
 
     def summary(self) -> dict:
-        """Counts for the run summary (``RunResult.notes``)."""
+        """What hybrid adds to the run summary (``RunResult.notes``; the fallback counts come from
+        :meth:`MonoVOFrontEnd.run <baselines.opencv_vo.MonoVOFrontEnd.run>`)."""
         return {"provider": self.provider.describe(), "config": dict(vars(self.config)),
-                "fallbacks": dict(self._fallbacks), "fallback_frames": int(sum(self._fallbacks.values())),
                 "recovered_from": dict(sorted(self._recovered_from.items()))}
 
     def run(self, frames, progress=None):
