@@ -274,8 +274,7 @@ class OrbMapFrontEnd(FrontEnd):
 
     # --- state -------------------------------------------------------------------------------
     def reset(self) -> None:
-        if getattr(self, "_pending", None) is not None:
-            self._join_mapping()  # a keyframe of the last run must not write into this one's map
+        self._join_mapping()  # a keyframe of the last run must not write into this one's map
         self._map = MapPoints()
         self._obs = Observations()
         self._keyframes: list[MapKeyframe] = []
@@ -366,6 +365,10 @@ class OrbMapFrontEnd(FrontEnd):
         job, kf = self._pending
         self._pending = None
         job.result()
+        self._take_refined_pose(kf)
+
+    def _take_refined_pose(self, kf: MapKeyframe) -> None:
+        """After ``kf``'s mapping: the motion model starts from the BA's pose of it when it is the last frame."""
         if self._last_index == kf.index:
             self._last_T = kf.T_world_cam.copy()
 
@@ -733,8 +736,7 @@ class OrbMapFrontEnd(FrontEnd):
             self._pending = (self._mapping_worker().submit(self._map_keyframe, kf, partners, K), kf)
             return observations
         self._map_keyframe(kf, partners, K)
-        if self._last_index == kf.index:
-            self._last_T = kf.T_world_cam.copy()
+        self._take_refined_pose(kf)
         return observations
 
     def _map_keyframe(self, kf: MapKeyframe, partners: list[MapKeyframe], K: np.ndarray) -> None:
