@@ -24,13 +24,9 @@ import cv2
 import numpy as np
 
 from bench_real_clips import CLIPS, SYNTHETIC_CLIPS, default_data_dir, open_clip
+from baselines.local_map import project
 from baselines.opencv_vo import track_klt
-from vo_core.pose import invert, rotation_angle_deg
-
-
-def _project(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    x = (P @ np.c_[X, np.ones(len(X))].T).T
-    return x[:, :2] / x[:, 2:3], x[:, 2]
+from vo_core.pose import invert, make_pose, rotation_angle_deg
 
 
 def step_ratios(frames, gt: np.ndarray, K: np.ndarray, gap: int) -> tuple[np.ndarray, np.ndarray]:
@@ -53,7 +49,7 @@ def step_ratios(frames, gt: np.ndarray, K: np.ndarray, gap: int) -> tuple[np.nda
         P_a, P_b = K @ invert(T_a)[:3], K @ invert(T_b)[:3]
         Xh = cv2.triangulatePoints(P_a, P_b, a.T.astype(np.float64), b.T.astype(np.float64))
         X = (Xh[:3] / Xh[3]).T
-        (uv_a, z_a), (uv_b, z_b) = _project(P_a, X), _project(P_b, X)
+        (uv_a, z_a), (uv_b, z_b) = project(X, T_a, K), project(X, T_b, K)
         ray_a, ray_b = X - T_a[:3, 3], X - T_b[:3, 3]
         cos = np.sum(ray_a * ray_b, axis=1) / (np.linalg.norm(ray_a, axis=1) * np.linalg.norm(ray_b, axis=1))
         good = ((np.linalg.norm(uv_a - a, axis=1) < 1.0) & (np.linalg.norm(uv_b - b, axis=1) < 1.0) & (z_a > 0)
@@ -67,7 +63,7 @@ def step_ratios(frames, gt: np.ndarray, K: np.ndarray, gap: int) -> tuple[np.nda
         if not ok:
             continue
         R, _ = cv2.Rodrigues(rvec)
-        T_est = invert(np.block([[R, tvec.reshape(3, 1)], [np.zeros((1, 3)), np.ones((1, 1))]]))
+        T_est = invert(make_pose(R, tvec.ravel()))
         ratios.append(np.linalg.norm(T_est[:3, 3] - T_b[:3, 3]) / np.linalg.norm(T_c[:3, 3] - T_b[:3, 3]))
         rot_err.append(rotation_angle_deg(T_est[:3, :3].T @ T_c[:3, :3]))
     return np.array(ratios), np.array(rot_err)
