@@ -80,9 +80,13 @@ class ColmapConfig:
     #: Threads of every stage (-1: all cores).
     num_threads: int = -1
     seed: int = 0
+    #: Self-calibration of the focal length in bundle adjustment: ``guessed`` (only a camera guessed from
+    #: --fov), ``always`` (COLMAP's own default; one focal length when fx = fy) or ``never``.
+    refine_focal_length: str = "guessed"
 
     def __post_init__(self):
         one_of(self, "mapper", choices=MAPPERS, what="COLMAP mapper")
+        one_of(self, "refine_focal_length", choices=("guessed", "always", "never"))
         at_least(self, 64, "max_num_features")
         at_least(self, 1, "overlap")
         at_least(self, 5, "min_num_matches")
@@ -100,20 +104,26 @@ def load_colmap_config(config: Any = None, **overrides) -> ColmapConfig:
 # ------------------------------------------------------------------------------------------------
 # Camera and trajectory conversions (pure)
 # ------------------------------------------------------------------------------------------------
-def colmap_camera(camera: Camera) -> tuple[str, list[float]]:
+def refines_focal(camera: Camera, mode: str) -> bool:
+    """Whether bundle adjustment refines ``camera``'s focal length (``ColmapConfig.refine_focal_length``)."""
+    return mode == "always" or (mode == "guessed" and bool(camera.guessed))
+
+
+def colmap_camera(camera: Camera, refine_focal: bool = False) -> tuple[str, list[float]]:
     """COLMAP camera model name and parameters for monovo intrinsics.
 
     COLMAP puts the image origin at the top-left *corner* (the first pixel's centre is (0.5, 0.5));
     monovo/OpenCV at that pixel's centre, hence the +0.5 on the principal point. A camera guessed
     from ``--fov`` becomes SIMPLE_PINHOLE (one focal length, what the guess assumes): with PINHOLE,
-    bundle adjustment moved fx and fy apart (KITTI, --fov 70: fx 443→400 but fy 443→449).
+    bundle adjustment moved fx and fy apart (KITTI, --fov 70: fx 443→400 but fy 443→449); so does a
+    calibrated camera with fx = fy whose focal length is refined (``refine_focal``).
     Distortion, when a source did not undistort, maps to OPENCV (k1, k2, p1, p2) or FULL_OPENCV.
     """
     fx, fy, cx, cy = camera.fx, camera.fy, camera.cx + 0.5, camera.cy + 0.5
     d = np.zeros(8)
     d[: min(len(camera.dist), 8)] = camera.dist[:8]
     if not np.any(d):
-        if camera.guessed:
+        if camera.guessed or (refine_focal and abs(fx - fy) <= 1e-9 * fx):
             return "SIMPLE_PINHOLE", [0.5 * (fx + fy), cx, cy]
         return "PINHOLE", [fx, fy, cx, cy]
     if not np.any(d[4:]):
@@ -261,8 +271,8 @@ class ColmapFrontEnd(FrontEnd):
         cfg = self.config
         database, images, sparse = work / "database.db", work / "images", work / "sparse"
         sparse.mkdir(exist_ok=True)
-        model, params = colmap_camera(camera)
-        refine = bool(camera.guessed)
+        refine = refines_focal(camera, cfg.refine_focal_length)
+        model, params = colmap_camera(camera, refine)
         seconds = {}
         bar = tqdm(total=len(names), desc="colmap extraction", unit="frame", file=sys.stderr,
                    dynamic_ncols=True)
@@ -371,9 +381,9 @@ class ColmapFrontEnd(FrontEnd):
                 "other_models": others,
                 "points3D": int(largest.num_points3D()),
                 "mean_reprojection_error_px": float(largest.compute_mean_reprojection_error()),
-                "camera_model": colmap_camera(camera)[0],
+                "camera_model": colmap_camera(camera, refines_focal(camera, self.config.refine_focal_length))[0],
                 "camera_params": [float(p) for p in cam.params] if cam is not None else None,
-                "camera_refined": bool(camera.guessed),
+                "camera_refined": refines_focal(camera, self.config.refine_focal_length),
                 "stage_seconds": stage_seconds,
                 "cache": "reused" if cached else "computed",
                 "work_dir": None if self.clean else str(work),

@@ -6,6 +6,12 @@ vectorised numpy; the reduced camera system is 6W×6W for W free keyframes). Key
 ``fixed`` keep their pose: fixing two of them fixes the monocular gauge, scale included, so the
 window cannot rescale itself and the scale stays the map's.
 
+Optionally the focal length is a variable too (``focal_sigma`` > 0): one multiplier ``m`` of fx and fy
+about the principal point, shared by every camera, with a prior ``m ~ N(1, focal_sigma²)`` around the
+K it is given (COLMAP refines the focal length in its bundle adjustment the same way; a caller that
+feeds each solve's result into the next gets a random-walk estimate). It joins the reduced camera
+system as one more row (6W + 1).
+
 Conventions: keyframe poses are ``T_world_cam`` (:mod:`vo_core.pose`); internally the world → camera
 ``T_cam_world`` is perturbed on the left in the camera frame, ``X_c ← exp(δθ)·X_c + δt``.
 """
@@ -18,7 +24,7 @@ import numpy as np
 
 from vo_core.pose import invert, make_pose, so3_exp
 
-__all__ = ["BAResult", "local_bundle_adjustment", "reprojection_residuals"]
+__all__ = ["BAResult", "local_bundle_adjustment", "reprojection_residuals", "scale_focal"]
 
 
 @dataclass
@@ -32,6 +38,8 @@ class BAResult:
     cost_before: float
     cost_after: float
     iterations: int
+    #: the refined focal multiplier relative to the K given (1 when the focal length is held)
+    focal_scale: float = 1.0
 
 
 def _huber_weights(err: np.ndarray, delta: float) -> np.ndarray:
@@ -53,6 +61,14 @@ def reprojection_residuals(R: np.ndarray, t: np.ndarray, X: np.ndarray, uv: np.n
     return proj - uv, Xc, J
 
 
+def scale_focal(K: np.ndarray, m: float) -> np.ndarray:
+    """K with fx and fy multiplied by ``m`` (the principal point kept)."""
+    out = np.array(K, np.float64)
+    out[0, 0] *= m
+    out[1, 1] *= m
+    return out
+
+
 def _project(Xc: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pixels (M×2) of camera points M×3 and their Jacobians d uv / d Xc (M×2×3)."""
     z = Xc[:, 2]
@@ -69,7 +85,8 @@ def _project(Xc: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: np.ndarray, obs_cam: np.ndarray,
                             obs_uv: np.ndarray, K: np.ndarray, *, iterations: int = 5, huber_px: float = 2.45,
-                            rel_tol: float = 0.0, obs_weight: np.ndarray | None = None) -> BAResult:
+                            rel_tol: float = 0.0, obs_weight: np.ndarray | None = None,
+                            focal_sigma: float = 0.0) -> BAResult:
     """Refine the poses of ``poses`` not in ``fixed`` and every point of ``X``.
 
     Args:
@@ -83,6 +100,8 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
         obs_weight: (M,) information weight of each observation (None: 1), e.g. ORB-SLAM's
             ``scale_factor^(-2 octave)`` of the keypoint it is; the kernel acts on the whitened error
             ``sqrt(weight) × error`` (so ``huber_px`` is in sigmas of a level-0 keypoint).
+        focal_sigma: > 0: the focal multiplier is refined too, with this prior sigma around 1
+            (``BAResult.focal_scale``); 0: K is held.
     """
     # Observations sorted by point: per-point sums become one np.add.reduceat (every point 0..P-1 has
     # observations); the caller's order is restored for error_px.
@@ -116,20 +135,29 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
             Xc[idx] = X_[obs_point[idx]] @ T_cw_[c, :3, :3].T + T_cw_[c, :3, 3]
         return Xc
 
-    def errors(T_cw_, X_):
-        return _project(camera_points(T_cw_, X_), K)[0] - obs_uv
+    def errors(T_cw_, X_, m_):
+        return _project(camera_points(T_cw_, X_), scale_focal(K, m_))[0] - obs_uv
 
-    r = errors(T_cw, X)
-    err = np.linalg.norm(r, axis=1)
+    refine_focal = focal_sigma > 0
+    focal_info = 1.0 / focal_sigma ** 2 if refine_focal else 0.0
+    nf = 1 if refine_focal else 0  # the focal row of the reduced system, after the 6W camera rows
+
+    def total_cost(err_, m_):
+        return _huber_cost(err_ * whiten, huber_px) + 0.5 * focal_info * (m_ - 1.0) ** 2
+
+    m = 1.0
     whiten = np.sqrt(ow)  # the kernel acts on the whitened error (g2o's robust kernel on the chi-square)
-    cost0 = cost = _huber_cost(err * whiten, huber_px)
+    r = errors(T_cw, X, m)
+    err = np.linalg.norm(r, axis=1)
+    cost0 = cost = total_cost(err, m)
+    centre = np.asarray(K, np.float64)[:2, 2]
     lam = 1e-3
     done = 0
     fp, ff = obs_point[free_obs], fi[free_obs]  # point and free camera of each free observation
     for it in range(iterations):
         converged = False
         Xc = camera_points(T_cw, X)
-        proj, Jproj = _project(Xc, K)
+        proj, Jproj = _project(Xc, scale_focal(K, m))
         r = proj - obs_uv
         w = _huber_weights(np.linalg.norm(r, axis=1) * whiten, huber_px) * ow
         Jp = np.empty((M, 2, 3))  # d r / d X = Jproj R
@@ -154,29 +182,54 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
             Hd = np.zeros((P, W, 6, 3))  # dense (point, free camera) blocks for the Schur product
             Hd[fp, ff] = Hcp
             H2 = Hd.reshape(P, 6 * W, 3).transpose(1, 0, 2).reshape(6 * W, 3 * P)
+        if refine_focal:
+            # d uv / d m = (uv − c) / m: the focal multiplier stretches every projection about c.
+            Jm = (proj - centre) / m  # M×2
+            Hmm = float(np.sum(w * np.sum(Jm * Jm, axis=1))) + focal_info
+            bm = float(np.sum(w * np.sum(Jm * r, axis=1))) + focal_info * (m - 1.0)
+            Hpm = np.add.reduceat(np.einsum("mki,mk->mi", wJp, Jm), starts, axis=0)  # P×3
+            Hcm = np.zeros((max(W, 1), 6))
+            for a, idx in free_groups:
+                Hcm[a] = np.einsum("oki,ok->i", Jc[idx] * w[idx, None, None], Jm[idx])
         while True:
             Hpp_d = Hpp + lam * (np.eye(3) * np.maximum(np.einsum("pii->pi", Hpp), 1e-9)[:, :, None]) + 1e-12 * np.eye(3)
             Vinv = np.linalg.inv(Hpp_d)
-            if W:
-                Hcc_d = Hcc + lam * (np.eye(6) * np.maximum(np.einsum("wii->wi", Hcc), 1e-9)[:, :, None])
-                Yd = np.zeros((P, W, 6, 3))  # only the observed blocks are multiplied
-                Yd[fp, ff] = Hcp @ Vinv[fp]
-                Y2 = Yd.reshape(P, 6 * W, 3).transpose(1, 0, 2).reshape(6 * W, 3 * P)
-                S = -(Y2 @ H2.T)
-                for a in range(W):
-                    S[6 * a:6 * a + 6, 6 * a:6 * a + 6] += Hcc_d[a]
-                rhs = bc.reshape(-1) - Y2 @ bp.reshape(-1)
+            n = 6 * W + nf
+            dm = 0.0
+            if n:
+                S = np.zeros((n, n))
+                rhs = np.zeros(n)
+                if W:
+                    Hcc_d = Hcc + lam * (np.eye(6) * np.maximum(np.einsum("wii->wi", Hcc), 1e-9)[:, :, None])
+                    Yd = np.zeros((P, W, 6, 3))  # only the observed blocks are multiplied
+                    Yd[fp, ff] = Hcp @ Vinv[fp]
+                    Y2 = Yd.reshape(P, 6 * W, 3).transpose(1, 0, 2).reshape(6 * W, 3 * P)
+                    S[:6 * W, :6 * W] = -(Y2 @ H2.T)
+                    for a in range(W):
+                        S[6 * a:6 * a + 6, 6 * a:6 * a + 6] += Hcc_d[a]
+                    rhs[:6 * W] = bc.reshape(-1) - Y2 @ bp.reshape(-1)
+                if refine_focal:
+                    VHpm = np.einsum("pij,pj->pi", Vinv, Hpm)  # P×3
+                    S[-1, -1] = Hmm * (1.0 + lam) - float(np.sum(Hpm * VHpm))
+                    rhs[-1] = bm - float(np.sum(VHpm * bp))
+                    if W:
+                        S[:6 * W, -1] = S[-1, :6 * W] = Hcm[:W].reshape(-1) - Y2 @ Hpm.reshape(-1)
                 try:
-                    dc = np.linalg.solve(S, -rhs).reshape(W, 6)
+                    d = np.linalg.solve(S, -rhs)
                 except np.linalg.LinAlgError:
                     lam *= 10
                     continue
-                v = np.einsum("fik,fi->fk", Hcp, dc[ff])  # each free observation's H_cp^T dc
-                back = np.stack([np.bincount(fp, weights=v[:, k], minlength=P) for k in range(3)], axis=1)
-                dp = -np.einsum("pij,pj->pi", Vinv, bp + back)
+                dc = d[:6 * W].reshape(W, 6)
+                dm = float(d[-1]) if refine_focal else 0.0
             else:
                 dc = np.zeros((0, 6))
-                dp = -np.einsum("pij,pj->pi", Vinv, bp)
+            back = np.zeros((P, 3))
+            if W:
+                v = np.einsum("fik,fi->fk", Hcp, dc[ff])  # each free observation's H_cp^T dc
+                back = np.stack([np.bincount(fp, weights=v[:, k], minlength=P) for k in range(3)], axis=1)
+            if refine_focal:
+                back = back + Hpm * dm
+            dp = -np.einsum("pij,pj->pi", Vinv, bp + back)
             T_new = T_cw.copy()
             for k, i in free_index.items():
                 dT = np.eye(4)
@@ -184,11 +237,12 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
                 dT[:3, 3] = dc[i, :3]
                 T_new[cam_index[k]] = dT @ T_cw[cam_index[k]]
             X_new = X + dp
-            err_new = np.linalg.norm(errors(T_new, X_new), axis=1)
-            cost_new = _huber_cost(err_new * whiten, huber_px) if np.all(np.isfinite(err_new)) else np.inf
+            m_new = m + dm
+            err_new = np.linalg.norm(errors(T_new, X_new, m_new), axis=1)
+            cost_new = total_cost(err_new, m_new) if np.all(np.isfinite(err_new)) and m_new > 0 else np.inf
             if cost_new < cost:
                 converged = cost - cost_new < rel_tol * cost
-                T_cw, X, cost, err = T_new, X_new, cost_new, err_new
+                T_cw, X, cost, err, m = T_new, X_new, cost_new, err_new, m_new
                 lam = max(lam / 10, 1e-7)
                 break
             lam *= 10
@@ -199,7 +253,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
             break
     err_caller = np.empty_like(err)
     err_caller[perm] = err
-    return BAResult({k: invert(T_cw[cam_index[k]]) for k in keys}, X, err_caller, cost0, cost, done)
+    return BAResult({k: invert(T_cw[cam_index[k]]) for k in keys}, X, err_caller, cost0, cost, done, m)
 
 
 def refine_pose(T_world_cam: np.ndarray, X: np.ndarray, uv: np.ndarray, K: np.ndarray, weights: np.ndarray, *,

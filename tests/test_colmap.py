@@ -161,6 +161,21 @@ def test_colmap_camera_shifts_the_principal_point_to_colmap_pixel_corners():
     np.testing.assert_allclose(params, [320.0, 320.0, 240.0], rtol=1e-12)
 
 
+def test_focal_refinement_follows_the_mode_and_keeps_one_focal_length():
+    from baselines.colmap_vo import refines_focal
+
+    calibrated = Camera.from_params(718.856, 718.856, 607.1928, 185.2157, 1241, 376)
+    guessed = Camera.from_fov(640, 480, 90.0)
+    assert [refines_focal(calibrated, m) for m in ("guessed", "always", "never")] == [False, True, False]
+    assert [refines_focal(guessed, m) for m in ("guessed", "always", "never")] == [True, True, False]
+    # fx = fy refined: one focal length (PINHOLE would let bundle adjustment pull fx and fy apart).
+    assert colmap_camera(calibrated, refine_focal=True) == ("SIMPLE_PINHOLE", [718.856, 607.6928, 185.7157])
+    assert colmap_camera(calibrated)[0] == "PINHOLE"
+    assert colmap_camera(Camera.from_params(500.0, 490.0, 319.5, 239.5, 640, 480), refine_focal=True)[0] == "PINHOLE"
+    with pytest.raises(InputError):
+        ColmapConfig(refine_focal_length="sometimes")
+
+
 class _FakeImage:
     def __init__(self, name, T_world_cam):
         self.name = name

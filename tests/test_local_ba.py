@@ -138,3 +138,45 @@ def test_refine_pose_takes_2x2_information_and_it_discounts_noise_along_one_dire
     err = {name: np.linalg.norm(refine_pose(T_start, X, noisy, K, info)[:3, 3] - T_true[:3, 3])
            for name, info in (("isotropic", np.ones(len(X))), ("directional", directional))}
     assert err["directional"] < 0.7 * err["isotropic"], err
+
+
+def _turning_window(seed: int = 0):
+    """Ten keyframes 1.4 m apart turning 2 deg each (KITTI 01's on-ramp), 600 points 6-60 m ahead,
+    observed with 0.5 px noise through K."""
+    from vo_core.pose import so3_exp
+
+    rng = np.random.default_rng(seed)
+    poses = {c: make_pose(so3_exp(np.array([0.0, np.radians(2.0 * c), 0.0])), np.array([0.0, 0.0, 1.4 * c]))
+             for c in range(10)}
+    P = 600
+    X = np.c_[rng.uniform(-25, 25, P), rng.uniform(-3, 1.5, P), rng.uniform(20, 74, P)]
+    obs_p, obs_c, obs_uv = [], [], []
+    for c, T in poses.items():
+        Xc = (X - T[:3, 3]) @ T[:3, :3]
+        uv = Xc[:, :2] / Xc[:, 2:3] * K[0, 0] + K[:2, 2]
+        seen = (Xc[:, 2] > 1) & (uv[:, 0] >= 0) & (uv[:, 0] < 1241) & (uv[:, 1] >= 0) & (uv[:, 1] < 376)
+        for p in np.flatnonzero(seen):
+            obs_p.append(p), obs_c.append(c), obs_uv.append(uv[p] + rng.normal(0, 0.5, 2))
+    obs_p, obs_c, obs_uv = np.array(obs_p), np.array(obs_c), np.array(obs_uv)
+    keep = np.bincount(obs_p, minlength=P) >= 2
+    rows = np.cumsum(keep) - 1
+    sel = keep[obs_p]
+    return poses, X[keep], rows[obs_p[sel]], obs_c[sel], obs_uv[sel]
+
+
+def test_focal_length_is_recovered_when_refined_and_held_when_not():
+    """Given a K 3 % too long, the free focal multiplier goes back to the truth (718 px) within 0.3 %
+    and fits the observations better than the held K can; held (focal_sigma 0) it stays 1."""
+    from baselines.local_ba import scale_focal
+
+    poses, X, p, c, uv = _turning_window()
+    K_long = scale_focal(K, 1.03)
+    held = local_bundle_adjustment(poses, {0, 1}, X, p, c, uv, K_long, iterations=20)
+    free = local_bundle_adjustment(poses, {0, 1}, X, p, c, uv, K_long, iterations=20, focal_sigma=0.1)
+    assert held.focal_scale == 1.0
+    # Measured when written (seed 0): 717.0 px.
+    assert 1.03 * free.focal_scale == pytest.approx(1.0, abs=0.003)
+    assert free.cost_after < 0.95 * held.cost_after
+    # Given the true K, the refined focal length stays at it.
+    tight = local_bundle_adjustment(poses, {0, 1}, X, p, c, uv, K, iterations=20, focal_sigma=0.01)
+    assert tight.focal_scale == pytest.approx(1.0, abs=0.002)

@@ -407,3 +407,23 @@ def test_preset_mirrors_the_dataclass_and_the_registry_names(repo_root):
         OrbMapFrontEnd(search_radius_px=0.0)
     with pytest.raises(InputError, match="preset for front end 'orb'"):
         OrbMapFrontEnd(config=repo_root / "configs/run/orb.yaml")
+
+
+def test_self_calibration_moves_a_wrong_focal_length_towards_the_truth():
+    """The synthetic drive as a 960×540, 60° dashcam sees it, given a K 4 % too long: with
+    ``focal_sigma`` each local BA refines the focal length and the estimate moves towards the truth
+    (measured when written: 1.040 → 1.030 × the true fx in 100 frames: straight roads tell the focal
+    length apart slowly); held (the default) nothing is estimated."""
+    synthetic = pytest.importorskip("vo_core.sources.synthetic")
+    from vo_core.synthetic import SyntheticConfig
+    from baselines.local_ba import scale_focal
+
+    source = synthetic.SyntheticSource(SyntheticConfig(seed=11, num_frames=100, width=960, height=540, fov_deg=60.0,
+                                                       fps=25.0, speed=1.0), with_flow=False)
+    frames = list(source)
+    long_camera = dataclasses.replace(frames[0].camera, K=scale_focal(frames[0].camera.K, 1.04))
+    frames = [dataclasses.replace(f, camera=long_camera) for f in frames]
+    refined = OrbMapFrontEnd(focal_sigma=0.01).run(frames)
+    assert 1.0 < 1.04 * refined.notes["focal_scale"] < 1.035, refined.notes["focal_scale"]
+    assert not refined.tracking_lost_frames
+    assert "focal_scale" not in OrbMapFrontEnd().run(frames[:20]).notes

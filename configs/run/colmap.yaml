@@ -22,3 +22,8 @@ options:
                            # the mapper then spends its time relaxing it
   num_threads: -1          # all cores
   seed: 0                  # RANSAC / mapper seed: the same frames give the same model
+  # --- intrinsics ---
+  refine_focal_length: guessed  # bundle adjustment refines the focal length: guessed (only a --fov guess) |
+                           # always (COLMAP's own default) | never. On the real KITTI clips `always` lands at
+                           # 0.972 / 0.977 x the published fx (KITTI 00 / 01) and ATE 0.383 -> 0.189 m,
+                           # 0.347 -> 0.100 m: the monocular ATE of these clips is limited by the focal length

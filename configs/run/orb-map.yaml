@@ -127,6 +127,17 @@ options:
   ba_rel_tol: 0.001               # stop the iterations once a step lowers the cost by less than this fraction
                                   # Tried and removed: BA observations of points triangulated under a0 weighing
                                   # (a/a0)^2: a0 = 2 deg KITTI 00 / 01 / 03 0.210 / 0.580 / 1.991 m, 5 deg 0.284 / 0.481 / 2.588
+  focal_sigma: 0.0                # self-calibration (COLMAP refines the focal length in its BA): each local BA refines
+                                  # one fx = fy multiplier, prior sigma this relative to the last estimate (0: K held).
+                                  # COLMAP's self-calibration puts the KITTI 00 / 01 clips at 0.972 / 0.977 x the
+                                  # published fx, and klt with fx x 0.98 scores 0.243 / 0.050 / 0.697 m (KITTI 00 / 01
+                                  # / 03, against 0.441 / 0.191 / 0.787). Online here, ATE KITTI 00 / 01 / 03 / synth25
+                                  # / dash25: 0 -> 0.301 / 0.453 / 0.406 / 0.164 / 0.055 m; 0.003 -> 0.224 / 0.409 /
+                                  # 0.591 / 0.206 / 0.052 (estimate 0.970 / 0.992 / 0.979 / 1.001 / 0.999); 0.01 ->
+                                  # 0.253 / 0.494 / 1.339 / 0.196 / 0.050; 0.03 with a 30-keyframe window on KITTI 01:
+                                  # 0.363 (0.975). The estimate converges, but the poses and points made before it
+                                  # carry the given focal length, and KITTI 03 swings: off
+  focal_max_change: 0.2           # the estimate stays within +-20 % of the given focal length
   # --- the local map and culling (ORB-SLAM's MapPointCulling) ---
   local_keyframes: 5              # points seen in the last 5 keyframes are searched in every frame
                                   # (10: KITTI 00/01/03 0.21/0.38/3.18 m against 0.22/0.62/0.62 m; 15, 20 as 10)
