@@ -86,7 +86,7 @@ def _project(Xc: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: np.ndarray, obs_cam: np.ndarray,
                             obs_uv: np.ndarray, K: np.ndarray, *, iterations: int = 5, huber_px: float = 2.45,
                             rel_tol: float = 0.0, obs_weight: np.ndarray | None = None,
-                            focal_sigma: float = 0.0) -> BAResult:
+                            focal_sigma: float = 0.0, range_prior: tuple | None = None) -> BAResult:
     """Refine the poses of ``poses`` not in ``fixed`` and every point of ``X``.
 
     Args:
@@ -102,6 +102,9 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
             ``sqrt(weight) × error`` (so ``huber_px`` is in sigmas of a level-0 keypoint).
         focal_sigma: > 0: the focal multiplier is refined too, with this prior sigma around 1
             (``BAResult.focal_scale``); 0: K is held.
+        range_prior: ``(fixed key, free key, length, sigma)``: the distance between the two cameras'
+            centres held at ``length`` (sigma in its units): with one fixed keyframe, the gauge's
+            scale, as the first baseline fixes it, while every other pose and K stay free.
     """
     # Observations sorted by point: per-point sums become one np.add.reduceat (every point 0..P-1 has
     # observations); the caller's order is restored for error_px.
@@ -142,14 +145,31 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
     focal_info = 1.0 / focal_sigma ** 2 if refine_focal else 0.0
     nf = 1 if refine_focal else 0  # the focal row of the reduced system, after the 6W camera rows
 
-    def total_cost(err_, m_):
-        return _huber_cost(err_ * whiten, huber_px) + 0.5 * focal_info * (m_ - 1.0) ** 2
+    if range_prior is not None:
+        key_a, key_b, length, sigma_len = range_prior
+        if key_a not in fixed or key_b in fixed:
+            raise ValueError("range_prior holds a free keyframe's distance to a fixed one")
+        ra, rb = cam_index[key_a], cam_index[key_b]
+
+    def range_residual(T_cw_):
+        """(residual, unit direction of centre b from centre a) of the range prior; (0, None) without it."""
+        if range_prior is None:
+            return 0.0, None
+        ca = -T_cw_[ra, :3, :3].T @ T_cw_[ra, :3, 3]
+        cb = -T_cw_[rb, :3, :3].T @ T_cw_[rb, :3, 3]
+        d = cb - ca
+        n = float(np.linalg.norm(d))
+        return (n - length) / sigma_len, d / max(n, 1e-12)
+
+    def total_cost(err_, m_, T_cw_):
+        return (_huber_cost(err_ * whiten, huber_px) + 0.5 * focal_info * (m_ - 1.0) ** 2
+                + 0.5 * range_residual(T_cw_)[0] ** 2)
 
     m = 1.0
     whiten = np.sqrt(ow)  # the kernel acts on the whitened error (g2o's robust kernel on the chi-square)
     r = errors(T_cw, X, m)
     err = np.linalg.norm(r, axis=1)
-    cost0 = cost = total_cost(err, m)
+    cost0 = cost = total_cost(err, m, T_cw)
     centre = np.asarray(K, np.float64)[:2, 2]
     lam = 1e-3
     done = 0
@@ -177,6 +197,14 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
             A = (Jc[idx] * sw[idx, None, None]).reshape(-1, 6)
             Hcc[a] = A.T @ A
             bc[a] = A.T @ (r[idx] * sw[idx, None]).reshape(-1)
+        if range_prior is not None:
+            # The centre c = −Rᵀt moves by −Rᵀ δt under the left perturbation (not with δθ, to first order).
+            res_len, u = range_residual(T_cw)
+            J = np.zeros(6)
+            J[:3] = -(T_cw[rb, :3, :3] @ u) / sigma_len
+            b_free = free_index[key_b]
+            Hcc[b_free] += np.outer(J, J)
+            bc[b_free] += J * res_len
         if W:
             Hcp = (Jc[free_obs] * w[free_obs, None, None]).transpose(0, 2, 1) @ Jp[free_obs]  # F×6×3
             Hd = np.zeros((P, W, 6, 3))  # dense (point, free camera) blocks for the Schur product
@@ -239,7 +267,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
             X_new = X + dp
             m_new = m + dm
             err_new = np.linalg.norm(errors(T_new, X_new, m_new), axis=1)
-            cost_new = total_cost(err_new, m_new) if np.all(np.isfinite(err_new)) and m_new > 0 else np.inf
+            cost_new = total_cost(err_new, m_new, T_new) if np.all(np.isfinite(err_new)) and m_new > 0 else np.inf
             if cost_new < cost:
                 converged = cost - cost_new < rel_tol * cost
                 T_cw, X, cost, err, m = T_new, X_new, cost_new, err_new, m_new

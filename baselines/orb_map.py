@@ -41,6 +41,12 @@ converges (``ba_iterations``, ``ba_rel_tol``): the window's scale is its weakest
 stopped after 3 iterations left each window a little short of the held keyframes' scale, which on
 the KITTI 03 video added up to a map ~20 % smaller by frame 300 (t_err 5.4 %).
 
+The focal length is self-calibrated (``focal_sigma``, as COLMAP refines it in its bundle adjustment):
+every local BA refines one fx = fy multiplier, and while the map is young (``focal_calibration_keyframes``)
+the BA spans all of its keyframes with only the first held and the first baseline's length, so that
+the estimate can move before most of the map is built; tracking, triangulation and the observations
+reported to a back end use the estimate (``notes["focal_scale"]``: estimate / given fx).
+
 What is not here (ORB-SLAM's local-mapping and loop-closing threads): map-point fusion,
 covisibility graph, loop closure.
 """
@@ -163,9 +169,15 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     #: estimate (a random walk from the given K, 0: K held); tracking, triangulation and the reported
     #: observations use the estimate. On the real KITTI clips COLMAP's own self-calibration lands at
     #: 0.972 / 0.977 x the published fx (KITTI 00 / 01; ATE 0.383 -> 0.189, 0.347 -> 0.100 m).
-    focal_sigma: float = 0.0
+    focal_sigma: float = 0.005
     #: the estimate stays within this relative change of the given focal length
     focal_max_change: float = 0.2
+    #: > 0 (with focal_sigma): while the map has at most this many keyframes, each local BA spans all of them
+    #: with only the first held and the first baseline's length held (the map's unit), so the focal length is
+    #: not pinned by a second held keyframe posed at the given K, and its prior sigma is
+    #: focal_calibration_sigma (a young map is where the estimate has to move); then the normal window.
+    focal_calibration_keyframes: int = 30
+    focal_calibration_sigma: float = 0.01
     # The local map and culling.
     local_keyframes: int = 5
     cull_min_visible: int = 5
@@ -195,6 +207,8 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
                  "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames", "subpixel_window_px",
                  "subpixel_max_shift_px")
         at_least(self, 0.0, "ba_rel_tol", "pose_min_angle_deg", "pose_depth_sigma_deg", "focal_sigma")
+        at_least(self, 0, "focal_calibration_keyframes")
+        positive(self, "focal_calibration_sigma")
         in_range(self, 0.0, 1.0, "focal_max_change", bounds="[)")
         in_range(self, 0.0, 1.0, "init_max_homography_ratio", bounds="(]")
         in_range(self, 0.0, 1.0, "init_ratio_test", "search_ratio", "new_point_ratio", "reloc_ratio_test",
@@ -304,6 +318,9 @@ class OrbMapFrontEnd(FrontEnd):
         self._counts = {"relocalised": 0, "reinitialised": 0, "keyframes": 0, "culled_points": 0}
         #: The focal length's estimate as a multiplier of the frames' fx, fy (focal_sigma; 1: as given).
         self._focal_scale = 1.0
+        #: The map's first keyframe counter and first baseline length (its unit), set at initialisation.
+        self._map_first_counter = 0
+        self._map_unit = 1.0
 
     def _camera_K(self, frame: Frame) -> np.ndarray:
         """The intrinsics this front end works with: the frame's, at the focal length's estimate."""
@@ -505,6 +522,7 @@ class OrbMapFrontEnd(FrontEnd):
         self._map.clear()
         ref_kf = MapKeyframe(ref_index, self._kf_counter, T_world_ref.copy(), ref_pts, ref_desc,
                              np.full(len(ref_pts), -1, np.int64), ref_octaves)
+        self._map_first_counter, self._map_unit = self._kf_counter, baseline
         self._kf_counter += 1
         self._keyframes = [ref_kf]
         ids = self._map.add(X_world, desc[cur_rows], self._kf_counter, angle_deg=tri.angle_deg[v],
@@ -743,6 +761,8 @@ class OrbMapFrontEnd(FrontEnd):
         # Oldest first: the widest baseline triangulates a keypoint when several could.
         partners = self._keyframes[-cfg.triangulation_keyframes:] if triangulate_new else []
         keep = max(cfg.relocalise_keyframes, cfg.triangulation_keyframes, cfg.ba_keyframes)
+        if self._calibrating():
+            keep = max(keep, cfg.focal_calibration_keyframes)
         self._keyframes = (self._keyframes + [kf])[-keep:]
         self._kf_tracked = len(map_rows)
         # What a track back end gets: the map points this keyframe tracked, not the two-view points it is
@@ -813,13 +833,23 @@ class OrbMapFrontEnd(FrontEnd):
         self._obs.add(ids, kf.counter, b[v], kf.pts[b[v]])
         return len(ids)
 
+    def _calibrating(self) -> bool:
+        """Whether the local BA still spans the whole young map for the focal length (focal_calibration_keyframes)."""
+        cfg = self.config
+        return (cfg.focal_sigma > 0 and cfg.focal_calibration_keyframes > 0
+                and self._kf_counter - self._map_first_counter <= cfg.focal_calibration_keyframes)
+
     def _local_ba(self, K: np.ndarray) -> None:
         """Bundle-adjust the last ``ba_keyframes`` keyframes (the oldest ``ba_fixed_keyframes`` held,
         which fixes the gauge and the scale) and the points they observe; observations that stay
         far from their point afterwards are removed (and unlinked from their keyframe)."""
         cfg = self.config
         m, obs = self._map, self._obs
-        window = self._keyframes[-cfg.ba_keyframes:]
+        calibrating = self._calibrating()
+        if calibrating:
+            window = [kf for kf in self._keyframes if kf.counter >= self._map_first_counter]
+        else:
+            window = self._keyframes[-cfg.ba_keyframes:]
         by_counter = {kf.counter: kf for kf in window}
         rows, present = m.rows(obs.pid)
         sel = np.flatnonzero(present & np.isin(obs.kf, list(by_counter)))
@@ -834,6 +864,13 @@ class OrbMapFrontEnd(FrontEnd):
             return
         poses = {kf.counter: kf.T_world_cam for kf in window}
         fixed = {kf.counter for kf in window[: cfg.ba_fixed_keyframes]}
+        focal_sigma = cfg.focal_calibration_sigma if calibrating else cfg.focal_sigma
+        range_prior = None
+        if calibrating and len(window) > 2 and window[1].counter in by_counter:
+            # One keyframe held and the first baseline's length: the gauge and the map's unit, while the
+            # second keyframe's pose (made at the given K) is free to follow the focal length.
+            fixed = {window[0].counter}
+            range_prior = (window[0].counter, window[1].counter, self._map_unit, 1e-3 * self._map_unit)
         weight = None
         if cfg.octave_weights:
             octave = np.zeros(len(sel))
@@ -843,10 +880,11 @@ class OrbMapFrontEnd(FrontEnd):
             weight = self._octave_information(octave)
         res = local_bundle_adjustment(poses, fixed, m.X[uniq], inv, obs.kf[sel], obs.uv[sel], K,
                                       iterations=cfg.ba_iterations, huber_px=cfg.ba_huber_px,
-                                      rel_tol=cfg.ba_rel_tol, obs_weight=weight, focal_sigma=cfg.focal_sigma)
+                                      rel_tol=cfg.ba_rel_tol, obs_weight=weight, focal_sigma=focal_sigma,
+                                      range_prior=range_prior)
         if not res.cost_after < res.cost_before:
             return
-        if cfg.focal_sigma > 0:
+        if focal_sigma > 0:
             old = self._focal_scale
             self._focal_scale = float(np.clip(old * res.focal_scale, 1.0 - cfg.focal_max_change,
                                               1.0 + cfg.focal_max_change))
@@ -882,6 +920,11 @@ class OrbMapFrontEnd(FrontEnd):
         ratio_bad = (m.n_visible >= cfg.cull_min_visible) & (m.n_found < cfg.cull_found_ratio * m.n_visible)
         unconfirmed = (counter - m.first_kf >= 2) & (m.n_obs < cfg.cull_min_observations)
         stale = m.last_kf < counter - max(cfg.local_keyframes, cfg.relocalise_keyframes)
+        if self._calibrating():
+            # The young map's BA spans all its keyframes: points out of view still tie the oldest (held)
+            # keyframes to the newest; without them the newest form a block with a free scale (the
+            # 300-frame synthetic drive's path -6.7 % instead of -3.8 %, KITTI 01 ATE 0.173 vs 0.156 m).
+            stale[:] = False
         self._counts["culled_points"] += m.cull(~(ratio_bad | unconfirmed | stale))
         _, present = m.rows(self._obs.pid)
         oldest = self._keyframes[0].counter if self._keyframes else counter

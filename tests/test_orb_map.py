@@ -67,7 +67,10 @@ def test_map_holds_the_scale_where_the_frame_to_frame_chain_does_not(synthetic_3
     Measured when written (seed 7): map path −3.4 % with the first baseline's unit, speed ratio
     0.507 → 0.472 (−7 %, most of it in the first 30 frames); frame-to-frame chain 0.375 → 0.216
     (−42 %), whose path length happened to land within 0.2 % with its first baseline — the path length
-    alone does not tell a held scale from a wandering one, so the drift is what is asserted.
+    alone does not tell a held scale from a wandering one, so the drift is what is asserted. With the
+    focal length self-calibrated (the default since): path −5.4 % here (−4.4 % with one OpenCV thread),
+    drift −2.8 % (held, one thread: −0.9 %, −2.8 %): the young map's BA re-poses the first keyframe pair,
+    so the first baseline's unit moves by a few per cent; the speed drift is what holds.
     """
     gt = np.stack([f.T_world_cam for f in synthetic_300])
     v_gt = np.linalg.norm(np.diff(gt[:, :3, 3], axis=0), axis=1)
@@ -78,8 +81,8 @@ def test_map_holds_the_scale_where_the_frame_to_frame_chain_does_not(synthetic_3
         path_err[name] = path_length_m(result.poses) * scale / path_length_m(gt) - 1.0
         ratio = np.linalg.norm(np.diff(result.poses[:, :3, 3], axis=0), axis=1) / v_gt
         drift[name] = np.median(ratio[-100:]) / np.median(ratio[:100]) - 1.0
-    assert abs(path_err["map"]) < 0.05, path_err
-    assert abs(drift["map"]) < 0.10 and abs(drift["f2f"]) > 0.20, drift
+    assert abs(path_err["map"]) < 0.07, path_err
+    assert abs(drift["map"]) < 0.05 and abs(drift["f2f"]) > 0.20, drift
 
 
 def test_initialisation_waits_while_a_homography_explains_the_motion():
@@ -286,17 +289,20 @@ def test_jump_back_is_found_again_without_reinitialising(kitti00):
 
 def test_relocalisation_poses_a_frame_from_the_previous_keyframes_alone(kitti00):
     """_relocalise (descriptor matches to the keyframes' map points, PnP-RANSAC without a prior, then
-    the local-map search) finds frame 34 again from the state after frame 39."""
+    the local-map search) finds a keyframe's frame again from the state after frame 39, where the map
+    has it now (the young map's BA moved its keyframes after they were reported)."""
     frontend = OrbMapFrontEnd()
-    result = frontend.run(kitti00[:40])
-    pts, desc = frontend._detect(kitti00[34].gray)
+    frontend.run(kitti00[:40])
+    kf = [k for k in frontend._keyframes if k.index <= 34][-1]
+    pts, desc = frontend._detect(kitti00[kf.index].gray)
     from scipy.spatial import cKDTree
 
-    trk = frontend._relocalise(kitti00[34], pts, desc, cKDTree(pts))
+    trk = frontend._relocalise(kitti00[kf.index], pts, desc, cKDTree(pts))
     assert trk.ok and trk.pose_source == "relocalised" and trk.reference_keyframe is not None
-    dist = np.linalg.norm(trk.T_world_cam[:3, 3] - result.poses[34, :3, 3])
-    step = np.linalg.norm(result.poses[35, :3, 3] - result.poses[34, :3, 3])
-    assert dist < 0.2 * step  # the same place as tracking found, within a fifth of a frame's motion
+    dist = np.linalg.norm(trk.T_world_cam[:3, 3] - kf.T_world_cam[:3, 3])
+    nxt = [k for k in frontend._keyframes if k.index > kf.index][0]
+    step = np.linalg.norm(nxt.T_world_cam[:3, 3] - kf.T_world_cam[:3, 3]) / (nxt.index - kf.index)
+    assert dist < 0.2 * step  # the same place as the map's keyframe, within a fifth of a frame's motion
     # A frame from elsewhere (noise) is not relocalised, and says why.
     noise = np.random.default_rng(1).integers(0, 256, kitti00[0].image.shape, dtype=np.uint8)
     npts, ndesc = frontend._detect(noise)
@@ -410,20 +416,23 @@ def test_preset_mirrors_the_dataclass_and_the_registry_names(repo_root):
 
 
 def test_self_calibration_moves_a_wrong_focal_length_towards_the_truth():
-    """The synthetic drive as a 960×540, 60° dashcam sees it, given a K 4 % too long: with
-    ``focal_sigma`` each local BA refines the focal length and the estimate moves towards the truth
-    (measured when written: 1.040 → 1.030 × the true fx in 100 frames: straight roads tell the focal
-    length apart slowly); held (the default) nothing is estimated."""
+    """The synthetic drive as a 960×540, 60° dashcam sees it, given a K 10 % too short (a --fov guess):
+    the self-calibrated focal length moves towards the truth and the trajectory is better than with
+    the guess held (measured when written: estimate 0.900 → 0.923 × the true fx in 150 frames, straight
+    roads tell the focal length apart slowly; ATE 0.251 m against 0.346 m held)."""
     synthetic = pytest.importorskip("vo_core.sources.synthetic")
     from vo_core.synthetic import SyntheticConfig
     from baselines.local_ba import scale_focal
 
-    source = synthetic.SyntheticSource(SyntheticConfig(seed=11, num_frames=100, width=960, height=540, fov_deg=60.0,
+    source = synthetic.SyntheticSource(SyntheticConfig(seed=11, num_frames=150, width=960, height=540, fov_deg=60.0,
                                                        fps=25.0, speed=1.0), with_flow=False)
     frames = list(source)
-    long_camera = dataclasses.replace(frames[0].camera, K=scale_focal(frames[0].camera.K, 1.04))
-    frames = [dataclasses.replace(f, camera=long_camera) for f in frames]
-    refined = OrbMapFrontEnd(focal_sigma=0.01).run(frames)
-    assert 1.0 < 1.04 * refined.notes["focal_scale"] < 1.035, refined.notes["focal_scale"]
+    gt = np.stack([f.T_world_cam for f in frames])
+    short_camera = dataclasses.replace(frames[0].camera, K=scale_focal(frames[0].camera.K, 0.9))
+    frames = [dataclasses.replace(f, camera=short_camera) for f in frames]
+    refined = OrbMapFrontEnd().run(frames)
+    held = OrbMapFrontEnd(focal_sigma=0.0).run(frames)
+    assert 0.91 < 0.9 * refined.notes["focal_scale"] < 1.0, refined.notes["focal_scale"]
+    assert "focal_scale" not in held.notes
     assert not refined.tracking_lost_frames
-    assert "focal_scale" not in OrbMapFrontEnd().run(frames[:20]).notes
+    assert ate_sim3_m(refined.poses, gt) < 0.85 * ate_sim3_m(held.poses, gt)

@@ -2,10 +2,10 @@
 # ORB-SLAM plus a local bundle adjustment). baselines.orb_map.OrbMapConfig mirrors these values (a test
 # checks). Pixels refer to the input images. `vo-run --config FILE` reads a copy; a partial `options:`
 # mapping overrides only what it names. Experimental (`orb-map`), ATE against the frame-to-frame `orb`
-# (configs/run/orb.yaml) and klt (benchmarks/bench_real_clips.py): KITTI 00 0.301 m (orb 0.576, klt 0.441), the
-# KITTI 03 video 0.406 m, t_err 1.05 % (orb 3.013 m, 3.84 %; klt 0.786 m, 1.31 %), the 25 fps 416x128 synthetic
-# drive 0.164 m (orb 0.542, klt 0.123); worse on the KITTI 01 highway (0.453 m; orb 0.319, klt 0.191) and at half
-# orb's frame rate, so it is not vo-run's default (klt is).
+# (configs/run/orb.yaml) and klt (benchmarks/bench_real_clips.py): KITTI 00 0.223 m (orb 0.576, klt 0.441), KITTI
+# 01 0.156 m (orb 0.319, klt 0.191), the KITTI 03 video 0.473 m, t_err 1.47 % (orb 3.013 m, 3.84 %; klt 0.787 m,
+# 1.31 %), the 25 fps 416x128 synthetic drive 0.171 m (orb 0.542, klt 0.123), with the focal length
+# self-calibrated (focal_sigma below); at under half orb's frame rate, so it is not vo-run's default (klt is).
 frontend: orb-map
 options:
   # --- ORB detection (as orb) ---
@@ -127,16 +127,27 @@ options:
   ba_rel_tol: 0.001               # stop the iterations once a step lowers the cost by less than this fraction
                                   # Tried and removed: BA observations of points triangulated under a0 weighing
                                   # (a/a0)^2: a0 = 2 deg KITTI 00 / 01 / 03 0.210 / 0.580 / 1.991 m, 5 deg 0.284 / 0.481 / 2.588
-  focal_sigma: 0.0                # self-calibration (COLMAP refines the focal length in its BA): each local BA refines
+  focal_sigma: 0.005               # self-calibration, as COLMAP refines the focal length in its BA: each local BA refines
                                   # one fx = fy multiplier, prior sigma this relative to the last estimate (0: K held).
                                   # COLMAP's self-calibration puts the KITTI 00 / 01 clips at 0.972 / 0.977 x the
                                   # published fx, and klt with fx x 0.98 scores 0.243 / 0.050 / 0.697 m (KITTI 00 / 01
-                                  # / 03, against 0.441 / 0.191 / 0.787). Online here, ATE KITTI 00 / 01 / 03 / synth25
-                                  # / dash25: 0 -> 0.301 / 0.453 / 0.406 / 0.164 / 0.055 m; 0.003 -> 0.224 / 0.409 /
-                                  # 0.591 / 0.206 / 0.052 (estimate 0.970 / 0.992 / 0.979 / 1.001 / 0.999); 0.01 ->
-                                  # 0.253 / 0.494 / 1.339 / 0.196 / 0.050; 0.03 with a 30-keyframe window on KITTI 01:
-                                  # 0.363 (0.975). The estimate converges, but the poses and points made before it
-                                  # carry the given focal length, and KITTI 03 swings: off
+                                  # / 03, against 0.441 / 0.191 / 0.787). ATE KITTI 00 / 01 / 03 / synth25 / dash25:
+                                  # held 0.301 / 0.453 / 0.406 / 0.164 / 0.055 m; these four lines 0.223 / 0.156 /
+                                  # 0.473 / 0.171 / 0.066 (estimate 0.967 / 0.981 / 0.980 / 1.000 / 0.997; KITTI 03
+                                  # t_err 1.05 -> 1.47 %). KITTI 03 swings with any setting: 0.41 / 0.51 / 0.58 / 0.81 m
+                                  # at 35 / 25 calibration keyframes, sigma 0.002 / 0.003. Given a K 10 % off (a --fov
+                                  # guess), KITTI 00 x0.9 / x1.1: 0.247 / 0.178 m, estimate 0.965 / 0.971, held 1.080 /
+                                  # 1.566 (klt 1.102 / 1.958); dash25 x0.9 / x1.1: 0.251 / 0.219 against 0.346 / 0.273.
+                                  # The 300-frame synthetic drive (exact K, unit = the first baseline): path -4.4 %
+                                  # (held -0.9 %), speed drift -2.8 % (held -2.8 %). The plain random walk (no
+                                  # calibration phase) at 0.003 / 0.01: 0.224 / 0.409 / 0.591 / 0.206 / 0.052, 0.253 /
+                                  # 0.494 / 1.339 / 0.196 / 0.050: it converges, but the young map was built at the given K
+  focal_calibration_keyframes: 30 # while the map has at most 30 keyframes the local BA spans all of them, only the first
+                                  # held and the first baseline's length held (the map's unit), and no point is culled
+                                  # for being out of view (it still ties the held keyframes to the newest). A second held
+                                  # keyframe, posed at the given K, pins the focal length: KITTI 01 0.396 m, the 300-frame
+                                  # synthetic path -6.5 %; with the culling: 0.173 m and -6.7 %
+  focal_calibration_sigma: 0.01   # the prior sigma during that phase (with it held, KITTI 01 0.522 m)
   focal_max_change: 0.2           # the estimate stays within +-20 % of the given focal length
   # --- the local map and culling (ORB-SLAM's MapPointCulling) ---
   local_keyframes: 5              # points seen in the last 5 keyframes are searched in every frame

@@ -191,10 +191,14 @@ class GtsamBABackend:
     def _add_keyframe(self, step: StepResult, raw: np.ndarray) -> np.ndarray:
         cfg = self.config
         obs = step.observations
-        if self._K is None:
+        if self._K is None or not np.allclose(obs.K, self._K, rtol=1e-9, atol=0.0):
+            # The front end's current intrinsics (orb-map self-calibrates its focal length): every factor
+            # is rebuilt with them, as if the whole window had been observed through this K.
             self._K = obs.K.copy()
             k = obs.K
             self._cal = gtsam.Cal3_S2(k[0, 0], k[1, 1], k[0, 1], k[0, 2], k[1, 2])
+            for lm in self._table.landmarks.values():
+                lm.factors.clear()
         pos = len(self._kf_est)
         if pos == 0:
             init = raw.copy()
