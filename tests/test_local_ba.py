@@ -180,3 +180,18 @@ def test_focal_length_is_recovered_when_refined_and_held_when_not():
     # Given the true K, the refined focal length stays at it.
     tight = local_bundle_adjustment(poses, {0, 1}, X, p, c, uv, K, iterations=20, focal_sigma=0.01)
     assert tight.focal_scale == pytest.approx(1.0, abs=0.002)
+
+
+def test_a_range_prior_holds_the_scale_with_one_keyframe_fixed():
+    """One keyframe held and the first baseline's length held (orb-map's young map): the window goes back
+    to the true scale as with two held keyframes; without the prior the scale is free and does not."""
+    truth, start, X0, p, c, uv = _window()
+    length = float(np.linalg.norm(truth[1][:3, 3] - truth[0][:3, 3]))
+    held = local_bundle_adjustment(start, {0}, X0, p, c, uv, K, iterations=20, range_prior=(0, 1, length, 1e-3 * length))
+    # Measured when written: +0.21 % (two held keyframes: +0.18 %).
+    assert abs(_stride_error(held.poses, truth)) < 0.005
+    assert np.linalg.norm(held.poses[1][:3, 3] - held.poses[0][:3, 3]) == pytest.approx(length, rel=1e-3)
+    free = local_bundle_adjustment(start, {0}, X0, p, c, uv, K, iterations=20)
+    assert _stride_error(free.poses, truth) < -0.04  # measured: −5.0 %, where the start put it
+    with pytest.raises(ValueError):
+        local_bundle_adjustment(start, {0, 1}, X0, p, c, uv, K, range_prior=(0, 1, length, 0.01))
