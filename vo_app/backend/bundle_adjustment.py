@@ -343,7 +343,6 @@ class GtsamBABackend:
         keep = counts >= cfg.min_observations
         keep &= np.isin(tids, np.concatenate([seen[p] for p in window if p not in fixed]))
         tids, counts = tids[keep], counts[keep]
-        count_of = dict(zip(tids.tolist(), counts.tolist()))
         table = self._table.landmarks
         chosen: dict[int, object] = {}
         rejected: set[int] = set()
@@ -352,13 +351,16 @@ class GtsamBABackend:
         share = max(cfg.max_landmarks // (2 * len(window)), 1)
         in_newest = np.isin(tids, seen[newest])
         by_rank = tids[np.lexsort((-counts, ~in_newest))]
-        rounds = [(p, share, np.intersect1d(seen[p], tids, assume_unique=True)) for p in reversed(window)]
+        rounds = []
+        for p in reversed(window):
+            # A keyframe's tracks, longest first (ties in id order): a stable sort before the filtering
+            # below is the same as after it.
+            mine = np.intersect1d(seen[p], tids, assume_unique=True)
+            rounds.append((p, share, mine[np.argsort(-counts[np.searchsorted(tids, mine)], kind="stable")]))
         rounds.append((None, cfg.max_landmarks, by_rank))
         for p, quota, mine in rounds:
             have = sum(1 for t in mine.tolist() if t in chosen) if p is not None else len(chosen)
             todo = [t for t in mine.tolist() if t not in chosen and t not in rejected]
-            if p is not None:
-                todo.sort(key=lambda t: -count_of[t])
             start = 0
             while have < quota and start < len(todo):
                 batch = todo[start:start + quota - have]
@@ -418,18 +420,25 @@ class GtsamBABackend:
         if not landmarks:
             return
         est = np.stack(self._kf_est[first:])  # the solve's keyframes only: the cost must not grow with the run
-        rows = [(lm, p) for lm in landmarks for p in lm.obs if p >= first]
-        ps = np.array([p for _, p in rows]) - first
-        X = np.stack([lm.point for lm, _ in rows])
-        uv = np.stack([lm.obs[p] for lm, p in rows])
+        owner, views, pixels, counts = [], [], [], []
+        for lm in landmarks:
+            n = len(views)
+            for p, uv in lm.obs.items():
+                if p >= first:
+                    owner.append(lm)
+                    views.append(p)
+                    pixels.append(uv)
+            counts.append(len(views) - n)
+        ps = np.array(views) - first
+        X = np.repeat(np.array([lm.point for lm in landmarks]), counts, axis=0)
+        uv = np.array(pixels, np.float64)
         pred, z = project(est[ps], X, self._K)
         err = np.linalg.norm(pred - uv, axis=1)
         centres = est[:, :3, 3]
         baseline = float(np.mean(np.linalg.norm(np.diff(centres, axis=0), axis=1))) if len(centres) > 1 else 0.0
         too_near = z < cfg.min_depth_baselines * baseline
         for k in np.flatnonzero((err > cfg.outlier_px) | too_near | ~np.isfinite(err)):
-            lm, p = rows[k]
-            lm.drop(p)
+            owner[k].drop(views[k])
             self._counts["outlier_observations"] += 1
         for lm in landmarks:
             if sum(1 for p in lm.obs if p >= first) < cfg.min_observations:
