@@ -25,5 +25,5 @@ options:
   # --- intrinsics ---
   refine_focal_length: guessed  # bundle adjustment refines the focal length: guessed (only a --fov guess) |
                            # always (COLMAP's own default) | never. On the real KITTI clips `always` lands at
-                           # 0.972 / 0.977 x the published fx (KITTI 00 / 01) and ATE 0.383 -> 0.189 m,
-                           # 0.347 -> 0.100 m: the monocular ATE of these clips is limited by the focal length
+                           # 0.972 / 0.977 / 0.976 x the published fx (KITTI 00 / 01 / 03) and ATE 0.383 ->
+                           # 0.189 m, 0.347 -> 0.100 m, but 0.524 -> 0.693 m on the KITTI 03 video: guessed
