@@ -9,7 +9,10 @@ field-of-view guess 10 % off. Printed per run: **ATE** RMSE after Sim(3) Umeyama
 default), the ATE **with ground-truth step lengths** (each estimated relative motion rescaled to the
 ground truth's length, the rest kept: what is left when the scale drift is removed), and for a
 self-calibrating front end (``notes["focal_scale"]``) its final estimate as a multiple of the
-*given* fx (``est/given``) and of the calibration file's (``est/file``). Nothing is asserted here.
+*given* fx (``est/given``) and of the calibration file's (``est/file``). ``--self-calibrate`` adds, per
+method, the run that ``vo-run --self-calibrate`` makes (``+selfcal``): orb-map's estimate over the first
+``--self-calibrate-frames`` frames, then the method on the frames at that focal length (its ``est``
+columns are that estimate). Nothing is asserted here.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from eval.suite import evaluate_run
 from vo_core import trajectory as tr
 from vo_core.pose import invert
 from vo_app.registry import build_frontend
+from vo_app.self_calibration import FocalScaledSource, estimate_focal_scale
 from vo_core.threads import configure_threads
 
 from bench_real_clips import CLIPS, SYNTHETIC_CLIPS, default_data_dir, open_clip, parse_method  # noqa: E402
@@ -60,6 +64,8 @@ def main(argv=None) -> int:
     p.add_argument("--clips", nargs="+", default=["kitti00", "kitti01", "kitti03"], choices=[*CLIPS, *SYNTHETIC_CLIPS])
     p.add_argument("--methods", nargs="+", default=["klt", "orb-map", "orb-map:focal_sigma=0"])
     p.add_argument("--focal", nargs="+", type=float, default=[0.97, 0.98, 1.0, 1.02])
+    p.add_argument("--self-calibrate", action="store_true", help="also each method after vo-run's self-calibration")
+    p.add_argument("--self-calibrate-frames", type=int, default=300)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--data", type=Path, default=default_data_dir())
     args = p.parse_args(argv)
@@ -73,9 +79,17 @@ def main(argv=None) -> int:
         gt_all = clip.ground_truth()
         for factor in args.focal:
             with_focal(clip, factor)
-            for method in args.methods:
+            runs = [(m, None) for m in args.methods]
+            if args.self_calibrate:
+                estimate = estimate_focal_scale(clip, args.self_calibrate_frames)
+                runs += [(m, estimate) for m in args.methods]
+            for method, estimate in runs:
                 label, name, opts = parse_method(method)
-                result = build_frontend(name, **opts).run(clip)
+                frames = clip if estimate is None else FocalScaledSource(clip, estimate.scale)
+                result = build_frontend(name, **opts).run(frames)
+                if estimate is not None:
+                    label += "+selfcal"
+                    result.notes = {**(result.notes or {}), "focal_scale": estimate.scale}
                 est = tr.from_poses(result.poses, result.timestamps, result.posed_indices, label)
                 ev = evaluate_run(clip, est, metrics, result)
                 rows = [clip.indices.index(i) for i in result.posed_indices]

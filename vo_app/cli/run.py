@@ -45,6 +45,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default=_DEFAULTS["--device"], help="torch device for learned/hybrid (cpu, cuda, cuda:1)")
     p.add_argument("--gt-scale", action="store_true",
                    help="DIAGNOSIS ONLY: take translation scale from ground truth (labelled in every output)")
+    p.add_argument("--self-calibrate", action="store_true",
+                   help="estimate the focal length first (orb-map's bundle adjustment over the first frames) "
+                        "and run the front end with it: for a --fov guess, or a calibration that is off")
+    p.add_argument("--self-calibrate-frames", type=int, default=300, metavar="N",
+                   help="frames the self-calibration reads (default 300)")
     p.add_argument("--camera-height", type=float, metavar="METRES",
                    help="hybrid: the camera's height above the road; the trajectory comes out in metres")
     p.add_argument("--out", type=Path, help="output folder (default runs/<source>_<frontend>, "
@@ -170,7 +175,8 @@ def run(args) -> int:
         raise InputError(f"--threads must be >= 0, got {args.threads}", "pass a thread count, or 0 for the default")
     source = source_from_args(args)
     if source.camera.guessed:
-        print(f"vo-run: warning: {fov_warning()}", file=sys.stderr)
+        hint = "" if args.self_calibrate else "; --self-calibrate estimates the focal length from the frames"
+        print(f"vo-run: warning: {fov_warning()}{hint}", file=sys.stderr)
     name = args.frontend
     out_dir = args.out or Path("runs") / f"{source.name}_{name}"
     if ro.holds_a_run(out_dir) and not args.overwrite:
@@ -182,6 +188,19 @@ def run(args) -> int:
         print(f"vo-run: {taken} holds a run; writing to {out_dir}", file=sys.stderr)
     ro.check_out_dir(out_dir)
     threads = configure_threads(args.threads)  # once, before the front end builds its networks
+    focal = None
+    if args.self_calibrate:
+        from vo_app.self_calibration import FocalScaledSource, estimate_focal_scale
+
+        todo = min(args.self_calibrate_frames, len(source))
+        calib_bar = tqdm(total=todo, unit="frame", desc="self-calibration", file=sys.stderr, dynamic_ncols=True)
+        try:
+            focal = estimate_focal_scale(source, args.self_calibrate_frames, progress=lambda step: calib_bar.update(1))
+        finally:
+            calib_bar.close()
+        print(f"vo-run: focal length {focal.fx_given:.1f} -> {focal.fx_given * focal.scale:.1f} px "
+              f"(x{focal.scale:.4f}, {focal.frames} frames)", file=sys.stderr)
+        source = FocalScaledSource(source, focal.scale)
     frontend = build_frontend(name, **frontend_options(args, name, out_dir))
 
     gt_poses = source.ground_truth()
@@ -236,6 +255,8 @@ def run(args) -> int:
         "pose_convention": "T_world_cam (camera-to-world), first frame identity; x right, y down, z forward",
         "notes": result.notes,
     }
+    if focal is not None:
+        summary["self_calibration"] = focal.to_json()
     flags = ro.motion_flags(result.poses)
     fallback = int((result.notes or {}).get("fallback_frames", 0))
     summary["motion"] = {**flags, "fallback_fraction": fallback / max(len(result.steps), 1)}
