@@ -35,15 +35,14 @@ from vo_core.threads import configure_threads
 from bench_real_clips import CLIPS, SYNTHETIC_CLIPS, default_data_dir, open_clip, parse_method  # noqa: E402
 
 
-def with_focal(clip, factor: float):
-    """The clip, its frames re-made from ``clip.original_frames`` with fx, fy multiplied by ``factor``."""
-    cam = clip.original_frames[0].camera
+def with_focal(frames: list, factor: float) -> list:
+    """``frames`` with fx, fy of their camera multiplied by ``factor`` (the principal point kept)."""
+    cam = frames[0].camera
     K = cam.K.copy()
     K[0, 0] *= factor
     K[1, 1] *= factor
     scaled = dataclasses.replace(cam, K=K)
-    clip.frames = [dataclasses.replace(f, camera=scaled) for f in clip.original_frames]
-    return clip
+    return [dataclasses.replace(f, camera=scaled) for f in frames]
 
 
 def gt_length_poses(poses: np.ndarray, gt: np.ndarray) -> np.ndarray:
@@ -75,10 +74,10 @@ def main(argv=None) -> int:
     print(f"{'clip':8s} {'fx x':>6s} {'method':26s} {'ATE[m]':>8s} {'GT steps':>9s} {'est/given':>10s} {'est/file':>9s}")
     for clip_name in args.clips:
         clip = open_clip(clip_name, args.data, None)
-        clip.original_frames = list(clip.frames)
+        as_given = list(clip.frames)
         gt_all = clip.ground_truth()
         for factor in args.focal:
-            with_focal(clip, factor)
+            clip.frames = with_focal(as_given, factor)
             runs = [(m, None) for m in args.methods]
             if args.self_calibrate:
                 estimate = estimate_focal_scale(clip, args.self_calibrate_frames)
