@@ -19,6 +19,24 @@ from vo_core.pose import make_pose
 K = np.array([[718.0, 0.0, 607.0], [0.0, 718.0, 185.0], [0.0, 0.0, 1.0]])
 
 
+def _observe(poses: dict, X: np.ndarray, rng) -> tuple:
+    """The P points ``X`` seen by each camera of ``poses`` (``T_world_cam``) in a 1241×376 image through
+    K, with 0.5 px noise: ``(keep (P,) points seen twice or more, obs_point rows of X[keep], obs_cam,
+    obs_uv M×2)``."""
+    obs_p, obs_c, obs_uv = [], [], []
+    for c, T in poses.items():
+        Xc = (X - T[:3, 3]) @ T[:3, :3]  # R^T (X - t), as rows
+        uv = Xc[:, :2] / Xc[:, 2:3] * K[0, 0] + K[:2, 2]
+        seen = (Xc[:, 2] > 1) & (uv[:, 0] >= 0) & (uv[:, 0] < 1241) & (uv[:, 1] >= 0) & (uv[:, 1] < 376)
+        for p in np.flatnonzero(seen):
+            obs_p.append(p), obs_c.append(c), obs_uv.append(uv[p] + rng.normal(0, 0.5, 2))
+    obs_p, obs_c, obs_uv = np.array(obs_p), np.array(obs_c), np.array(obs_uv)
+    keep = np.bincount(obs_p, minlength=len(X)) >= 2
+    rows = np.cumsum(keep) - 1
+    sel = keep[obs_p]
+    return keep, rows[obs_p[sel]], obs_c[sel], obs_uv[sel]
+
+
 def _window(seed: int = 0):
     rng = np.random.default_rng(seed)
     n_kf, stride = 10, 1.4
@@ -26,22 +44,12 @@ def _window(seed: int = 0):
     # Points beside and ahead of the road, 6-60 m ahead of the first keyframe.
     P = 400
     X = np.c_[rng.uniform(-15, 15, P), rng.uniform(-3, 1.5, P), rng.uniform(6, 60, P) + stride * n_kf]
-    obs_p, obs_c, obs_uv = [], [], []
-    for c, T in poses.items():
-        Xc = X - T[:3, 3]  # identity rotations
-        uv = Xc[:, :2] / Xc[:, 2:3] * K[0, 0] + K[:2, 2]
-        seen = (Xc[:, 2] > 1) & (uv[:, 0] >= 0) & (uv[:, 0] < 1241) & (uv[:, 1] >= 0) & (uv[:, 1] < 376)
-        for p in np.flatnonzero(seen):
-            obs_p.append(p), obs_c.append(c), obs_uv.append(uv[p] + rng.normal(0, 0.5, 2))
-    obs_p, obs_c, obs_uv = np.array(obs_p), np.array(obs_c), np.array(obs_uv)
-    keep = np.bincount(obs_p, minlength=P) >= 2
-    rows = np.cumsum(keep) - 1
-    sel = keep[obs_p]
+    keep, obs_p, obs_c, obs_uv = _observe(poses, X, rng)
     # The start: points 5 % near (along the ray from keyframe 0), free keyframes 5 % short of truth.
     c0 = poses[0][:3, 3]
     X0 = c0 + 0.95 * (X[keep] - c0)
     start = {c: make_pose(np.eye(3), T[:3, 3] * (0.95 if c >= 2 else 1.0)) for c, T in poses.items()}
-    return poses, start, X0, rows[obs_p[sel]], obs_c[sel], obs_uv[sel]
+    return poses, start, X0, obs_p, obs_c, obs_uv
 
 
 def _stride_error(result_poses, truth) -> float:
@@ -150,18 +158,8 @@ def _turning_window(seed: int = 0):
              for c in range(10)}
     P = 600
     X = np.c_[rng.uniform(-25, 25, P), rng.uniform(-3, 1.5, P), rng.uniform(20, 74, P)]
-    obs_p, obs_c, obs_uv = [], [], []
-    for c, T in poses.items():
-        Xc = (X - T[:3, 3]) @ T[:3, :3]
-        uv = Xc[:, :2] / Xc[:, 2:3] * K[0, 0] + K[:2, 2]
-        seen = (Xc[:, 2] > 1) & (uv[:, 0] >= 0) & (uv[:, 0] < 1241) & (uv[:, 1] >= 0) & (uv[:, 1] < 376)
-        for p in np.flatnonzero(seen):
-            obs_p.append(p), obs_c.append(c), obs_uv.append(uv[p] + rng.normal(0, 0.5, 2))
-    obs_p, obs_c, obs_uv = np.array(obs_p), np.array(obs_c), np.array(obs_uv)
-    keep = np.bincount(obs_p, minlength=P) >= 2
-    rows = np.cumsum(keep) - 1
-    sel = keep[obs_p]
-    return poses, X[keep], rows[obs_p[sel]], obs_c[sel], obs_uv[sel]
+    keep, obs_p, obs_c, obs_uv = _observe(poses, X, rng)
+    return poses, X[keep], obs_p, obs_c, obs_uv
 
 
 def test_focal_length_is_recovered_when_refined_and_held_when_not():
