@@ -300,3 +300,30 @@ def test_suite_rows_are_named_plus_gtsam_ba():
     est = outcome.final
     assert est.name == "klt+gtsam-ba" and est.num_poses == 12 and outcome.fps > 0
     assert outcome.raw.name == "klt" and outcome.raw.num_poses == 12
+
+
+def test_factors_follow_the_front_ends_current_intrinsics(clean_steps):
+    """A front end that refines its focal length (orb-map) reports each keyframe's observations with the K
+    it believes: the back end rebuilds its projection factors with the newest K, so no factor keeps a
+    stale one (with one K for the whole run nothing is rebuilt)."""
+    import dataclasses
+
+    from baselines.local_ba import scale_focal
+
+    true_fx = next(s.observations.K[0, 0] for s in clean_steps if s.observations is not None)
+    steps = []
+    for k, s in enumerate(clean_steps):
+        if s.observations is not None and k < 25:  # the first half reported 5 % long
+            s = dataclasses.replace(s, observations=dataclasses.replace(s.observations,
+                                                                        K=scale_focal(s.observations.K, 1.05)))
+        steps.append(s)
+    backend = GtsamBABackend(None, **FAST)
+    for s in steps[:25]:
+        backend.add(s)
+    assert backend._cal.fx() == pytest.approx(1.05 * true_fx)
+    for s in steps[25:]:
+        backend.add(s)
+    backend.finish()
+    assert backend._cal.fx() == pytest.approx(true_fx)
+    cached = [f for lm in backend._table.landmarks.values() for f in lm.factors.values()]
+    assert cached and all(f.calibration().fx() == pytest.approx(true_fx) for f in cached)
