@@ -368,6 +368,7 @@ class ColmapFrontEnd(FrontEnd):
         steps = [StepResult(i, timestamps[i], T, diagnostics={"registered_by": "colmap"})
                  for i, T in zip(indices, poses)]
         cam = largest.cameras[next(iter(largest.cameras))] if largest.num_cameras() else None
+        refined = refines_focal(camera, self.config.refine_focal_length)
         others = []
         for rec in models[1:]:
             idx = sorted(name_to_frame[rec.image(i).name] for i in rec.reg_image_ids())
@@ -381,9 +382,9 @@ class ColmapFrontEnd(FrontEnd):
                 "other_models": others,
                 "points3D": int(largest.num_points3D()),
                 "mean_reprojection_error_px": float(largest.compute_mean_reprojection_error()),
-                "camera_model": colmap_camera(camera, refines_focal(camera, self.config.refine_focal_length))[0],
+                "camera_model": colmap_camera(camera, refined)[0],
                 "camera_params": [float(p) for p in cam.params] if cam is not None else None,
-                "camera_refined": refines_focal(camera, self.config.refine_focal_length),
+                "camera_refined": refined,
                 "stage_seconds": stage_seconds,
                 "cache": "reused" if cached else "computed",
                 "work_dir": None if self.clean else str(work),

@@ -866,7 +866,7 @@ class OrbMapFrontEnd(FrontEnd):
         fixed = {kf.counter for kf in window[: cfg.ba_fixed_keyframes]}
         focal_sigma = cfg.focal_calibration_sigma if calibrating else cfg.focal_sigma
         range_prior = None
-        if calibrating and len(window) > 2 and window[1].counter in by_counter:
+        if calibrating and len(window) > 2 and window[0].counter == self._map_first_counter:
             # One keyframe held and the first baseline's length: the gauge and the map's unit, while the
             # second keyframe's pose (made at the given K) is free to follow the focal length.
             fixed = {window[0].counter}

@@ -18,7 +18,6 @@ columns are that estimate). Nothing is asserted here.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -33,16 +32,6 @@ from vo_app.self_calibration import FocalScaledSource, estimate_focal_scale
 from vo_core.threads import configure_threads
 
 from bench_real_clips import CLIPS, SYNTHETIC_CLIPS, default_data_dir, open_clip, parse_method  # noqa: E402
-
-
-def with_focal(frames: list, factor: float) -> list:
-    """``frames`` with fx, fy of their camera multiplied by ``factor`` (the principal point kept)."""
-    cam = frames[0].camera
-    K = cam.K.copy()
-    K[0, 0] *= factor
-    K[1, 1] *= factor
-    scaled = dataclasses.replace(cam, K=K)
-    return [dataclasses.replace(f, camera=scaled) for f in frames]
 
 
 def gt_length_poses(poses: np.ndarray, gt: np.ndarray) -> np.ndarray:
@@ -74,17 +63,16 @@ def main(argv=None) -> int:
     print(f"{'clip':8s} {'fx x':>6s} {'method':26s} {'ATE[m]':>8s} {'GT steps':>9s} {'est/given':>10s} {'est/file':>9s}")
     for clip_name in args.clips:
         clip = open_clip(clip_name, args.data, None)
-        as_given = list(clip.frames)
         gt_all = clip.ground_truth()
         for factor in args.focal:
-            clip.frames = with_focal(as_given, factor)
+            at_factor = FocalScaledSource(clip, factor)  # fx, fy of every frame x factor
             runs = [(m, None) for m in args.methods]
             if args.self_calibrate:
-                estimate = estimate_focal_scale(clip, args.self_calibrate_frames)
+                estimate = estimate_focal_scale(at_factor, args.self_calibrate_frames)
                 runs += [(m, estimate) for m in args.methods]
             for method, estimate in runs:
                 label, name, opts = parse_method(method)
-                frames = clip if estimate is None else FocalScaledSource(clip, estimate.scale)
+                frames = at_factor if estimate is None else FocalScaledSource(at_factor, estimate.scale)
                 result = build_frontend(name, **opts).run(frames)
                 if estimate is not None:
                     label += "+selfcal"

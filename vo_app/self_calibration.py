@@ -88,9 +88,8 @@ class FocalScaledSource:
         return replace(cam, K=scale_focal(cam.K, self.scale))
 
     def __iter__(self) -> Iterator[Frame]:
-        scaled: dict = {}  # the frames' camera (one per source, as a rule) → its scaled copy
+        given = scaled = None  # the last frame's camera (one per source, as a rule) and its scaled copy
         for frame in self._source:
-            camera = scaled.get(id(frame.camera))
-            if camera is None:
-                camera = scaled[id(frame.camera)] = replace(frame.camera, K=scale_focal(frame.camera.K, self.scale))
-            yield replace(frame, camera=camera)
+            if frame.camera is not given:
+                given, scaled = frame.camera, replace(frame.camera, K=scale_focal(frame.camera.K, self.scale))
+            yield replace(frame, camera=scaled)
