@@ -65,7 +65,7 @@ from .two_view import (CHEIRALITY_TESTS, TwoViewConfig, back_project, depth_scal
 
 __all__ = [
     "MonoVOConfig", "OrbDetectionConfig", "OrbConfig", "KltConfig", "load_config", "MonoVOFrontEnd", "OrbFrontEnd",
-    "KltFrontEnd", "Features", "detect_orb_bucketed", "detect_corners_bucketed", "track_klt",
+    "KltFrontEnd", "Features", "detect_orb_bucketed", "orb_level_to_image", "detect_corners_bucketed", "track_klt",
 ]
 
 
@@ -146,6 +146,12 @@ class OrbDetectionConfig:
     #: doubles its input): on 416×128 frames ORB's 31-px patch and border otherwise leave only a
     #: band around the horizon, and level-0 keypoints sit on the integer grid.
     min_detection_height_px: int = 256
+    #: Keypoints of the coarser pyramid levels placed by pixel centres (:func:`orb_level_to_image`:
+    #: consistent with a centre-aligned resize to 0.01 px, where OpenCV's ``level pixel × scale`` is
+    #: 0.1-0.3 px off). Measured worse, so off: ATE KITTI 00 / 01 / 03 / synth25 / dash25, orb 0.576 /
+    #: 0.319 / 3.013 / 0.542 / 0.646 m → 0.695 / 0.377 / 3.160 / 0.604 / 0.927; orb-map 0.223 / 0.156 /
+    #: 0.473 / 0.171 / 0.066 → 0.215 / 0.164 / 0.899 / 0.195 / 0.116.
+    pixel_centres: bool = False
 
     def __post_init__(self):
         positive(self, "n_features", "oversample", "grid_cols", "grid_rows")
@@ -297,12 +303,15 @@ class _PairEstimate:
 
 
 def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_cols: int,
-                        grid_rows: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                        grid_rows: int, pixel_centres: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ORB keypoints spread over a ``grid_cols × grid_rows`` grid, and their descriptors.
 
     ``orb`` should detect more than ``n_features`` candidates; each cell keeps its strongest
     ``n_features / cells`` (so texture-rich cells cannot take all features), and the quota left
     by poor cells is filled with the strongest remaining keypoints anywhere.
+
+    ``pixel_centres``: positions of keypoints found on coarser pyramid levels as
+    :func:`orb_level_to_image` maps them (False: as OpenCV reports them).
 
     Returns:
         ``(pts N×2 float32, descriptors N×32 uint8, octaves (N,) int64)``, N ≤ n_features (0 on a
@@ -333,8 +342,29 @@ def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_co
     kps_kept, desc = orb.compute(gray, [kps[i] for i in keep])
     if desc is None or not kps_kept:
         return empty
-    return (cv2.KeyPoint_convert(kps_kept).reshape(-1, 2).astype(np.float32), desc,
-            np.array([k.octave for k in kps_kept], dtype=np.int64))
+    pts = cv2.KeyPoint_convert(kps_kept).reshape(-1, 2)
+    octaves = np.array([k.octave for k in kps_kept], dtype=np.int64)
+    if pixel_centres:
+        pts = orb_level_to_image(pts, octaves, (h, w), orb.getScaleFactor())
+    return pts.astype(np.float32), desc, octaves
+
+
+def orb_level_to_image(pts: np.ndarray, octaves: np.ndarray, image_hw: tuple[int, int],
+                       scale_factor: float) -> np.ndarray:
+    """Keypoints of OpenCV's ORB (N×2, image pixels as it reports them) mapped by pixel centres.
+
+    OpenCV detects on level images of ``round(W / s) × round(H / s)`` (``s = scale_factor^octave``),
+    resized pixel-centre to pixel-centre, but reports a level pixel ``p`` at ``p × s``. The image
+    position of that pixel is ``(p + 0.5) × W / W_L − 0.5``: on KITTI's 1241×376 the reported one is
+    0.1-0.3 px off at octave 1-2 and ~1-2 px at octave 4-7, towards the image origin and growing
+    across it (a mirrored image's keypoints are not the mirror of the image's). A point matched at
+    two octaves then moved by that offset between frames.
+    """
+    h, w = image_hw
+    s = np.asarray(scale_factor, np.float64) ** np.asarray(octaves, np.float64)
+    level_w, level_h = np.round(w / s), np.round(h / s)
+    p = np.asarray(pts, np.float64) / s[:, None]
+    return np.c_[(p[:, 0] + 0.5) * w / level_w - 0.5, (p[:, 1] + 0.5) * h / level_h - 0.5]
 
 
 def detect_corners_bucketed(gray: np.ndarray, existing: np.ndarray, max_corners: int, grid_cols: int,
@@ -760,7 +790,8 @@ class OrbFrontEnd(MonoVOFrontEnd):
         up = max(1, int(np.ceil(cfg.min_detection_height_px / gray.shape[0])))
         if up > 1:
             gray = cv2.resize(gray, (gray.shape[1] * up, gray.shape[0] * up), interpolation=cv2.INTER_LINEAR)
-        pts, desc, _ = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows)
+        pts, desc, _ = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows,
+                                           pixel_centres=cfg.pixel_centres)
         if up > 1:  # pixel centres: u_small = (u_big + 0.5) / up − 0.5
             pts = ((pts + 0.5) / up - 0.5).astype(np.float32)
         return Features(np.arange(len(pts), dtype=np.int64), pts, desc)

@@ -415,7 +415,7 @@ class OrbMapFrontEnd(FrontEnd):
         if up > 1:  # small images are upsampled for detection (see OrbConfig.min_detection_height_px)
             gray = cv2.resize(gray, (gray.shape[1] * up, gray.shape[0] * up), interpolation=cv2.INTER_LINEAR)
         pts, desc, self._octaves = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols,
-                                                       cfg.grid_rows)
+                                                       cfg.grid_rows, pixel_centres=cfg.pixel_centres)
         if cfg.subpixel and len(pts):
             pts = self._subpixel(gray, pts)
         if up > 1:  # pixel centres: u_small = (u_big + 0.5) / up − 0.5

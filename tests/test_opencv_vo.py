@@ -305,3 +305,33 @@ def test_klt_poses_a_creeping_frame_by_pnp_on_the_keyframe_structure(kitti00):
     assert np.linalg.norm(step[:3, 3]) < 0.2 * one_frame  # the image hardly moved: neither did the camera
     assert rotation_angle_deg(step[:3, :3]) < 0.5
     assert runs[False].steps[13].tracking_lost and runs[False].notes["fallback_frames"] == 0
+
+
+def test_orb_level_to_image_matches_a_centre_aligned_resize(kitti00):
+    """A keypoint found on pyramid level L of a frame is the same structure as a level-0 keypoint of the
+    frame resized by 1.2^L (centre-aligned, as ORB builds its levels): mapped by pixel centres the two
+    coincide (measured: mean residual ≤ 0.03 px); OpenCV's ``level pixel × scale`` is 0.08-0.27 px off."""
+    import cv2
+    from baselines.opencv_vo import orb_level_to_image
+
+    gray = kitti00[5].gray
+    h, w = gray.shape
+    orb = cv2.ORB_create(nfeatures=8000, scaleFactor=1.2, nlevels=8, fastThreshold=10)
+    kps = orb.detect(gray, None)
+    raw = cv2.KeyPoint_convert(kps).astype(np.float64)
+    octave = np.array([k.octave for k in kps])
+    mapped = orb_level_to_image(raw, octave, (h, w), 1.2)
+    for level in (1, 2, 3):
+        w2, h2 = round(w / 1.2 ** level), round(h / 1.2 ** level)
+        small = cv2.resize(gray, (w2, h2), interpolation=cv2.INTER_LINEAR_EXACT)
+        kps2 = orb.detect(small, None)
+        level0 = cv2.KeyPoint_convert([k for k in kps2 if k.octave == 0]).astype(np.float64)
+        residual = {}
+        for name, pts in (("raw", raw[octave == level]), ("mapped", mapped[octave == level])):
+            in_small = np.c_[(pts[:, 0] + 0.5) * w2 / w - 0.5, (pts[:, 1] + 0.5) * h2 / h - 0.5]
+            nearest = [np.abs(level0 - p).sum(1).argmin() for p in in_small]
+            d = level0[nearest] - in_small
+            d = d[np.abs(d).sum(1) < 1.5]
+            assert len(d) > 300
+            residual[name] = np.abs(d.mean(0)).max()
+        assert residual["mapped"] < 0.05 < residual["raw"], (level, residual)

@@ -55,6 +55,9 @@ options:
                                   # way with any change of its features, so none is a speed-up at equal accuracy
   patch_size: 31                  # descriptor patch and image border
   min_detection_height_px: 256    # smaller images are upsampled x2, x3, ... for detection
+  pixel_centres: false            # true: keypoints of pyramid levels placed by pixel centres (OpenCV's level pixel x
+                                  # scale is 0.1-0.3 px off a centre-aligned resize; baselines.opencv_vo.orb_level_to_image).
+                                  # Measured worse on every clip (OrbDetectionConfig.pixel_centres has the figures)
   ratio_test: 0.8                 # Lowe's ratio, k = 2 nearest neighbours (Hamming)
   max_hamming: 80
                                   # Tried and removed: matching each keyframe feature only within a window around
