@@ -65,7 +65,7 @@ from .two_view import (CHEIRALITY_TESTS, TwoViewConfig, back_project, depth_scal
 
 __all__ = [
     "MonoVOConfig", "OrbDetectionConfig", "OrbConfig", "KltConfig", "load_config", "MonoVOFrontEnd", "OrbFrontEnd",
-    "KltFrontEnd", "Features", "detect_orb_bucketed", "orb_level_to_image", "detect_corners_bucketed", "track_klt",
+    "KltFrontEnd", "Features", "make_orb", "detect_orb_bucketed", "orb_level_to_image", "detect_corners_bucketed", "track_klt",
 ]
 
 
@@ -300,6 +300,13 @@ class _PairEstimate:
     recovered_from: str = ""
     #: Scale candidates a front end weighed (diagnostics, e.g. ``scale_chain``).
     scale_parts: dict = field(default_factory=dict)
+
+
+def make_orb(cfg: OrbDetectionConfig) -> cv2.ORB:
+    """OpenCV's ORB detector for :func:`detect_orb_bucketed` with ``cfg``'s pyramid and oversampling."""
+    return cv2.ORB_create(nfeatures=int(cfg.n_features * cfg.oversample), scaleFactor=cfg.scale_factor,
+                          nlevels=cfg.n_levels, fastThreshold=cfg.fast_threshold,
+                          edgeThreshold=cfg.patch_size, patchSize=cfg.patch_size)
 
 
 def detect_orb_bucketed(gray: np.ndarray, orb: cv2.ORB, n_features: int, grid_cols: int,
@@ -777,20 +784,29 @@ class OrbFrontEnd(MonoVOFrontEnd):
     config_class = OrbConfig
     base_name = "orb"
 
+    #: Keypoints depend on the frame alone: run() detects them in the read-ahead thread (KITTI 00, one
+    #: OpenCV thread: 28.7 -> 43.2 fps, poses identical; two: 40.8 -> 48.1).
+    prepares = True
+
     def reset(self) -> None:
         super().reset()
-        cfg: OrbConfig = self.config
-        self._orb = cv2.ORB_create(nfeatures=int(cfg.n_features * cfg.oversample), scaleFactor=cfg.scale_factor,
-                                   nlevels=cfg.n_levels, fastThreshold=cfg.fast_threshold,
-                                   edgeThreshold=cfg.patch_size, patchSize=cfg.patch_size)
+        self._orb = make_orb(self.config)
+        self._orb_ahead = make_orb(self.config)  # prepare()'s own detector: it runs in another thread
+
+    def prepare(self, frame: Frame) -> Features:
+        return self._detect(frame, self._orb_ahead)
 
     def _features(self, frame: Frame) -> Features:
+        prepared = self._prepared_for(frame)
+        return prepared if prepared is not None else self._detect(frame, self._orb)
+
+    def _detect(self, frame: Frame, orb: cv2.ORB) -> Features:
         cfg: OrbConfig = self.config
         gray = frame.gray
         up = max(1, int(np.ceil(cfg.min_detection_height_px / gray.shape[0])))
         if up > 1:
             gray = cv2.resize(gray, (gray.shape[1] * up, gray.shape[0] * up), interpolation=cv2.INTER_LINEAR)
-        pts, desc, _ = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows,
+        pts, desc, _ = detect_orb_bucketed(gray, orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows,
                                            pixel_centres=cfg.pixel_centres)
         if up > 1:  # pixel centres: u_small = (u_big + 0.5) / up − 0.5
             pts = ((pts + 0.5) / up - 0.5).astype(np.float32)

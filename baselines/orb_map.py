@@ -71,7 +71,7 @@ from vo_core.pose import invert, make_pose, pose_from_vector, pose_to_vector, re
 from .local_ba import local_bundle_adjustment, refine_pose, scale_focal
 from .local_map import (MapKeyframe, MapPoints, Observations, best_per_query, knn2, project, search_by_projection,
                         search_epipolar)
-from .opencv_vo import OrbDetectionConfig, detect_orb_bucketed, load_config
+from .opencv_vo import OrbDetectionConfig, detect_orb_bucketed, load_config, make_orb
 from .two_view import TwoViewConfig, derotated_parallax, estimate_relative_pose, measurement_sigmas, triangulate
 
 __all__ = ["OrbMapConfig", "OrbMapFrontEnd", "LOSS_REASONS"]
@@ -287,9 +287,8 @@ class OrbMapFrontEnd(FrontEnd):
         self.gt_scale = bool(gt_scale)
         self.name = f"{self.base_name}[gt-scale]" if self.gt_scale else self.base_name
         cfg = self.config
-        self._orb = cv2.ORB_create(nfeatures=int(cfg.n_features * cfg.oversample), scaleFactor=cfg.scale_factor,
-                                   nlevels=cfg.n_levels, fastThreshold=cfg.fast_threshold,
-                                   edgeThreshold=cfg.patch_size, patchSize=cfg.patch_size)
+        self._orb = make_orb(cfg)
+        self._orb_ahead = make_orb(cfg)  # prepare()'s own detector: it runs in the read-ahead thread
         #: the mapping thread (async_mapping), made on first use
         self._worker: ThreadPoolExecutor | None = None
         self._pending: tuple[Future, MapKeyframe] | None = None
@@ -334,7 +333,7 @@ class OrbMapFrontEnd(FrontEnd):
         if self.gt_scale and frame.T_world_cam is None:
             raise InputError(f"{self.name} needs ground-truth poses in the frames (frame {frame.index} has none)",
                              "use a source with ground truth or drop --gt-scale")
-        pts, desc = self._detect(frame.gray)
+        pts, desc, self._octaves = self._prepared_for(frame) or self._detect(frame.gray, self._orb)
         self._join_mapping()  # the last keyframe's mapping ran while this frame was detected
         diag: dict = {"n_features": len(pts), "n_matches": 0, "n_inliers": 0, "keyframe": False,
                       "scale_source": "map", "pose_source": None, "reference_keyframe": None,
@@ -408,19 +407,27 @@ class OrbMapFrontEnd(FrontEnd):
             self._last_T = kf.T_world_cam.copy()
 
     # --- features ----------------------------------------------------------------------------
-    def _detect(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bucketed ORB keypoints (N×2 float32) and descriptors (N×32 uint8) of an H×W image."""
+    #: Keypoints depend on the frame alone: run() detects them in the read-ahead thread (KITTI 00, two
+    #: OpenCV threads: 21.7 -> 26.0 fps, one: 18.7 -> 23.4; poses identical).
+    prepares = True
+
+    def prepare(self, frame: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._detect(frame.gray, self._orb_ahead)
+
+    def _detect(self, gray: np.ndarray, orb: cv2.ORB) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bucketed ORB keypoints (N×2 float32), descriptors (N×32 uint8) and octaves (N,) of an H×W
+        image; reads only the config (it runs in the read-ahead thread, see :meth:`prepare`)."""
         cfg = self.config
         up = max(1, int(np.ceil(cfg.min_detection_height_px / gray.shape[0])))
         if up > 1:  # small images are upsampled for detection (see OrbConfig.min_detection_height_px)
             gray = cv2.resize(gray, (gray.shape[1] * up, gray.shape[0] * up), interpolation=cv2.INTER_LINEAR)
-        pts, desc, self._octaves = detect_orb_bucketed(gray, self._orb, cfg.n_features, cfg.grid_cols,
-                                                       cfg.grid_rows, pixel_centres=cfg.pixel_centres)
+        pts, desc, octaves = detect_orb_bucketed(gray, orb, cfg.n_features, cfg.grid_cols, cfg.grid_rows,
+                                                 pixel_centres=cfg.pixel_centres)
         if cfg.subpixel and len(pts):
             pts = self._subpixel(gray, pts)
         if up > 1:  # pixel centres: u_small = (u_big + 0.5) / up − 0.5
             pts = ((pts + 0.5) / up - 0.5).astype(np.float32)
-        return pts, desc
+        return pts, desc, octaves
 
     def _subpixel(self, gray: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """Keypoints moved to the sub-pixel corner nearby (FAST's are integer pixels of their pyramid level);

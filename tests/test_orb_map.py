@@ -294,7 +294,7 @@ def test_relocalisation_poses_a_frame_from_the_previous_keyframes_alone(kitti00)
     frontend = OrbMapFrontEnd()
     frontend.run(kitti00[:40])
     kf = [k for k in frontend._keyframes if k.index <= 34][-1]
-    pts, desc = frontend._detect(kitti00[kf.index].gray)
+    pts, desc, frontend._octaves = frontend._detect(kitti00[kf.index].gray, frontend._orb)
     from scipy.spatial import cKDTree
 
     trk = frontend._relocalise(kitti00[kf.index], pts, desc, cKDTree(pts))
@@ -305,7 +305,7 @@ def test_relocalisation_poses_a_frame_from_the_previous_keyframes_alone(kitti00)
     assert dist < 0.2 * step  # the same place as the map's keyframe, within a fifth of a frame's motion
     # A frame from elsewhere (noise) is not relocalised, and says why.
     noise = np.random.default_rng(1).integers(0, 256, kitti00[0].image.shape, dtype=np.uint8)
-    npts, ndesc = frontend._detect(noise)
+    npts, ndesc, frontend._octaves = frontend._detect(noise, frontend._orb)
     bad = frontend._relocalise(kitti00[34], npts, ndesc, cKDTree(npts))
     assert not bad.ok and "relocalisation" in bad.detail
 

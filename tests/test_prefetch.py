@@ -56,3 +56,57 @@ def test_reading_happens_while_the_consumer_works():
         time.sleep(0.05)
     # Item 1 was read before the consumer had finished with item 0 (it would wait otherwise).
     assert read_at[1] < consumed_at[0] + 0.05
+
+
+# --- a front end's per-frame preparation runs in the read-ahead thread ---------------------------------
+
+@pytest.fixture(scope="module")
+def drive():
+    from vo_core.sources.synthetic import SyntheticSource
+    from vo_core.synthetic import SyntheticConfig
+
+    return list(SyntheticSource(SyntheticConfig(num_frames=30, seed=3), with_flow=False))
+
+
+@pytest.mark.parametrize("name", ["orb", "orb-map"])
+def test_prepared_keypoints_come_from_the_read_ahead_thread_and_change_no_pose(drive, name):
+    """run() detects each frame's keypoints in the read-ahead thread (prepare); stepping the frames by
+    hand detects them inline. The poses must be bit-identical, and prepare must not run on the caller's thread."""
+    import numpy as np
+
+    from vo_app.registry import build_frontend
+
+    ahead = build_frontend(name)
+    threads = set()
+    prepare = ahead.prepare
+
+    def spy(frame):
+        threads.add(threading.current_thread().name)
+        return prepare(frame)
+
+    ahead.prepare = spy
+    prepared = ahead.run(drive)
+    assert threads == {"monovo-prefetch"}
+
+    inline = build_frontend(name)
+    inline.reset()
+    stepped = np.stack([inline.step(f).T_world_cam for f in drive])
+    assert len(prepared.steps) == len(drive) and np.array_equal(prepared.poses, stepped)
+    assert np.linalg.norm(stepped[-1, :3, 3]) > 0  # it moved: the comparison is not of two origins
+
+
+def test_an_error_in_prepare_is_raised_at_its_frame(drive):
+    from vo_app.registry import build_frontend
+
+    frontend = build_frontend("orb")
+    seen = []
+
+    def prepare(frame):
+        if frame.index == 5:
+            raise ValueError("frame 5 cannot be prepared")
+        return None  # step then detects inline
+
+    frontend.prepare = prepare
+    with pytest.raises(ValueError, match="frame 5"):
+        frontend.run(drive, progress=lambda step: seen.append(step.index))
+    assert seen == [0, 1, 2, 3, 4]

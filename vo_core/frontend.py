@@ -5,6 +5,11 @@ current ``T_world_cam`` (see :mod:`vo_core.pose`), the relative-pose measurement
 skips, for the back end) and per-frame diagnostics. ``run(source)`` drives a whole source and
 returns a :class:`RunResult`, from which the trajectory is taken. Offline methods (COLMAP) override
 ``run`` and report only the frames they could pose.
+
+A front end whose work starts with something that depends on one frame alone (ORB's keypoints)
+implements ``prepare``: ``run`` calls it in the read-ahead thread, a frame or two ahead, so it
+overlaps the previous frame's ``step`` on a second core; ``step`` takes the result with
+``_prepared_for(frame)`` and computes it itself when there is none (a caller that steps frames by hand).
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ import re
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Callable, ClassVar, Iterable
+from typing import Any, Callable, ClassVar, Iterable
 
 import numpy as np
 
@@ -193,17 +198,38 @@ class FrontEnd(ABC):
     def step(self, frame: Frame) -> StepResult:
         """Process one frame and return its pose estimate (T_world_cam)."""
 
+    #: Whether :meth:`prepare` does work (run then calls it in the read-ahead thread).
+    prepares: ClassVar[bool] = False
+
+    def prepare(self, frame: Frame) -> Any:
+        """Work on ``frame`` alone that :meth:`step` needs first (e.g. keypoints and descriptors).
+
+        :meth:`run` calls it in the read-ahead thread while an earlier frame is stepped, so it must not
+        read or write anything :meth:`step` changes; the result must be what ``step`` would compute.
+        """
+        return None
+
+    def _prepared_for(self, frame: Frame) -> Any:
+        """What :meth:`prepare` made of this very frame object in :meth:`run`, else None."""
+        held = getattr(self, "_prepared", None)
+        return held[1] if held is not None and held[0] is frame else None
+
     def run(self, frames: Iterable[Frame], progress: ProgressFn | None = None) -> RunResult:
         self.reset()
         steps: list[StepResult] = []
         indices: list[int] = []
         t0 = time.perf_counter()
-        for frame in prefetched(frames, self.prefetch):
-            indices.append(frame.index)
-            res = self.step(frame)
-            steps.append(res)
-            if progress is not None:
-                progress(res)
+        items = ((f, self.prepare(f)) for f in frames) if self.prepares else ((f, None) for f in frames)
+        try:
+            for frame, prepared in prefetched(items, self.prefetch):
+                indices.append(frame.index)
+                self._prepared = (frame, prepared)
+                res = self.step(frame)
+                steps.append(res)
+                if progress is not None:
+                    progress(res)
+        finally:
+            self._prepared = None
         return RunResult(self.name, steps, time.perf_counter() - t0, indices)
 
 
