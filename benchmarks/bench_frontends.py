@@ -14,7 +14,9 @@ In the same process, on the same frames:
   of ``--repeats`` passes (other processes only ever make a pass slower; the median beside it; the
   passes of all rows and of the floor interleaved round by round), then one more pass under
   :class:`stage_profiler.StageProfiler` for the milliseconds per frame of each stage (resize, features, matching, tracking, flownet, depthnet, posenet, ransac, triangulation,
-  scale, and the Python bookkeeping that remains); ATE (Sim(3) Umeyama, metres) and lost frames of
+  scale, and the Python bookkeeping that remains; work in a front end's other threads, such as ORB
+  detection or FlowNet in the read-ahead thread, counts in full, so where it overlaps the stages add up
+  to more than the frame's time and the bookkeeping shows 0); ATE (Sim(3) Umeyama, metres) and lost frames of
   that pass, so that an optimisation that costs accuracy shows up beside its speed.
 
 Threads: ``--threads`` for the networks and ``--opencv-threads`` for OpenCV (0: the policy of

@@ -110,3 +110,29 @@ def test_an_error_in_prepare_is_raised_at_its_frame(drive):
     with pytest.raises(ValueError, match="frame 5"):
         frontend.run(drive, progress=lambda step: seen.append(step.index))
     assert seen == [0, 1, 2, 3, 4]
+
+
+def test_hybrid_flow_runs_a_frame_ahead_with_the_same_poses(drive):
+    """hybrid's FlowNet of each consecutive pair runs in the read-ahead thread (overlap_flow) and the
+    tracking takes it: no flow is computed on the stepping thread, and the poses are bit-identical
+    to stepping by hand (every flow inline) with the shipped networks."""
+    import numpy as np
+
+    from vo_app.registry import build_frontend
+
+    ahead = build_frontend("hybrid")
+    flow_threads = []
+    flow_pair = ahead.provider.flow_pair
+
+    def spy(a, b):
+        flow_threads.append(threading.current_thread().name)
+        return flow_pair(a, b)
+
+    ahead.provider.flow_pair = spy
+    prepared = ahead.run(drive[:15])
+    assert flow_threads.count("monovo-prefetch") == 14 and "MainThread" not in flow_threads, flow_threads
+
+    inline = build_frontend("hybrid")
+    inline.reset()
+    stepped = np.stack([inline.step(f).T_world_cam for f in drive[:15]])
+    assert np.array_equal(prepared.poses, stepped) and np.linalg.norm(stepped[-1, :3, 3]) > 0

@@ -8,6 +8,7 @@ options:
   engine: auto                    # auto: ONNX Runtime for DepthNet/PoseNet on a CPU (faster), else torch; or torch / onnx
   torch_threads: 0                # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
   overlap_depth: true             # DepthNet of the new frame in a second thread beside FlowNet and the geometry (same poses)
+  overlap_flow: true              # FlowNet of the next consecutive pair in the read-ahead thread, a frame ahead (same poses)
   # --- correspondences: FlowNet's flow as the initial guess, Lucas-Kanade refinement ---
   flow_level: 2                   # finest FlowNet level decoded: 2 the whole network; 3 / 4 coarser, cheaper LK seeds
                                   # (bench_frontends KITTI 00, one quiet run: 22.1 / 30.9 / 34.1 fps for 2 / 3 / 4; ATE

@@ -115,6 +115,11 @@ class HybridConfig(KltConfig, NetworkOptions):
     #: side on two cores, as ``learned`` does. The same poses (tested); KITTI 00 16.0 -> 20.7 fps, the
     #: 25 fps synthetic drive 22.3 -> 26.1 fps, where fewer frames are keyframes.
     overlap_depth: bool = True
+    #: Run FlowNet of each consecutive pair in the read-ahead thread (``FrontEnd.prepare``), a frame ahead of
+    #: the tracking that uses it; a pair whose first frame is not the tracking's reference (a lost frame
+    #: between) is computed in the step as before. The same poses (tested); KITTI 00, two OpenCV threads:
+    #: 20.4-22.0 -> 25.1-26.6 fps.
+    overlap_flow: bool = True
     #: The finest FlowNet level decoded (2: the whole network; 3 or 4: coarser, without the context
     #: network, a cheaper initial guess for the Lucas-Kanade refinement; configs/run/hybrid.yaml has
     #: what each costs on KITTI).
@@ -212,6 +217,19 @@ class HybridFrontEnd(KltFrontEnd):
         self._metric = False
         #: (network depth size, frame size) → the road pixels of the depth map and their rays, cached
         self._road_rays: tuple | None = None
+        #: the frame prepare() saw last (read-ahead thread only)
+        self._ahead_prev: Frame | None = None
+
+    @property
+    def prepares(self) -> bool:
+        return self.config.overlap_flow
+
+    def prepare(self, frame: Frame):
+        """FlowNet of (the frame read before this one, this one): ``(that frame, (flow_ab, flow_ba))``."""
+        prev, self._ahead_prev = self._ahead_prev, frame
+        if prev is None or prev.image.shape != frame.image.shape:
+            return None
+        return prev, self.provider.flow_pair(prev, frame)
 
     def step(self, frame: Frame):
         if not self.config.overlap_depth:
@@ -246,7 +264,11 @@ class HybridFrontEnd(KltFrontEnd):
         cfg: HybridConfig = self.config
         ref = self._ref
         size = (gray.shape[1], gray.shape[0])
-        flow_ab, flow_ba = self.provider.flow_pair(self._ref_frame, frame)
+        prepared = self._prepared_for(frame)
+        if prepared is not None and prepared[0] is self._ref_frame:
+            flow_ab, flow_ba = prepared[1]
+        else:
+            flow_ab, flow_ba = self.provider.flow_pair(self._ref_frame, frame)
         p = ref.pts.astype(np.float64)
         guess = p + sample_flow(flow_ab, p, size)
         if cfg.refine:

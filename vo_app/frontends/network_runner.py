@@ -19,6 +19,7 @@ monodepth2 and SfMLearner do on KITTI; ``K`` absorbs the anisotropic scaling exa
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+import threading
 from collections import OrderedDict
 from pathlib import Path
 
@@ -135,7 +136,8 @@ class NetworkRunner(GeometryProvider):
             per core). On a shared, oversubscribed CPU one thread is several times faster than
             threads that wait for each other.
         cache_frames: how many recent frames keep their input tensor, depth and flow features
-            (a triplet needs 3; the depth of a frame is never computed twice while cached).
+            (a triplet needs 3; hybrid's read-ahead flow adds the 2-3 frames ahead of the one stepped;
+            the depth of a frame is never computed twice while cached).
         engine: ``"torch"``, ``"onnx"`` or ``"auto"`` (:data:`ENGINES`, :func:`resolve_engine`); ``onnx``
             runs on the CPU in fp32 only.
         engine_key: names the weights in the ONNX cache (the checkpoint's sha256); None exports in
@@ -146,7 +148,7 @@ class NetworkRunner(GeometryProvider):
 
     def __init__(self, depth_net, pose_net, flow_net, input_size: tuple[int, int], device: str = "cpu",
                  metadata: dict | None = None, precision: str = "fp32", threads: int | None = None,
-                 cache_frames: int = 4, engine: str = "torch", engine_key: str | None = None):
+                 cache_frames: int = 6, engine: str = "torch", engine_key: str | None = None):
         self.device = resolve_device(device)
         if threads is not None:
             if threads < 1:
@@ -173,6 +175,7 @@ class NetworkRunner(GeometryProvider):
             self._onnx = OnnxNetworks(self.depth_net, self.pose_net, self.input_size, engine_key)
         self.cache_frames = int(cache_frames)
         self._cache: OrderedDict[int, dict] = OrderedDict()
+        self._cache_lock = threading.Lock()
         self._checked_size: tuple[int, int] | None = None
 
     @classmethod
@@ -199,15 +202,17 @@ class NetworkRunner(GeometryProvider):
         self._cache.clear()
 
     def _entry(self, frame: Frame) -> dict:
-        entry = self._cache.get(frame.index)
-        if entry is None or entry["frame"] is not frame:
-            self._check_size(frame)
-            image = image_to_tensor(frame.image, self.input_size, self.device)
-            entry = {"frame": frame, "image": image.contiguous(memory_format=torch.channels_last)}
-            self._cache[frame.index] = entry
-            while len(self._cache) > self.cache_frames:
-                self._cache.popitem(last=False)
-        return entry
+        # Locked: a front end may call the networks from its read-ahead and depth threads too.
+        with self._cache_lock:
+            entry = self._cache.get(frame.index)
+            if entry is None or entry["frame"] is not frame:
+                self._check_size(frame)
+                image = image_to_tensor(frame.image, self.input_size, self.device)
+                entry = {"frame": frame, "image": image.contiguous(memory_format=torch.channels_last)}
+                self._cache[frame.index] = entry
+                while len(self._cache) > self.cache_frames:
+                    self._cache.popitem(last=False)
+            return entry
 
     def prepare(self, frame: Frame) -> None:
         entry = self._entry(frame)
