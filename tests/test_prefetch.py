@@ -136,3 +136,30 @@ def test_hybrid_flow_runs_a_frame_ahead_with_the_same_poses(drive):
     inline.reset()
     stepped = np.stack([inline.step(f).T_world_cam for f in drive[:15]])
     assert np.array_equal(prepared.poses, stepped) and np.linalg.norm(stepped[-1, :3, 3]) > 0
+
+
+def test_learned_depth_is_prepared_two_frames_at_once_with_the_same_poses(drive):
+    """learned's DepthNet runs in a pool of two prepare threads, never on the stepping thread, and the
+    poses are bit-identical to stepping by hand with the shipped networks."""
+    import numpy as np
+
+    from vo_app.registry import build_frontend
+
+    ahead = build_frontend("learned")
+    engine = ahead.provider._onnx  # the shipped default: DepthNet in ONNX Runtime
+    depth_threads = []
+    depth = engine.depth
+
+    def spy(image):
+        depth_threads.append(threading.current_thread().name)
+        return depth(image)
+
+    engine.depth = spy
+    prepared = ahead.run(drive[:15])
+    assert len(depth_threads) == 15 and all(t.startswith("monovo-prepare") for t in depth_threads), depth_threads
+    assert len(set(depth_threads)) == 2
+
+    inline = build_frontend("learned")
+    inline.reset()
+    stepped = np.stack([inline.step(f).T_world_cam for f in drive[:15]])
+    assert np.array_equal(prepared.poses, stepped) and np.linalg.norm(stepped[-1, :3, 3]) > 0

@@ -18,7 +18,9 @@ import re
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Iterable
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Callable, ClassVar, Iterable, Iterator
 
 import numpy as np
 
@@ -200,6 +202,10 @@ class FrontEnd(ABC):
 
     #: Whether :meth:`prepare` does work (run then calls it in the read-ahead thread).
     prepares: ClassVar[bool] = False
+    #: Frames prepared at once (> 1: a pool of threads beside the read-ahead thread, for a prepare that
+    #: takes longer than a step, e.g. a network per frame; prepare must then not depend on the order
+    #: of its calls).
+    prepare_workers: ClassVar[int] = 1
 
     def prepare(self, frame: Frame) -> Any:
         """Work on ``frame`` alone that :meth:`step` needs first (e.g. keypoints and descriptors).
@@ -214,12 +220,30 @@ class FrontEnd(ABC):
         held = getattr(self, "_prepared", None)
         return held[1] if held is not None and held[0] is frame else None
 
+    def _prepared_frames(self, frames: Iterable[Frame]) -> Iterator[tuple[Frame, Any]]:
+        """``(frame, prepare(frame))`` in order; with ``prepare_workers`` > 1 that many frames at once."""
+        workers = max(1, int(self.prepare_workers))
+        if workers == 1:
+            for frame in frames:
+                yield frame, self.prepare(frame)
+            return
+        with ThreadPoolExecutor(workers, thread_name_prefix="monovo-prepare") as pool:
+            pending: deque = deque()
+            for frame in frames:
+                pending.append((frame, pool.submit(self.prepare, frame)))
+                if len(pending) >= workers:
+                    done, job = pending.popleft()
+                    yield done, job.result()
+            while pending:
+                done, job = pending.popleft()
+                yield done, job.result()
+
     def run(self, frames: Iterable[Frame], progress: ProgressFn | None = None) -> RunResult:
         self.reset()
         steps: list[StepResult] = []
         indices: list[int] = []
         t0 = time.perf_counter()
-        items = ((f, self.prepare(f)) for f in frames) if self.prepares else ((f, None) for f in frames)
+        items = self._prepared_frames(frames) if self.prepares else ((f, None) for f in frames)
         try:
             for frame, prepared in prefetched(items, self.prefetch):
                 indices.append(frame.index)

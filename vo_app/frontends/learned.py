@@ -48,7 +48,10 @@ class LearnedConfig(NetworkFrontEndConfig):
     #: Run DepthNet of the new frame in a second thread while PoseNet runs (the two are independent):
     #: two single-threaded networks side by side on two cores, where one network on two threads loses.
     #: The same poses; on KITTI 00 (bench_frontends, one run, loaded 2-core machine) 9.4 → 11.8 fps best,
-    #: 6.4 → 7.7 median, 2.46x → 3.09x the floor.
+    #: 6.4 → 7.7 median, 2.46x → 3.09x the floor. In ``run`` (depth_every 1) DepthNet goes further ahead:
+    #: two frames' DepthNets at once in the prepare threads (``FrontEnd.prepare_workers``), PoseNet in the
+    #: step; the same poses (tested). KITTI 00 (bench_frontends, quiet): 78.3 → 133.6 fps; the shipped
+    #: networks at 416x128 inputs 24.7 → 43.4 fps.
     overlap_depth: bool = True
 
     def __post_init__(self):
@@ -66,6 +69,18 @@ class LearnedFrontEnd(NetworkFrontEnd):
     #: the thread of ``overlap_depth``, made on first use
     _worker: ThreadPoolExecutor | None = None
 
+    @property
+    def prepares(self) -> bool:
+        return self.config.overlap_depth and self.config.depth_every == 1
+
+    #: DepthNet is most of a frame's work (KITTI 00, 416x128 inputs: 38 of 44 ms), so two frames' DepthNets
+    #: run at once, in two single-threaded sessions, while PoseNet runs in the step.
+    prepare_workers = 2
+
+    def prepare(self, frame: Frame) -> np.ndarray:
+        """DepthNet of ``frame`` (the provider caches it; the step then reads it from there)."""
+        return self.provider.depth(frame)
+
     def step(self, frame: Frame) -> StepResult:
         t0 = time.perf_counter()
         cfg = self.config
@@ -76,7 +91,7 @@ class LearnedFrontEnd(NetworkFrontEnd):
             return self._first(frame, self.provider.depth(frame), t0)
         want_depth = self._n_frames % cfg.depth_every == 0
         job = None
-        if want_depth and cfg.overlap_depth:
+        if want_depth and self._prepared_for(frame) is None and cfg.overlap_depth:
             self.provider.prepare(frame)  # the frame's input is made here, so the two threads only read it
             job = self._depth_worker().submit(self.provider.depth, frame)
         try:
@@ -92,7 +107,9 @@ class LearnedFrontEnd(NetworkFrontEnd):
 
     def _step(self, frame: Frame, want_depth: bool, job, t0: float) -> StepResult:
         cfg = self.config
-        depth = None if job is not None or not want_depth else self.provider.depth(frame)
+        prepared = self._prepared_for(frame)
+        depth = prepared if prepared is not None else (
+            None if job is not None or not want_depth else self.provider.depth(frame))
         prev = self._states[-1]
         before = self._states[-2] if len(self._states) > 1 else None
         if cfg.mode == "triplet" and before is not None:

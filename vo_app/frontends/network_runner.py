@@ -136,7 +136,7 @@ class NetworkRunner(GeometryProvider):
             per core). On a shared, oversubscribed CPU one thread is several times faster than
             threads that wait for each other.
         cache_frames: how many recent frames keep their input tensor, depth and flow features
-            (a triplet needs 3; hybrid's read-ahead flow adds the 2-3 frames ahead of the one stepped;
+            (a triplet needs 3; the frames a read-ahead thread has prepared, up to 5, come on top;
             the depth of a frame is never computed twice while cached).
         engine: ``"torch"``, ``"onnx"`` or ``"auto"`` (:data:`ENGINES`, :func:`resolve_engine`); ``onnx``
             runs on the CPU in fp32 only.
@@ -148,7 +148,7 @@ class NetworkRunner(GeometryProvider):
 
     def __init__(self, depth_net, pose_net, flow_net, input_size: tuple[int, int], device: str = "cpu",
                  metadata: dict | None = None, precision: str = "fp32", threads: int | None = None,
-                 cache_frames: int = 6, engine: str = "torch", engine_key: str | None = None):
+                 cache_frames: int = 8, engine: str = "torch", engine_key: str | None = None):
         self.device = resolve_device(device)
         if threads is not None:
             if threads < 1:
