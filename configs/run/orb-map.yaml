@@ -132,6 +132,16 @@ options:
   ba_rel_tol: 0.001               # stop the iterations once a step lowers the cost by less than this fraction
                                   # Tried and removed: BA observations of points triangulated under a0 weighing
                                   # (a/a0)^2: a0 = 2 deg KITTI 00 / 01 / 03 0.210 / 0.580 / 1.991 m, 5 deg 0.284 / 0.481 / 2.588
+                                  # The 300-frame synthetic drive's scale (path with the first baseline's unit; the test's
+                                  # seed 7, seeds 0 and 1): these settings -4.4 / -3.5 / -9.0 %; the BA converged (30
+                                  # iterations, ba_rel_tol 1e-5) -1.4 / -1.4 / -8.3 %, but KITTI 00 / 01 / 03 / synth25 /
+                                  # dash25 0.248 / 0.117 / 1.460 (t_err 2.35 %) / 0.273 / 0.161 m. The map shrinks along
+                                  # every seed (speed ratio 1.0 -> 0.83-0.95 over 300 m): the local BA does not (its window
+                                  # span moves by -0.003 % a keyframe on average), each new keyframe's tracked step is already
+                                  # short. Not the cause, measured with ground truth: moving cars (their keypoints dropped:
+                                  # seed 1 -9.1 %), depth edges, new points' angle cut (points at 1.0-1.3 deg sit 1.2 % near,
+                                  # a tenth of them; new_point_min_angle_deg 1.5: seed 1 -8.0 %), the resolution (832x256:
+                                  # -6.0 / -3.5 %), the focal length (held: -0.9 / -4.1 / -9.6 %)
   focal_sigma: 0.005               # self-calibration, as COLMAP refines the focal length in its BA: each local BA refines
                                   # one fx = fy multiplier, prior sigma this relative to the last estimate (0: K held).
                                   # COLMAP's self-calibration puts the KITTI 00 / 01 clips at 0.972 / 0.977 x the
