@@ -18,11 +18,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
 from vo_core.pose import invert, skew
+
+from .hamming import knn2_hamming
 
 __all__ = ["MapPoints", "MapKeyframe", "Observations", "project", "hamming", "search_by_projection", "search_epipolar",
            "best_per_query", "knn2"]
@@ -258,12 +259,10 @@ def search_by_projection(uv: np.ndarray, desc: np.ndarray, tree: cKDTree, kp_des
 
 def knn2(desc_query: np.ndarray, desc_train: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The two nearest train descriptors (Hamming) of every query as flat (query, train, distance) int64
-    pairs, for :func:`best_per_query`. ``cv2.batchDistance`` returns arrays: the same pairs as
-    ``BFMatcher.knnMatch(k=2)``, without building a DMatch object per pair (turning those into arrays
-    cost twice the matching itself)."""
+    pairs, for :func:`best_per_query` (:func:`~baselines.hamming.knn2_hamming`: the same pairs as
+    ``BFMatcher.knnMatch(k=2)``, as arrays, without a DMatch object per pair)."""
     k = 2 if len(desc_train) >= 2 else 1
-    dist, idx = cv2.batchDistance(np.ascontiguousarray(desc_query), np.ascontiguousarray(desc_train), cv2.CV_32S,
-                                  normType=cv2.NORM_HAMMING, K=k)
+    dist, idx = knn2_hamming(desc_query, desc_train, k)
     q = np.repeat(np.arange(len(desc_query), dtype=np.int64), k)
     t, d = idx.reshape(-1).astype(np.int64), dist.reshape(-1).astype(np.int64)
     ok = t >= 0

@@ -60,6 +60,7 @@ from vo_core.frame import Frame
 from vo_core.frontend import FrontEnd, RelativePoseMeasurement, StepResult, TrackObservations
 from vo_core.pose import invert, make_pose, relative_pose
 
+from .hamming import knn2_hamming
 from .two_view import (CHEIRALITY_TESTS, TwoViewConfig, back_project, depth_scale_ratio, derotated_parallax,
                        estimate_relative_pose, measurement_sigmas, median_flow_px, transfer_px, triangulate)
 
@@ -820,8 +821,7 @@ class OrbFrontEnd(MonoVOFrontEnd):
             return empty
         # The two nearest (Hamming) as arrays: BFMatcher.knnMatch's pairs without a DMatch object per
         # pair, whose conversion in a Python loop cost more than the matching (KITTI 00: 7.3 ms a frame).
-        dist, idx = cv2.batchDistance(np.ascontiguousarray(a.descriptors), np.ascontiguousarray(b.descriptors),
-                                      cv2.CV_32S, normType=cv2.NORM_HAMMING, K=2)
+        dist, idx = knn2_hamming(a.descriptors, b.descriptors)
         ok = (idx[:, 1] >= 0) & (dist[:, 0] < cfg.ratio_test * dist[:, 1]) & (dist[:, 0] <= cfg.max_hamming)
         if not ok.any():
             return empty

@@ -49,6 +49,7 @@ PY_STAGES = {
                 ("vo_app.frontends.network_runner", "NetworkRunner.pose_triplet")),
     "flownet": (("vo_app.frontends.network_runner", "NetworkRunner.flow_pair"),),
     "scale": (("baselines.two_view", "depth_scale_ratio"), ("baselines.two_view", "fit_ground_plane")),
+    "matching": (("baselines.hamming", "knn2_hamming"),),
 }
 STAGE_ORDER = ("resize", "features", "matching", "tracking", "flownet", "depthnet", "posenet", "ransac",
                "triangulation", "scale", "bookkeeping")
