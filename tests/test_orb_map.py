@@ -70,7 +70,9 @@ def test_map_holds_the_scale_where_the_frame_to_frame_chain_does_not(synthetic_3
     alone does not tell a held scale from a wandering one, so the drift is what is asserted. With the
     focal length self-calibrated (the default since): path −5.4 % here (−4.4 % with one OpenCV thread),
     drift −2.8 % (held, one thread: −0.9 %, −2.8 %): the young map's BA re-poses the first keyframe pair,
-    so the first baseline's unit moves by a few per cent; the speed drift is what holds.
+    so the first baseline's unit moves by a few per cent; the speed drift is what holds. Other worlds
+    (``benchmarks/bench_map_scale.py``, seeds 0 / 1): path −3.5 / −9.0 %, drift −4.5 / −13.8 %, against orb's
+    −19.5 / −29.8 % and klt's −24.0 / −40.6 % path: the map shrinks slowly on every seed, the chains fast.
     """
     gt = np.stack([f.T_world_cam for f in synthetic_300])
     v_gt = np.linalg.norm(np.diff(gt[:, :3, 3], axis=0), axis=1)
