@@ -122,7 +122,9 @@ options:
                                   # (below), KITTI 01/03 ATE: 10: 0.60/0.97 m; 8: 0.42/1.45 m; 6: 0.22/4.32 m
   ba_fixed_keyframes: 2           # the oldest 2 are held: that fixes the gauge and the scale of the window
                                   # (KITTI 01 ATE 0.62 m; 4: 0.53 m; 3 of a 12-keyframe window: 0.55 m; up to 20
-                                  # older keyframes' views of the window's points added, held: 0.59-0.66 m)
+                                  # older keyframes' views of the window's points added, held: 0.59-0.66 m). The 300-frame
+                                  # synthetic drive's path, seeds 7 / 0 / 1 (bench_map_scale.py; these settings -4.4 / -3.5 /
+                                  # -9.0 %): 3 held -4.8 / -6.8 / -5.4 %; 4 of 12 -3.8 / -3.1 / -6.5 %; 6 of 14 -4.2 / -2.9 / -6.4 %
   ba_iterations: 10               # at most; the scale is the window's weakest direction: 3 stopped short of it and
                                   # the map shrank on KITTI 03 (a synthetic window: tests/test_local_ba.py).
                                   # ATE KITTI 00/01/03 (t_err 03), no subpixel: 3: 0.26/0.53/4.78 m (5.43 %);
