@@ -40,8 +40,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
-import yaml
 
+from method_spec import parse_spec
 from naive_floor import naive_orb_odometry
 from stage_profiler import StageProfiler
 
@@ -70,16 +70,6 @@ def load_frames(data: Path, frames: int) -> tuple[list, float]:
     start = time.perf_counter()
     decoded = list(source)
     return decoded, 1e3 * (time.perf_counter() - start) / len(decoded)
-
-
-def parse_spec(text: str) -> tuple[str, dict]:
-    """``"hybrid:lk_levels=3,engine=onnx"`` → ``("hybrid", {"lk_levels": 3, "engine": "onnx"})``."""
-    name, _, rest = text.partition(":")
-    options = {}
-    for item in filter(None, rest.split(",")):
-        key, _, value = item.partition("=")
-        options[key] = yaml.safe_load(value)
-    return name, options
 
 
 def ate_m(result, frames: list) -> float:

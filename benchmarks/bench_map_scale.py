@@ -15,21 +15,12 @@ import argparse
 import sys
 
 import numpy as np
-import yaml
+from method_spec import parse_spec
 
 from vo_app.registry import build_frontend
 from vo_core.sources.synthetic import SyntheticSource
 from vo_core.synthetic import SyntheticConfig
 from vo_core.threads import configure_threads
-
-
-def parse_method(spec: str) -> tuple[str, dict]:
-    name, _, opts = spec.partition(":")
-    options = {}
-    for item in filter(None, opts.split(",")):
-        key, _, value = item.partition("=")
-        options[key] = yaml.safe_load(value)
-    return name, options
 
 
 def scale_figures(poses: np.ndarray, posed: list[int], gt: np.ndarray) -> dict:
@@ -62,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         frames = list(SyntheticSource(SyntheticConfig(num_frames=args.frames, seed=seed), with_flow=False))
         gt = np.stack([f.T_world_cam for f in frames])
         for spec in args.methods:
-            name, options = parse_method(spec)
+            name, options = parse_spec(spec)
             result = build_frontend(name, **options).run(frames)
             fig = scale_figures(result.poses, result.posed_indices, gt)  # synthetic frame index = row of gt
             bins = " ".join(f"{b:.3f}" for b in fig["bins"])

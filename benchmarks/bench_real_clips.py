@@ -27,7 +27,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
+
+from method_spec import parse_spec
 
 from eval.config import TrajectoryMetricsConfig
 from eval.suite import evaluate_run
@@ -94,11 +95,7 @@ def open_clip(name: str, data: Path, max_frames: int | None) -> _Preloaded:
 
 
 def parse_method(text: str) -> tuple[str, str, dict]:
-    name, _, rest = text.partition(":")
-    opts = {}
-    for item in filter(None, rest.split(",")):
-        key, _, value = item.partition("=")
-        opts[key] = yaml.safe_load(value)
+    name, opts = parse_spec(text)
     return text, name, opts
 
 
