@@ -163,3 +163,23 @@ def test_learned_depth_is_prepared_two_frames_at_once_with_the_same_poses(drive)
     inline.reset()
     stepped = np.stack([inline.step(f).T_world_cam for f in drive[:15]])
     assert np.array_equal(prepared.poses, stepped) and np.linalg.norm(stepped[-1, :3, 3]) > 0
+
+
+def test_a_run_stopped_early_leaves_no_prepare_thread_running(drive):
+    """A consumer that stops (an error in the progress callback, as Ctrl-C would) stops the read-ahead
+    thread and the prepare pool with it: no prepare thread outlives the run."""
+    from vo_app.registry import build_frontend
+
+    frontend = build_frontend("learned")
+
+    def stop_at_5(step):
+        if step.index == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        frontend.run(drive, progress=stop_at_5)
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and any(t.name.startswith(("monovo-prepare", "monovo-prefetch"))
+                                              for t in threading.enumerate()):
+        time.sleep(0.05)
+    assert not [t.name for t in threading.enumerate() if t.name.startswith(("monovo-prepare", "monovo-prefetch"))]
