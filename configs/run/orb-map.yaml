@@ -143,7 +143,12 @@ options:
                                   # short. Not the cause, measured with ground truth: moving cars (their keypoints dropped:
                                   # seed 1 -9.1 %), depth edges, new points' angle cut (points at 1.0-1.3 deg sit 1.2 % near,
                                   # a tenth of them; new_point_min_angle_deg 1.5: seed 1 -8.0 %), the resolution (832x256:
-                                  # -6.0 / -3.5 %), the focal length (held: -0.9 / -4.1 / -9.6 %)
+                                  # -6.0 / -3.5 %), the focal length (held: -0.9 / -4.1 / -9.6 %), the tracking: on seed 1
+                                  # without local BA, tracked against map points moved to their ground-truth positions (in
+                                  # the map's unit) as they are made, the path is -1.4 % (speed ratio 1.00 for 250 frames),
+                                  # against -31 % with its own points: the shrinking is in the points the map makes (local
+                                  # BA takes -31 % to -9 %), not in the tracking. No angle cut does not cure it
+                                  # (new_point_min_angle_deg 0.3: seed 1 -9.7 %, with pose_min_angle_deg 1.0 -7.8 %)
   focal_sigma: 0.005               # self-calibration, as COLMAP refines the focal length in its BA: each local BA refines
                                   # one fx = fy multiplier, prior sigma this relative to the last estimate (0: K held).
                                   # COLMAP's self-calibration puts the KITTI 00 / 01 clips at 0.972 / 0.977 x the
