@@ -1,12 +1,19 @@
 """Does the map hold the scale? orb-map's (and klt's) path length and speed drift on long synthetic drives.
 
 ``python benchmarks/bench_map_scale.py [--seeds 7 0 1] [--frames 300] [--methods orb-map orb-map:focal_sigma=0 klt]``
+``python benchmarks/bench_map_scale.py --seeds 1 --gt-points``  (where the scale goes: tracking or map)
 
 Protocol (issue 18's test, ``tests/test_orb_map.py``, over several worlds): the embedded synthetic drive
 (416×128, 10 fps, 1 m a frame, exact ground truth) of each seed; the unit is the first posed motion's
 (the map's first baseline), no alignment. **path**: estimated path length in that unit / GT path − 1.
 **drift**: median estimate/GT step ratio over the last 100 frames / over the first 100 − 1. **bins**: that
 ratio (in the first baseline's unit) per 50 frames, where the scale goes. Deterministic with one thread.
+
+``--gt-points``: a diagnosis of orb-map, with its local BA off (so points stay where they are put), once with
+its own points and once with every new point moved, as it is made, to its ground-truth position in the map's
+unit (the synthetic depth at its keypoint in the keyframe that made it; points on depth edges keep theirs).
+Tracking against true points that still loses scale would be the tracking's fault; one that keeps it puts the
+fault on the points the map makes.
 """
 
 from __future__ import annotations
@@ -14,12 +21,15 @@ from __future__ import annotations
 import argparse
 import sys
 
+import cv2
 import numpy as np
 from method_spec import parse_spec
 
+from baselines.orb_map import OrbMapFrontEnd
 from vo_app.registry import build_frontend
 from vo_core.sources.synthetic import SyntheticSource
 from vo_core.synthetic import SyntheticConfig
+from vo_core.pose import invert
 from vo_core.threads import configure_threads
 
 
@@ -38,12 +48,60 @@ def scale_figures(poses: np.ndarray, posed: list[int], gt: np.ndarray) -> dict:
             "bins": [float(np.median(ratio[i:i + 50])) for i in range(0, len(ratio), 50)]}
 
 
+def maker(spec: str):
+    """A function that builds the front end of a ``name:key=value`` spec."""
+    name, options = parse_spec(spec)
+    return lambda: build_frontend(name, **options)
+
+
+class GroundTruthPointsOrbMap(OrbMapFrontEnd):
+    """orb-map whose new map points are moved to their ground-truth positions (``--gt-points``; diagnosis only:
+    it reads the synthetic frames' depth and poses)."""
+
+    def __init__(self, frames, **options):
+        self._frames = frames
+        super().__init__(**options)
+
+    def reset(self) -> None:
+        super().reset()
+        self._anchor = None
+        self._placed: set[int] = set()
+
+    def _map_keyframe(self, kf, partners, K) -> None:
+        super()._map_keyframe(kf, partners, K)
+        m, frames = self._map, self._frames
+        if self._anchor is None:  # the map's first keyframe pair gives its unit
+            k0 = next(k for k in self._keyframes if k.counter == self._map_first_counter)
+            k1 = next(k for k in self._keyframes if k.counter > k0.counter)
+            metres = np.linalg.norm(frames[k1.index].T_world_cam[:3, 3] - frames[k0.index].T_world_cam[:3, 3])
+            self._anchor = (self._map_unit / metres, frames[k0.index].T_world_cam, k0.T_world_cam.copy())
+        units_per_m, T_world_k0_gt, T_map_k0 = self._anchor
+        for k in self._keyframes:
+            rows = np.flatnonzero(k.point_ids >= 0)
+            r, present = m.rows(k.point_ids[rows])
+            new = present & (m.first_kf[r] == k.counter) & ~np.isin(k.point_ids[rows], list(self._placed))
+            if not new.any():
+                continue
+            depth = frames[k.index].extras["depth"]
+            lo, hi = cv2.erode(depth, np.ones((5, 5))), cv2.dilate(depth, np.ones((5, 5)))
+            uv = k.pts[rows[new]]
+            px = np.clip(np.round(uv).astype(int), 0, [depth.shape[1] - 1, depth.shape[0] - 1])
+            smooth = hi[px[:, 1], px[:, 0]] < 1.05 * lo[px[:, 1], px[:, 0]]
+            X_cam = (np.c_[uv, np.ones(len(uv))] @ np.linalg.inv(frames[k.index].camera.K).T) * depth[px[:, 1], px[:, 0]][:, None]
+            T_k0_k = invert(T_world_k0_gt) @ frames[k.index].T_world_cam
+            X_k0 = (X_cam @ T_k0_k[:3, :3].T + T_k0_k[:3, 3]) * units_per_m
+            m.X[r[new][smooth]] = (X_k0 @ T_map_k0[:3, :3].T + T_map_k0[:3, 3])[smooth]
+            self._placed.update(k.point_ids[rows[new]].tolist())
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, nargs="+", default=[7, 0, 1])
     p.add_argument("--frames", type=int, default=300)
     p.add_argument("--methods", nargs="+", default=["orb-map", "orb-map:focal_sigma=0", "klt"])
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--gt-points", action="store_true",
+                   help="orb-map without local BA: its own points against ground-truth-placed ones (diagnosis)")
     args = p.parse_args(argv)
     configure_threads(args.threads, args.threads)
     print(f"synthetic drives of {args.frames} frames (416x128, 1 m a frame), seeds {args.seeds}; unit = first "
@@ -52,9 +110,13 @@ def main(argv: list[str] | None = None) -> int:
     for seed in args.seeds:
         frames = list(SyntheticSource(SyntheticConfig(num_frames=args.frames, seed=seed), with_flow=False))
         gt = np.stack([f.T_world_cam for f in frames])
-        for spec in args.methods:
-            name, options = parse_spec(spec)
-            result = build_frontend(name, **options).run(frames)
+        runs = [(spec, maker(spec)) for spec in args.methods]
+        if args.gt_points:
+            plain = dict(local_ba=False, focal_sigma=0.0)
+            runs = [("orb-map, no BA, own points", lambda: OrbMapFrontEnd(**plain)),
+                    ("orb-map, no BA, true points", lambda: GroundTruthPointsOrbMap(frames, **plain))]
+        for spec, make in runs:
+            result = make().run(frames)
             fig = scale_figures(result.poses, result.posed_indices, gt)  # synthetic frame index = row of gt
             bins = " ".join(f"{b:.3f}" for b in fig["bins"])
             print(f"{seed:>4}  {spec:28s} {100 * fig['path']:+6.1f}% {100 * fig['drift']:+6.1f}%  {bins}", flush=True)
