@@ -148,7 +148,11 @@ options:
                                   # the map's unit) as they are made, the path is -1.4 % (speed ratio 1.00 for 250 frames),
                                   # against -31 % with its own points: the shrinking is in the points the map makes (local
                                   # BA takes -31 % to -9 %), not in the tracking. No angle cut does not cure it
-                                  # (new_point_min_angle_deg 0.3: seed 1 -9.7 %, with pose_min_angle_deg 1.0 -7.8 %)
+                                  # (new_point_min_angle_deg 0.3: seed 1 -9.7 %, with pose_min_angle_deg 1.0 -7.8 %). What
+                                  # is biased: a new point's keypoint in the older keyframe sits 0.03-0.06 px (median)
+                                  # closer to the principal point than the true projection of the newer one's, so radial
+                                  # flows read long and new points come out near (subpixel off / a 4 px window: -11.3 /
+                                  # -11.7 % on seed 1)
   focal_sigma: 0.005               # self-calibration, as COLMAP refines the focal length in its BA: each local BA refines
                                   # one fx = fy multiplier, prior sigma this relative to the last estimate (0: K held).
                                   # COLMAP's self-calibration puts the KITTI 00 / 01 clips at 0.972 / 0.977 x the
