@@ -157,6 +157,7 @@ class MapKeyframe:
         pts: N×2 float32 keypoints; desc: N×32 uint8 their descriptors.
         point_ids: (N,) int64 map point id each keypoint observes, −1 where none.
         octaves: (N,) int64 pyramid level each keypoint was detected on.
+        gray: H×W uint8 image where the keyframe's observations are re-localised from (else None).
     """
 
     index: int
@@ -166,6 +167,7 @@ class MapKeyframe:
     desc: np.ndarray
     point_ids: np.ndarray
     octaves: np.ndarray
+    gray: np.ndarray | None = None
 
 
 def project(X_world: np.ndarray, T_world_cam: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

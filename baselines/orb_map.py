@@ -156,6 +156,11 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     new_point_max_hamming: int = 50
     new_point_ratio: float = 0.8
     new_point_min_angle_deg: float = 1.0
+    #: > 0: each keyframe observation of a map point (what the local BA fits) is moved by Lucas-Kanade (this
+    #: window, full resolution, at most 1 px) from the point's latest earlier keyframe observation, so that the
+    #: observations of a point follow its flow: ORB's detected flow reads long at coarse octaves as the image
+    #: expands (benchmarks/bench_keypoint_bias.py) and made the map's new points near. 0: detected positions.
+    obs_lk_window_px: int = 0
     thin_map_points: int = 300
     # Local bundle adjustment at every keyframe.
     local_ba: bool = True
@@ -207,7 +212,7 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
                  "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames", "subpixel_window_px",
                  "subpixel_max_shift_px")
         at_least(self, 0.0, "ba_rel_tol", "pose_min_angle_deg", "pose_depth_sigma_deg", "focal_sigma")
-        at_least(self, 0, "focal_calibration_keyframes")
+        at_least(self, 0, "focal_calibration_keyframes", "obs_lk_window_px")
         positive(self, "focal_calibration_sigma")
         in_range(self, 0.0, 1.0, "focal_max_change", bounds="[)")
         in_range(self, 0.0, 1.0, "init_max_homography_ratio", bounds="(]")
@@ -762,9 +767,9 @@ class OrbMapFrontEnd(FrontEnd):
         m.widen_angles(map_rows, T[:3, 3])
         m.desc[map_rows] = desc[kp_rows]  # the newest look of a point matches the next frames best
         kf = MapKeyframe(frame.index, counter, T.copy(), pts, desc, np.full(len(pts), -1, np.int64),
-                         self._octaves.copy())
+                         self._octaves.copy(), frame.gray if cfg.obs_lk_window_px > 0 else None)
         kf.point_ids[kp_rows] = m.ids[map_rows]
-        self._obs.add(m.ids[map_rows], counter, kp_rows, pts[kp_rows])
+        self._obs.add(m.ids[map_rows], counter, kp_rows, self._relocalised(kf, m.ids[map_rows], pts[kp_rows]))
         # Oldest first: the widest baseline triangulates a keypoint when several could.
         partners = self._keyframes[-cfg.triangulation_keyframes:] if triangulate_new else []
         keep = max(cfg.relocalise_keyframes, cfg.triangulation_keyframes, cfg.ba_keyframes)
@@ -837,8 +842,40 @@ class OrbMapFrontEnd(FrontEnd):
         prev.point_ids[a[v]] = ids
         kf.point_ids[b[v]] = ids
         self._obs.add(ids, prev.counter, a[v], prev.pts[a[v]])
-        self._obs.add(ids, kf.counter, b[v], kf.pts[b[v]])
+        self._obs.add(ids, kf.counter, b[v], self._relocalised(kf, ids, kf.pts[b[v]]))
         return len(ids)
+
+    def _relocalised(self, kf: MapKeyframe, pids: np.ndarray, uv: np.ndarray) -> np.ndarray:
+        """``uv`` (N×2) of ``kf``'s observations of map points ``pids`` (unique), each moved by Lucas-Kanade from
+        the point's latest earlier keyframe observation (``obs_lk_window_px``); unchanged where there is none,
+        its keyframe is gone, or LK fails or moves it more than 1 px."""
+        w = int(self.config.obs_lk_window_px)
+        out = np.asarray(uv, np.float64).reshape(-1, 2).copy()
+        if w <= 0 or kf.gray is None or len(pids) == 0:
+            return out
+        obs = self._obs
+        earlier = np.flatnonzero(np.isin(obs.pid, pids) & (obs.kf != kf.counter))[::-1]  # newest first
+        if len(earlier) == 0:
+            return out
+        _, first = np.unique(obs.pid[earlier], return_index=True)
+        latest = earlier[first]
+        order = np.argsort(pids)
+        rows = order[np.searchsorted(pids, obs.pid[latest], sorter=order)]
+        grays = {k.counter: k.gray for k in self._keyframes if k.gray is not None}
+        for counter in np.unique(obs.kf[latest]):
+            gray = grays.get(int(counter))
+            if gray is None or gray.shape != kf.gray.shape:
+                continue
+            sel = obs.kf[latest] == counter
+            r = rows[sel]
+            q, st, _ = cv2.calcOpticalFlowPyrLK(gray, kf.gray, obs.uv[latest[sel]].astype(np.float32).reshape(-1, 1, 2),
+                                                out[r].astype(np.float32).reshape(-1, 1, 2), winSize=(w, w), maxLevel=0,
+                                                flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+                                                criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.001))
+            q = q.reshape(-1, 2)
+            ok = st.ravel().astype(bool) & (np.linalg.norm(q - out[r], axis=1) <= 1.0)
+            out[r[ok]] = q[ok]
+        return out
 
     def _calibrating(self) -> bool:
         """Whether the local BA still spans the whole young map for the focal length (focal_calibration_keyframes)."""

@@ -438,3 +438,53 @@ def test_self_calibration_moves_a_wrong_focal_length_towards_the_truth():
     assert "focal_scale" not in held.notes
     assert not refined.tracking_lost_frames
     assert ate_sim3_m(refined.poses, gt) < 0.85 * ate_sim3_m(held.poses, gt)
+
+
+def test_relocalised_observations_follow_the_true_flow_closer_than_detections():
+    """obs_lk_window_px: a keyframe's observations of map points are moved by Lucas-Kanade (≤ 1 px) from each
+    point's previous observation. On the synthetic drive (exact depth and poses) the moved observations sit
+    nearer the true projection of the point seen in the previous observation than the detections do
+    (ORB's detected flow reads long at coarse octaves: benchmarks/bench_keypoint_bias.py). Measured when
+    written: median 0.667 px detected, 0.424 px moved."""
+    synthetic = pytest.importorskip("vo_core.sources.synthetic")
+    from vo_core.synthetic import SyntheticConfig
+
+    frames = list(synthetic.SyntheticSource(SyntheticConfig(num_frames=40, seed=1), with_flow=False))
+    front = OrbMapFrontEnd(obs_lk_window_px=7)
+    moved, errors = [], {"detected": [], "relocalised": []}
+    relocalised = front._relocalised
+
+    def spy(kf, pids, uv):
+        out = relocalised(kf, pids, uv)
+        moved.append(np.linalg.norm(out - np.asarray(uv, np.float64).reshape(-1, 2), axis=1))
+        obs = front._obs
+        for pid, u_det, u_lk in zip(pids, np.asarray(uv, np.float64).reshape(-1, 2), out):
+            rows = np.flatnonzero((obs.pid == pid) & (obs.kf != kf.counter))
+            if not len(rows):
+                continue
+            prev = next((k for k in front._keyframes if k.counter == obs.kf[rows[-1]]), None)
+            if prev is None:
+                continue
+            # The previous observation's ray at its true depth, projected into this keyframe's true camera.
+            d = frames[prev.index].extras["depth"]
+            p = obs.uv[rows[-1]]
+            x, y = int(round(p[0])), int(round(p[1]))
+            if not (0 <= x < d.shape[1] and 0 <= y < d.shape[0]):
+                continue
+            Kc = frames[prev.index].camera.K
+            X = np.linalg.inv(Kc) @ np.r_[p, 1.0] * d[y, x]
+            T = np.linalg.inv(frames[kf.index].T_world_cam) @ frames[prev.index].T_world_cam
+            q = Kc @ (T[:3, :3] @ X + T[:3, 3])
+            truth = q[:2] / q[2]
+            if np.linalg.norm(u_det - truth) < 2.0:
+                errors["detected"].append(np.linalg.norm(u_det - truth))
+                errors["relocalised"].append(np.linalg.norm(u_lk - truth))
+        return out
+
+    front._relocalised = spy
+    front.run(frames)
+    moved = np.concatenate(moved)
+    assert moved.max() <= 1.0 + 1e-6 and (moved > 0.01).mean() > 0.3
+    assert len(errors["detected"]) > 500
+    assert np.median(errors["relocalised"]) < 0.8 * np.median(errors["detected"]), \
+        (np.median(errors["relocalised"]), np.median(errors["detected"]))

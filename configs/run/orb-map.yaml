@@ -113,6 +113,13 @@ options:
                                   # threshold, biased near (3 BA iterations, ATE KITTI 00/01/03: 1.0: 0.26/0.53/
                                   # 4.78 m; 1.5: 0.30/0.48/5.03 m; 2.0: 0.41/0.62/3.86 m; converged BA, KITTI 01/00:
                                   # 1.0: 0.62/0.22 m; 1.5: 0.61/0.40 m; 2.0: 0.70/0.52 m)
+  obs_lk_window_px: 0             # > 0: each keyframe observation of a map point moved by Lucas-Kanade (this window, <= 1 px)
+                                  # from the point's latest earlier one: ORB's detected flow reads long at coarse octaves
+                                  # (bench_keypoint_bias.py). The 300-frame synthetic drive's path, seeds 1 / 7 / 0 (off:
+                                  # -9.0 / -4.4 / -3.5 %): 7 px -6.0 / -0.7 / -1.6 %, 11 px -12.5 / +0.0 / -2.4 %, 15 px
+                                  # -11.5 / -1.7 / -2.6 %; but ATE KITTI 00 / 01 / 03 (off 0.223 / 0.156 / 0.473 m): 7 px
+                                  # 0.278 / 0.206 / 1.167 (t_err 2.14 %), 11 px 0.211 / 0.137 / 1.076, 15 px 0.191 / 0.155 /
+                                  # 1.062 (1.75 %); synth25 / dash25 7 px 0.165 / 0.061, 11 px 0.242 / 0.114 m: off
   thin_map_points: 300            # a keyframe observing fewer points than this accepts min_triangulation_angle_deg
                                   # (sharp turns: KITTI 03 lost 12 frames and re-initialised without it)
   # --- local bundle adjustment (Levenberg-Marquardt, Schur complement, Huber) at every keyframe ---
