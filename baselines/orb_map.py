@@ -161,6 +161,10 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     #: observations of a point follow its flow: ORB's detected flow reads long at coarse octaves as the image
     #: expands (benchmarks/bench_keypoint_bias.py) and made the map's new points near. 0: detected positions.
     obs_lk_window_px: int = 0
+    #: ... with this many pyramid levels above full resolution, and kept only where tracking it back lands
+    #: within obs_lk_fb_px of where it came from (0: no check)
+    obs_lk_levels: int = 0
+    obs_lk_fb_px: float = 0.0
     thin_map_points: int = 300
     # Local bundle adjustment at every keyframe.
     local_ba: bool = True
@@ -212,7 +216,7 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
                  "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames", "subpixel_window_px",
                  "subpixel_max_shift_px")
         at_least(self, 0.0, "ba_rel_tol", "pose_min_angle_deg", "pose_depth_sigma_deg", "focal_sigma")
-        at_least(self, 0, "focal_calibration_keyframes", "obs_lk_window_px")
+        at_least(self, 0, "focal_calibration_keyframes", "obs_lk_window_px", "obs_lk_levels", "obs_lk_fb_px")
         positive(self, "focal_calibration_sigma")
         in_range(self, 0.0, 1.0, "focal_max_change", bounds="[)")
         in_range(self, 0.0, 1.0, "init_max_homography_ratio", bounds="(]")
@@ -849,7 +853,8 @@ class OrbMapFrontEnd(FrontEnd):
         """``uv`` (N×2) of ``kf``'s observations of map points ``pids`` (unique), each moved by Lucas-Kanade from
         the point's latest earlier keyframe observation (``obs_lk_window_px``); unchanged where there is none,
         its keyframe is gone, or LK fails or moves it more than 1 px."""
-        w = int(self.config.obs_lk_window_px)
+        cfg = self.config
+        w = int(cfg.obs_lk_window_px)
         out = np.asarray(uv, np.float64).reshape(-1, 2).copy()
         if w <= 0 or kf.gray is None or len(pids) == 0:
             return out
@@ -868,12 +873,16 @@ class OrbMapFrontEnd(FrontEnd):
                 continue
             sel = obs.kf[latest] == counter
             r = rows[sel]
-            q, st, _ = cv2.calcOpticalFlowPyrLK(gray, kf.gray, obs.uv[latest[sel]].astype(np.float32).reshape(-1, 1, 2),
-                                                out[r].astype(np.float32).reshape(-1, 1, 2), winSize=(w, w), maxLevel=0,
-                                                flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
-                                                criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.001))
+            p0 = obs.uv[latest[sel]].astype(np.float32).reshape(-1, 1, 2)
+            lk = dict(winSize=(w, w), maxLevel=int(cfg.obs_lk_levels), flags=cv2.OPTFLOW_USE_INITIAL_FLOW,
+                      criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.001))
+            q, st, _ = cv2.calcOpticalFlowPyrLK(gray, kf.gray, p0, out[r].astype(np.float32).reshape(-1, 1, 2), **lk)
+            ok = st.ravel().astype(bool)
+            if cfg.obs_lk_fb_px > 0:
+                back, st2, _ = cv2.calcOpticalFlowPyrLK(kf.gray, gray, q, p0.copy(), **lk)
+                ok &= st2.ravel().astype(bool) & (np.linalg.norm((back - p0).reshape(-1, 2), axis=1) < cfg.obs_lk_fb_px)
             q = q.reshape(-1, 2)
-            ok = st.ravel().astype(bool) & (np.linalg.norm(q - out[r], axis=1) <= 1.0)
+            ok &= np.linalg.norm(q - out[r], axis=1) <= 1.0
             out[r[ok]] = q[ok]
         return out
 

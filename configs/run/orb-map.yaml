@@ -120,6 +120,12 @@ options:
                                   # -11.5 / -1.7 / -2.6 %; but ATE KITTI 00 / 01 / 03 (off 0.223 / 0.156 / 0.473 m): 7 px
                                   # 0.278 / 0.206 / 1.167 (t_err 2.14 %), 11 px 0.211 / 0.137 / 1.076, 15 px 0.191 / 0.155 /
                                   # 1.062 (1.75 %); synth25 / dash25 7 px 0.165 / 0.061, 11 px 0.242 / 0.114 m: off
+  obs_lk_levels: 0                # ... with these pyramid levels. 7 px, 2 levels: seeds -6.8 / -0.3 / -2.9 %, ATE KITTI 00 / 01 /
+                                  # 03 / synth25 / dash25 0.241 / 0.151 / 0.494 (t_err 1.60 %) / 0.180 / 0.074 m against off's
+                                  # 0.223 / 0.156 / 0.473 (1.47 %) / 0.171 / 0.066: the test's world holds, the real clips lose
+  obs_lk_fb_px: 0.0               # ... kept where tracked back within this. 7 px, 0.2: seeds -7.3 / +1.1 / -4.2 %, KITTI 03
+                                  # 0.427 m; with 2 levels too: seeds -9.1 / -0.9 / -2.3 %, ATE 0.231 / 0.161 / 0.513 (1.49 %) /
+                                  # 0.160 / 0.113 m
   thin_map_points: 300            # a keyframe observing fewer points than this accepts min_triangulation_angle_deg
                                   # (sharp turns: KITTI 03 lost 12 frames and re-initialised without it)
   # --- local bundle adjustment (Levenberg-Marquardt, Schur complement, Huber) at every keyframe ---
