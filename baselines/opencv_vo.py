@@ -363,10 +363,9 @@ def orb_level_to_image(pts: np.ndarray, octaves: np.ndarray, image_hw: tuple[int
 
     OpenCV detects on level images of ``round(W / s) × round(H / s)`` (``s = scale_factor^octave``),
     resized pixel-centre to pixel-centre, but reports a level pixel ``p`` at ``p × s``. The image
-    position of that pixel is ``(p + 0.5) × W / W_L − 0.5``: on KITTI's 1241×376 the reported one is
-    0.1-0.3 px off at octave 1-2 and ~1-2 px at octave 4-7, towards the image origin and growing
-    across it (a mirrored image's keypoints are not the mirror of the image's). A point matched at
-    two octaves then moved by that offset between frames.
+    position of that pixel is ``(p + 0.5) × W / W_L − 0.5``. Checked on a KITTI 00 frame: level-L
+    keypoints mapped so land on the level-0 keypoints of the frame resized by ``s`` (centre-aligned)
+    with a mean residual of ≤ 0.03 px, OpenCV's positions with 0.08-0.27 px, towards the image origin.
     """
     h, w = image_hw
     s = np.asarray(scale_factor, np.float64) ** np.asarray(octaves, np.float64)

@@ -90,12 +90,13 @@ class LearnedFrontEnd(NetworkFrontEnd):
         if not self._states:
             return self._first(frame, self.provider.depth(frame), t0)
         want_depth = self._n_frames % cfg.depth_every == 0
+        depth = self._prepared_for(frame)  # run(): DepthNet already ran in a prepare thread
         job = None
-        if want_depth and self._prepared_for(frame) is None and cfg.overlap_depth:
+        if want_depth and depth is None and cfg.overlap_depth:
             self.provider.prepare(frame)  # the frame's input is made here, so the two threads only read it
             job = self._depth_worker().submit(self.provider.depth, frame)
         try:
-            return self._step(frame, want_depth, job, t0)
+            return self._step(frame, want_depth, job, t0, depth)
         finally:
             if job is not None:
                 wait([job])  # never leave DepthNet running into the next frame
@@ -105,11 +106,10 @@ class LearnedFrontEnd(NetworkFrontEnd):
             self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="depthnet")
         return self._worker
 
-    def _step(self, frame: Frame, want_depth: bool, job, t0: float) -> StepResult:
+    def _step(self, frame: Frame, want_depth: bool, job, t0: float, depth: np.ndarray | None = None) -> StepResult:
         cfg = self.config
-        prepared = self._prepared_for(frame)
-        depth = prepared if prepared is not None else (
-            None if job is not None or not want_depth else self.provider.depth(frame))
+        if depth is None and job is None and want_depth:
+            depth = self.provider.depth(frame)
         prev = self._states[-1]
         before = self._states[-2] if len(self._states) > 1 else None
         if cfg.mode == "triplet" and before is not None:

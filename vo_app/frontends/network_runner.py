@@ -18,8 +18,8 @@ monodepth2 and SfMLearner do on KITTI; ``K`` absorbs the anisotropic scaling exa
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 import threading
+from abc import ABC, abstractmethod
 from collections import OrderedDict
 from pathlib import Path
 
