@@ -47,7 +47,8 @@ PY_STAGES = {
     "depthnet": (("vo_app.frontends.network_runner", "NetworkRunner.depth"),),
     "posenet": (("vo_app.frontends.network_runner", "NetworkRunner.pose_pair"),
                 ("vo_app.frontends.network_runner", "NetworkRunner.pose_triplet")),
-    "flownet": (("vo_app.frontends.network_runner", "NetworkRunner.flow_pair"),),
+    "flownet": (("vo_app.frontends.network_runner", "NetworkRunner.flow_pair"),
+                ("vo_app.frontends.network_runner", "NetworkRunner.flow")),
     "scale": (("baselines.two_view", "depth_scale_ratio"), ("baselines.two_view", "fit_ground_plane")),
     "matching": (("baselines.hamming", "knn2_hamming"),),
 }

@@ -153,14 +153,16 @@ class WrongPoseOracle(OracleProvider):
         return np.eye(4)
 
 
-@pytest.mark.parametrize("refine, bound", [(True, 0.006), (False, 0.001)])
-def test_hybrid_oracle_reproduces_the_drive_from_flow_and_depth(drive, refine, bound):
+@pytest.mark.parametrize("refine, seed, bound", [(True, "network", 0.006), (True, "reference", 0.006),
+                                                 (False, "network", 0.001)])
+def test_hybrid_oracle_reproduces_the_drive_from_flow_and_depth(drive, refine, seed, bound):
     """Exact flow and depth: every pose from the essential matrix against a keyframe, near-zero ATE
     (measured 0.38 % of the path refined, where Lucas-Kanade's own error on the small rendered
-    frames, chained along the tracks, dominates; 0.03 % with the exact flow kept as it is)."""
+    frames, chained along the tracks, dominates; 0.03 % with the exact flow kept as it is). The
+    backward track seeded at its start instead of by the backward flow holds it too."""
     frames, gt, length = drive
     # PoseNet's answer is wrong on purpose: every pose must come from the geometry.
-    result = HybridFrontEnd(provider=WrongPoseOracle(), refine=refine).run(frames)
+    result = HybridFrontEnd(provider=WrongPoseOracle(), refine=refine, backward_seed=seed).run(frames)
     assert_rigid_poses(result, N_FRAMES)
     assert result.notes["fallback_frames"] == 0 and result.tracking_lost_frames == []
     assert all(s.diagnostics["pose_source"] == "essential" for s in result.steps[1:])
@@ -175,7 +177,8 @@ def test_hybrid_oracle_reproduces_the_drive_from_flow_and_depth(drive, refine, b
         assert np.linalg.norm(result.poses[:, :3, 3] - gt[:, :3, 3], axis=1).max() < 0.01 * length
 
 
-def test_hybrid_tolerates_network_like_noise(drive):
+@pytest.mark.parametrize("seed", ["network", "reference"])
+def test_hybrid_tolerates_network_like_noise(drive, seed):
     """Per-pixel flow noise (0.5 px in each direction) and 10 % depth noise: the refinement at the
     frames' resolution, the FB check, RANSAC and the median ratios keep the trajectory within 0.8 %
     of the path (measured 0.4 %)."""
@@ -191,7 +194,7 @@ def test_hybrid_tolerates_network_like_noise(drive):
             d = super().depth(frame)
             return (d * np.exp(self.rng.normal(0.0, 0.1, d.shape))).astype(np.float32)
 
-    result = HybridFrontEnd(provider=NoisyOracle()).run(frames)
+    result = HybridFrontEnd(provider=NoisyOracle(), backward_seed=seed).run(frames)
     assert result.notes["fallbacks"]["posenet"] == 0
     assert ate_sim3_m(result.poses, gt) < 0.008 * length
 
@@ -387,22 +390,40 @@ def test_learned_overlap_depth_is_the_sequential_run(drive, random_runner, depth
         [s.diagnostics.get("scale_chain") for s in runs[1].steps]
 
 
-def test_hybrid_overlap_depth_is_the_sequential_run(drive, random_runner):
-    """DepthNet of each frame in a second thread beside FlowNet and the geometry: the same poses, and
-    the depth the keyframes keep is the frame's own."""
+@pytest.mark.parametrize("on", ["frames", "keyframes"])
+def test_hybrid_overlap_depth_is_the_sequential_run(drive, random_runner, monkeypatch, on):
+    """DepthNet in a second thread, of each frame beside its step or of each keyframe after it: the
+    same poses and scales, the depth the keyframes keep is the frame's own, and with ``keyframes``
+    DepthNet runs on the keyframes alone."""
     frames = drive[0][:8]
+    depth_of = type(random_runner).depth
+    asked: list[int] = []
+
+    def counted(frame):
+        asked.append(frame.index)
+        return depth_of(random_runner, frame)
+
+    monkeypatch.setattr(random_runner, "depth", counted)
     runs = []
     for overlap in (False, True):
         random_runner.reset()
-        front = HybridFrontEnd(provider=random_runner, overlap_depth=overlap)
-        runs.append((front.run(frames), front))
+        asked.clear()
+        # Keyframes further apart than the drive's frames (every frame would be one at 3 px).
+        front = HybridFrontEnd(provider=random_runner, overlap_depth=overlap, overlap_depth_on=on,
+                               keyframe_parallax_px=20.0)
+        runs.append((front.run(frames), front, sorted(set(asked))))
     np.testing.assert_array_equal(runs[0][0].poses, runs[1][0].poses)
-    assert [s.diagnostics.get("scale_ratio") for s in runs[0][0].steps] == \
-        [s.diagnostics.get("scale_ratio") for s in runs[1][0].steps]
-    front = runs[1][1]
+    for key in ("scale_ratio", "scale_depth"):
+        assert [s.diagnostics.get(key) for s in runs[0][0].steps] == \
+            [s.diagnostics.get(key) for s in runs[1][0].steps]
+    result, front, depth_frames = runs[1]
     assert front._depth_job is None  # nothing left running after a step
     for index, kept in front._kf_depth.items():
-        np.testing.assert_array_equal(kept.depth, random_runner.depth(frames[index]))
+        np.testing.assert_array_equal(kept.depth, depth_of(random_runner, frames[index]))
+    keyframes = sorted({0} | {s.index for s in result.steps if s.diagnostics.get("keyframe")})
+    assert len(keyframes) < len(frames)
+    assert depth_frames == (keyframes if on == "keyframes" else list(range(len(frames))))
+    assert runs[0][2] == keyframes  # the sequential run computes the keyframes' depth alone
 
 
 def test_hybrid_flow_level_decodes_flownet_to_that_level(drive, random_runner):

@@ -8,6 +8,7 @@ options:
   engine: auto                    # auto: ONNX Runtime for DepthNet/PoseNet on a CPU (faster), else torch; or torch / onnx
   torch_threads: 0                # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
   overlap_depth: true             # DepthNet of the new frame in a second thread beside FlowNet and the geometry (same poses)
+  overlap_depth_on: keyframes     # keyframes: DepthNet of each new keyframe, read when needed; frames: of every new frame (same poses)
   overlap_flow: true              # FlowNet of the next consecutive pair in the read-ahead thread, a frame ahead (same poses)
   # --- correspondences: FlowNet's flow as the initial guess, Lucas-Kanade refinement ---
   flow_level: 2                   # finest FlowNet level decoded: 2 the whole network; 3 / 4 coarser, cheaper LK seeds
@@ -21,6 +22,10 @@ options:
   lk_iterations: 30
   fb_threshold_px: 1.0            # refined forward-backward consistency
   flow_fb_threshold_px: 3.0       # unrefined network flow's forward-backward consistency
+  backward_seed: network          # backward LK seeded by FlowNet's backward flow; reference (the track's start) or forward
+                                  # (the forward flow at its end, negated) decode one direction, 52 vs 97 ms at 416x128, but
+                                  # lose accuracy on KITTI 03: forward 0.294/0.060/0.858/0.222/0.171 m, reference
+                                  # 0.311/0.355/0.837/0.220/0.126 against 0.314/0.143/0.730/0.277/0.115 (KITTI 00/01/03/synth25/dash25)
   # --- Shi-Tomasi corners that are tracked ---
   max_corners: 1500
   redetect_below: 1000            # re-detect in the empty grid cells below this many tracks (and at keyframes)

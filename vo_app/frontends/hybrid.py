@@ -8,8 +8,8 @@ here every geometric step happens on the input frames with their full K:
 * **Correspondences (FlowNet + sub-pixel refinement).** Corners are tracked from the last good
   frame to the new one. FlowNet's forward flow, upsampled to the frame, is each track's initial
   guess; Lucas-Kanade over ``lk_levels`` pyramid levels refines it, and the track is kept when
-  the refined backward track (seeded by FlowNet's backward flow) returns within ``fb_threshold_px``
-  of where it started (``refine: false`` keeps the network flow as it is, with its own
+  the refined backward track (seeded by FlowNet's backward flow, or at its start with
+  ``backward_seed: reference``) returns within ``fb_threshold_px`` of where it started (``refine: false`` keeps the network flow as it is, with its own
   forward-backward check ``flow_fb_threshold_px`` in full-resolution pixels).
 * **Keyframes by parallax.** Each frame is measured against the last keyframe, as in ``klt``
   (:class:`baselines.opencv_vo.MonoVOFrontEnd`): 5-point E, triangulation, the structure check. A
@@ -43,7 +43,7 @@ from __future__ import annotations
 
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Callable, Literal
 
 import cv2
 import numpy as np
@@ -79,6 +79,12 @@ class HybridConfig(KltConfig, NetworkOptions):
     refine: bool = True
     #: Forward-backward limit of unrefined network flow, input pixels.
     flow_fb_threshold_px: float = 3.0
+    #: Where the refined backward track starts: ``network`` (FlowNet's backward flow, an independent
+    #: guess; FlowNet decodes both directions) or ``reference`` (the track's own start, which a consistent
+    #: forward track returns to) or ``forward`` (the forward flow where the track ended, negated); with
+    #: either of the last two FlowNet decodes the forward flow alone, half its decoder's cost.
+    #: ``refine: false`` needs the network's backward flow for its check and ignores this.
+    backward_seed: Literal["network", "reference", "forward"] = "network"
     #: Median derotated parallax (px) to the keyframe that makes a new keyframe ...
     keyframe_parallax_px: float = 3.0
     #: ... or when fewer than this fraction of the keyframe's tracks reach the frame.
@@ -115,6 +121,13 @@ class HybridConfig(KltConfig, NetworkOptions):
     #: side on two cores, as ``learned`` does. The same poses (tested); KITTI 00 16.0 -> 20.7 fps, the
     #: 25 fps synthetic drive 22.3 -> 26.1 fps, where fewer frames are keyframes.
     overlap_depth: bool = True
+    #: What the second thread of ``overlap_depth`` runs DepthNet on: ``frames`` (every new frame, beside
+    #: its own step; read if the frame becomes a keyframe) or ``keyframes`` (each new keyframe, after its
+    #: step, beside the next frames' steps, read where the depth is first needed): DepthNet on a fraction of
+    #: the frames, for a wait where the next step needs the depth before it is ready. The same poses (tested);
+    #: bench_real_clips, one thread, frames -> keyframes: synth25 26.9 -> 29.7 fps, dash25 23.1 -> 23.7,
+    #: KITTI 03 23.1 -> 23.2 (at 10 fps nearly every frame is a keyframe); bench_frontends KITTI 00 23.6 -> 24.6.
+    overlap_depth_on: Literal["frames", "keyframes"] = "keyframes"
     #: Run FlowNet of each consecutive pair in the read-ahead thread (``FrontEnd.prepare``), a frame ahead of
     #: the tracking that uses it; a pair whose first frame is not the tracking's reference (a lost frame
     #: between) is computed in the step as before. The same poses (tested); KITTI 00, two OpenCV threads:
@@ -132,6 +145,7 @@ class HybridConfig(KltConfig, NetworkOptions):
         in_range(self, 0.0, 1.0, "depth_anchor", "ground_anchor")
         in_range(self, 0.0, 1.0, "depth_top_crop", bounds="[)")
         one_of(self, "flow_level", choices=(2, 3, 4))
+        one_of(self, "backward_seed", "overlap_depth_on")
         in_range(self, 0.0, 0.5, "road_half_width", bounds="(]")
         require(self.depth_anchor + self.ground_anchor <= 1.0,
                 f"hybrid: depth_anchor + ground_anchor must be <= 1, got {self.depth_anchor!r} + {self.ground_anchor!r}")
@@ -142,14 +156,26 @@ class HybridConfig(KltConfig, NetworkOptions):
         one_of(self, "ground_reference")
 
 
-@dataclass
 class _KeyframeDepth:
-    """DepthNet's view of a keyframe."""
+    """DepthNet's view of a keyframe, made from its depth map when first read (which may still be
+    running in the DepthNet thread)."""
 
-    #: h×w network depth (working resolution of the provider), network units.
-    depth: np.ndarray
-    #: trajectory units per network depth unit at this keyframe (from its triangulated points).
-    factor: float
+    def __init__(self, depth: np.ndarray | Future, factor_of: Callable[[np.ndarray], float]):
+        self._depth, self._factor_of, self._factor = depth, factor_of, None
+
+    @property
+    def depth(self) -> np.ndarray:
+        """h×w network depth (working resolution of the provider), network units."""
+        if isinstance(self._depth, Future):
+            self._depth = self._depth.result()
+        return self._depth
+
+    @property
+    def factor(self) -> float:
+        """Trajectory units per network depth unit at this keyframe (from its triangulated points)."""
+        if self._factor is None:
+            self._factor, self._factor_of = float(self._factor_of(self.depth)), None
+        return self._factor
 
 
 def sample_flow(flow: np.ndarray, pts: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -229,15 +255,25 @@ class HybridFrontEnd(KltFrontEnd):
         prev, self._ahead_prev = self._ahead_prev, frame
         if prev is None or prev.image.shape != frame.image.shape:
             return None
-        return prev, self.provider.flow_pair(prev, frame)
+        return prev, self._flows(prev, frame)
+
+    @property
+    def _forward_only(self) -> bool:
+        return self.config.refine and self.config.backward_seed != "network"
+
+    def _flows(self, a: Frame, b: Frame) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(flow a→b, flow b→a or None when the tracking does not read it)``."""
+        if self._forward_only:
+            return self.provider.flow(a, b), None
+        return self.provider.flow_pair(a, b)
 
     def step(self, frame: Frame):
         if not self.config.overlap_depth:
             return super().step(frame)
-        self.provider.prepare(frame)  # the frame's input is made here, so the two threads only read it
-        if self._worker is None:
-            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="depthnet")
-        job = self._worker.submit(self.provider.depth, frame)
+        self.provider.prepare(frame)  # the frame's input is made here, so the threads only read it
+        if self.config.overlap_depth_on == "keyframes":
+            return super().step(frame)  # _set_keyframe starts DepthNet
+        job = self._depth_worker().submit(self.provider.depth, frame)
         self._depth_job = (frame.index, job)
         try:
             return super().step(frame)
@@ -245,10 +281,18 @@ class HybridFrontEnd(KltFrontEnd):
             self._depth_job = None
             wait([job])  # never leave DepthNet running into the next frame (a frame that was no keyframe)
 
-    def _depth(self, frame: Frame) -> np.ndarray:
-        """DepthNet of ``frame``: the overlapped run's result when there is one (computed once either way)."""
+    def _depth_worker(self) -> ThreadPoolExecutor:
+        if self._worker is None:
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="depthnet")
+        return self._worker
+
+    def _keyframe_depth(self, frame: Frame) -> np.ndarray | Future:
+        """DepthNet of the new keyframe ``frame``: the overlapped run's result when there is one (computed
+        once either way), or with ``overlap_depth_on: keyframes`` its run, started now."""
         if self._depth_job is not None and self._depth_job[0] == frame.index:
             return self._depth_job[1].result()
+        if self.config.overlap_depth and self.config.overlap_depth_on == "keyframes":
+            return self._depth_worker().submit(self.provider.depth, frame)
         return self.provider.depth(frame)
 
     # --- correspondences ---------------------------------------------------------------------
@@ -268,7 +312,7 @@ class HybridFrontEnd(KltFrontEnd):
         if prepared is not None and prepared[0] is self._ref_frame:
             flow_ab, flow_ba = prepared[1]
         else:
-            flow_ab, flow_ba = self.provider.flow_pair(self._ref_frame, frame)
+            flow_ab, flow_ba = self._flows(self._ref_frame, frame)
         p = ref.pts.astype(np.float64)
         guess = p + sample_flow(flow_ab, p, size)
         if cfg.refine:
@@ -278,7 +322,10 @@ class HybridFrontEnd(KltFrontEnd):
             q, st1, _ = cv2.calcOpticalFlowPyrLK(ref.gray, gray, p.astype(np.float32).reshape(-1, 1, 2),
                                                  guess.astype(np.float32).reshape(-1, 1, 2), **lk)
             q = q.reshape(-1, 2).astype(np.float64)
-            back_guess = q + sample_flow(flow_ba, q, size)
+            if flow_ba is not None:
+                back_guess = q + sample_flow(flow_ba, q, size)
+            else:
+                back_guess = p if cfg.backward_seed == "reference" else q - sample_flow(flow_ab, q, size)
             pb, st2, _ = cv2.calcOpticalFlowPyrLK(gray, ref.gray, q.astype(np.float32).reshape(-1, 1, 2),
                                                   back_guess.astype(np.float32).reshape(-1, 1, 2), **lk)
             ok = st1.ravel().astype(bool) & st2.ravel().astype(bool)
@@ -319,13 +366,20 @@ class HybridFrontEnd(KltFrontEnd):
                       speed: float | None) -> None:
         super()._set_keyframe(frame, feats, T, struct_ids, struct_pts, struct_depth, speed)
         kf = self._kf
-        depth = self._depth(frame)  # DepthNet's depth is used on keyframes only
-        d_net = self._net_depth_at(depth, kf.struct_pts, frame)
-        factor, _ = depth_scale_ratio(kf.struct_depth, d_net, min_points=self.config.min_depth_points)
-        if factor is None:  # no structure yet (the first keyframe): keep the last, network units at the start
-            previous = self._kf_depth.get(self._kf_prev.index) if self._kf_prev is not None else None
-            factor = previous.factor if previous is not None else 1.0
-        self._kf_depth[kf.index] = _KeyframeDepth(depth, float(factor))
+        # Without a factor of its own (no structure yet: the first keyframe) a keyframe keeps the last
+        # one's, network units at the start. Read now, so that no chain of unread keyframes builds up;
+        # its depth was made a keyframe ago.
+        previous = self._kf_depth.get(self._kf_prev.index) if self._kf_prev is not None else None
+        fallback = previous.factor if previous is not None else 1.0
+        struct_pts, struct_depth, min_points = kf.struct_pts, kf.struct_depth, self.config.min_depth_points
+
+        def factor_of(depth: np.ndarray) -> float:
+            factor, _ = depth_scale_ratio(struct_depth, self._net_depth_at(depth, struct_pts, frame),
+                                          min_points=min_points)
+            return fallback if factor is None else factor
+
+        # DepthNet's depth is used on keyframes only.
+        self._kf_depth[kf.index] = _KeyframeDepth(self._keyframe_depth(frame), factor_of)
         keep = {kf.index} | ({self._kf_prev.index} if self._kf_prev is not None else set())
         self._kf_depth = {i: v for i, v in self._kf_depth.items() if i in keep}
 

@@ -116,6 +116,11 @@ class GeometryProvider(ABC):
     def flow_pair(self, a: Frame, b: Frame) -> tuple[np.ndarray, np.ndarray]:
         """``(flow a→b, flow b→a)``, each H×W×2 float32 (u, v) px at the working resolution."""
 
+    def flow(self, a: Frame, b: Frame) -> np.ndarray:
+        """Flow a→b alone (H×W×2 as in :meth:`flow_pair`); a network provider decodes one direction,
+        half :meth:`flow_pair`'s cost."""
+        return self.flow_pair(a, b)[0]
+
     def describe(self) -> dict:
         return {"provider": self.name}
 
@@ -282,19 +287,29 @@ class NetworkRunner(GeometryProvider):
             return self._flow_pair(a, b)
 
     def _flow_pair(self, a: Frame, b: Frame) -> tuple[np.ndarray, np.ndarray]:
-        # Each frame's feature pyramid is computed once and reused by the next pair; both directions
-        # decode in one batch of 2.
-        pyr = []
-        for f in (a, b):
-            entry = self._entry(f)
-            if "pyramid" not in entry:
-                entry["pyramid"] = self.flow_net.features(entry["image"])
-            pyr.append(entry["pyramid"])
-        pyr_1 = [torch.cat([pa, pb]) for pa, pb in zip(*pyr)]
-        pyr_2 = [torch.cat([pb, pa]) for pa, pb in zip(*pyr)]
-        W, H = self.input_size
-        flow = self.flow_net.decode(pyr_1, pyr_2, (H, W), finest_level=self.flow_level)[0].permute(0, 2, 3, 1).float().cpu().numpy()
+        # Both directions decode in one batch of 2.
+        pyr_a, pyr_b = self._pyramid(a), self._pyramid(b)
+        pyr_1 = [torch.cat([pa, pb]) for pa, pb in zip(pyr_a, pyr_b)]
+        pyr_2 = [torch.cat([pb, pa]) for pa, pb in zip(pyr_a, pyr_b)]
+        flow = self._decode(pyr_1, pyr_2)
         return flow[0], flow[1]
+
+    @torch.inference_mode()
+    def flow(self, a: Frame, b: Frame) -> np.ndarray:
+        with self._autocast():
+            return self._decode(self._pyramid(a), self._pyramid(b))[0]
+
+    def _pyramid(self, frame: Frame) -> list[torch.Tensor]:
+        """FlowNet's feature pyramid of ``frame``, computed once and reused by the next pair."""
+        entry = self._entry(frame)
+        if "pyramid" not in entry:
+            entry["pyramid"] = self.flow_net.features(entry["image"])
+        return entry["pyramid"]
+
+    def _decode(self, pyr_1: list[torch.Tensor], pyr_2: list[torch.Tensor]) -> np.ndarray:
+        """B×H×W×2 float32 flows 1 → 2 at the working resolution."""
+        W, H = self.input_size
+        return self.flow_net.decode(pyr_1, pyr_2, (H, W), finest_level=self.flow_level)[0].permute(0, 2, 3, 1).float().cpu().numpy()
 
     def describe(self) -> dict:
         return {"provider": self.name, "device": str(self.device), "precision": self.precision, "engine": self.engine,
