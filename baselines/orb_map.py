@@ -156,6 +156,9 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     new_point_max_hamming: int = 50
     new_point_ratio: float = 0.8
     new_point_min_angle_deg: float = 1.0
+    #: New points only from keypoints found at or below this octave in both keyframes (7: all): coarse
+    #: octaves' flow reads long on the synthetic drive; the real clips want them (configs/run/orb-map.yaml).
+    new_point_max_octave: int = 7
     #: > 0: each keyframe observation of a map point (what the local BA fits) is moved by Lucas-Kanade (this
     #: window, full resolution, at most 1 px) from the point's latest earlier keyframe observation, so that the
     #: observations of a point follow its flow: ORB's detected flow reads long at coarse octaves as the image
@@ -216,7 +219,8 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
                  "ba_fixed_keyframes", "ba_iterations", "ba_huber_px", "max_lost_frames", "subpixel_window_px",
                  "subpixel_max_shift_px")
         at_least(self, 0.0, "ba_rel_tol", "pose_min_angle_deg", "pose_depth_sigma_deg", "focal_sigma")
-        at_least(self, 0, "focal_calibration_keyframes", "obs_lk_window_px", "obs_lk_levels", "obs_lk_fb_px")
+        at_least(self, 0, "focal_calibration_keyframes", "obs_lk_window_px", "obs_lk_levels", "obs_lk_fb_px",
+                 "new_point_max_octave")
         positive(self, "focal_calibration_sigma")
         in_range(self, 0.0, 1.0, "focal_max_change", bounds="[)")
         in_range(self, 0.0, 1.0, "init_max_homography_ratio", bounds="(]")
@@ -821,8 +825,8 @@ class OrbMapFrontEnd(FrontEnd):
         cfg = self.config
         m = self._map
         _, prev_present = m.rows(prev.point_ids)
-        ua = np.flatnonzero((prev.point_ids < 0) | ~prev_present)
-        ub = np.flatnonzero(kf.point_ids < 0)
+        ua = np.flatnonzero(((prev.point_ids < 0) | ~prev_present) & (prev.octaves <= cfg.new_point_max_octave))
+        ub = np.flatnonzero((kf.point_ids < 0) & (kf.octaves <= cfg.new_point_max_octave))
         T_a_b = relative_pose(prev.T_world_cam, kf.T_world_cam)
         if len(ua) == 0 or len(ub) == 0 or np.linalg.norm(T_a_b[:3, 3]) <= 0:
             return 0

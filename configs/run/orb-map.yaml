@@ -113,6 +113,10 @@ options:
                                   # threshold, biased near (3 BA iterations, ATE KITTI 00/01/03: 1.0: 0.26/0.53/
                                   # 4.78 m; 1.5: 0.30/0.48/5.03 m; 2.0: 0.41/0.62/3.86 m; converged BA, KITTI 01/00:
                                   # 1.0: 0.62/0.22 m; 1.5: 0.61/0.40 m; 2.0: 0.70/0.52 m)
+  new_point_max_octave: 7         # new points only from keypoints found at or below this octave (7: all). 2 holds the
+                                  # synthetic drives (300-frame path, seeds 7/0/1: +0.3/+1.6/-7.2 % against -4.4/-3.5/-9.0;
+                                  # 4: -3.8/-1.5/-9.7) but the real clips lose: KITTI 00/01/03/synth25 0.265/0.202/1.528
+                                  # (t_err 2.38 %)/0.199 m, 3: 0.233/0.172/1.507/0.149, against 0.223/0.156/0.473/0.171
   obs_lk_window_px: 0             # > 0: each keyframe observation of a map point moved by Lucas-Kanade (this window, <= 1 px)
                                   # from the point's latest earlier one: ORB's detected flow reads long at coarse octaves
                                   # (bench_keypoint_bias.py). The 300-frame synthetic drive's path, seeds 1 / 7 / 0 (off:
