@@ -2,6 +2,7 @@
 
 ``python benchmarks/bench_map_scale.py [--seeds 7 0 1] [--frames 300] [--methods orb-map orb-map:focal_sigma=0 klt]``
 ``python benchmarks/bench_map_scale.py --seeds 1 --gt-points``  (where the scale goes: tracking or map)
+``python benchmarks/bench_map_scale.py --new-points``  (are the new points near from the poses or the keypoints)
 
 Protocol (issue 18's test, ``tests/test_orb_map.py``, over several worlds): the embedded synthetic drive
 (416×128, 10 fps, 1 m a frame, exact ground truth) of each seed; the unit is the first posed motion's
@@ -14,6 +15,10 @@ its own points and once with every new point moved, as it is made, to its ground
 unit (the synthetic depth at its keypoint in the keyframe that made it; points on depth edges keep theirs).
 Tracking against true points that still loses scale would be the tracking's fault; one that keeps it puts the
 fault on the points the map makes.
+
+``--new-points``: orb-map as it is, each new point's depth (as made, before the local BA) over the truth at its
+keypoint, in the baseline unit of the keyframe pair that made it, once as triangulated from the tracked poses and
+once from the same two keypoints with the pair's true relative pose: equal medians put a bias on the keypoints.
 """
 
 from __future__ import annotations
@@ -29,7 +34,8 @@ from baselines.orb_map import OrbMapFrontEnd
 from vo_app.registry import build_frontend
 from vo_core.sources.synthetic import SyntheticSource
 from vo_core.synthetic import SyntheticConfig
-from vo_core.pose import invert
+from baselines.two_view import triangulate
+from vo_core.pose import invert, relative_pose
 from vo_core.threads import configure_threads
 
 
@@ -94,6 +100,56 @@ class GroundTruthPointsOrbMap(OrbMapFrontEnd):
             self._placed.update(k.point_ids[rows[new]].tolist())
 
 
+def _rows_of(point_ids: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``point_ids`` holding each of ``ids``, and which were found."""
+    order = np.argsort(point_ids, kind="stable")
+    k = np.clip(np.searchsorted(point_ids[order], ids), 0, max(len(order) - 1, 0))
+    if not len(order):
+        return np.zeros(len(ids), np.int64), np.zeros(len(ids), bool)
+    return order[k], point_ids[order][k] == ids
+
+
+class NewPointsProbe(OrbMapFrontEnd):
+    """orb-map that records, for every new map point as it is made (before the local BA moves it), its depth in
+    the older keyframe against the synthetic ground truth there, triangulated twice from the same two keypoints:
+    as the map did (its tracked poses) and with the two keyframes' ground-truth relative pose (its baseline
+    length set to the tracked one). Both in the unit of that pair's baseline, so the drift so far cancels
+    (``--new-points``; diagnosis only: it reads the synthetic frames' depth and poses)."""
+
+    def __init__(self, frames, **options):
+        self._frames = frames
+        self.ratios: list[np.ndarray] = []  # rows (tracked depth / GT, GT-pose depth / GT)
+        super().__init__(**options)
+
+    def _new_points(self, prev, kf, K, counter):
+        n = super()._new_points(prev, kf, K, counter)
+        m = self._map
+        ids = m.ids[m.first_kf == kf.counter]  # the points this pair made (and nothing has culled)
+        ia, found_a = _rows_of(prev.point_ids, ids)
+        ib, found_b = _rows_of(kf.point_ids, ids)
+        keep = found_a & found_b
+        ids, ia, ib = ids[keep], ia[keep], ib[keep]
+        rows, present = m.rows(ids)
+        if not len(ids) or not present.all():
+            return n
+        gt_a, gt_b = self._frames[prev.index].T_world_cam, self._frames[kf.index].T_world_cam
+        T_gt = relative_pose(gt_a, gt_b)
+        T_map = relative_pose(prev.T_world_cam, kf.T_world_cam)
+        unit = np.linalg.norm(T_map[:3, 3]) / np.linalg.norm(T_gt[:3, 3])  # map units per metre, this pair
+        T_gt[:3, 3] *= unit
+        pa, pb = prev.pts[ia], kf.pts[ib]
+        X_cam = (m.X[rows] - prev.T_world_cam[:3, 3]) @ prev.T_world_cam[:3, :3]
+        with_gt = triangulate(pa, pb, K, T_gt, max_reprojection_px=1e9)
+        depth = self._frames[prev.index].extras["depth"]
+        lo, hi = cv2.erode(depth, np.ones((5, 5))), cv2.dilate(depth, np.ones((5, 5)))
+        px = np.clip(np.round(pa).astype(int), 0, [depth.shape[1] - 1, depth.shape[0] - 1])
+        smooth = hi[px[:, 1], px[:, 0]] < 1.05 * lo[px[:, 1], px[:, 0]]  # no depth edge under the keypoint
+        z_gt = depth[px[:, 1], px[:, 0]] * unit
+        ok = smooth & with_gt.valid & (X_cam[:, 2] > 0)
+        self.ratios.append(np.c_[X_cam[ok, 2] / z_gt[ok], with_gt.X_i[ok, 2] / z_gt[ok]])
+        return n
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, nargs="+", default=[7, 0, 1])
@@ -102,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--gt-points", action="store_true",
                    help="orb-map without local BA: its own points against ground-truth-placed ones (diagnosis)")
+    p.add_argument("--new-points", action="store_true",
+                   help="orb-map's new points' depth against ground truth, from its poses and from true ones (diagnosis)")
     args = p.parse_args(argv)
     configure_threads(args.threads, args.threads)
     print(f"synthetic drives of {args.frames} frames (416x128, 1 m a frame), seeds {args.seeds}; unit = first "
@@ -115,11 +173,19 @@ def main(argv: list[str] | None = None) -> int:
             plain = dict(local_ba=False, focal_sigma=0.0)
             runs = [("orb-map, no BA, own points", lambda: OrbMapFrontEnd(**plain)),
                     ("orb-map, no BA, true points", lambda: GroundTruthPointsOrbMap(frames, **plain))]
+        if args.new_points:
+            runs = [("orb-map, new points probed", lambda: NewPointsProbe(frames))]
         for spec, make in runs:
-            result = make().run(frames)
+            front = make()
+            result = front.run(frames)
             fig = scale_figures(result.poses, result.posed_indices, gt)  # synthetic frame index = row of gt
             bins = " ".join(f"{b:.3f}" for b in fig["bins"])
             print(f"{seed:>4}  {spec:28s} {100 * fig['path']:+6.1f}% {100 * fig['drift']:+6.1f}%  {bins}", flush=True)
+            if isinstance(front, NewPointsProbe):
+                r = np.concatenate(front.ratios)
+                print(f"      new points' depth / truth (median, in their pair's baseline unit), {len(r)} points: "
+                      f"tracked poses {np.median(r[:, 0]):.4f}, true poses (same keypoints) {np.median(r[:, 1]):.4f}",
+                      flush=True)
     return 0
 
 
