@@ -26,7 +26,9 @@ options:
   min_features: 100               # fewer keypoints: the frame is lost as no_features (black, blurred)
   subpixel: true                  # keypoints refined by cv2.cornerSubPix (FAST's are integer pixels of their level):
                                   # ATE KITTI 00/01/03 0.22/0.62/0.62 m against 0.26/0.60/0.97 m without (BA as below)
-  subpixel_window_px: 2           # half window of the refinement
+  subpixel_window_px: 2           # half window of the refinement; scaled by each keypoint's octave (1.2^octave, its
+                                  # shift limit too; tried 2026-12-24, removed) the synthetic path went -6.2/-5.0/-10.5 %
+                                  # (seeds 7/0/1) and KITTI 00/01/03 0.234/0.141/1.199 m (t_err 1.78 %)
   subpixel_max_shift_px: 1.0      # a keypoint that would move further keeps its position
   # --- initialisation: essential matrix against a reference frame (also after max_lost_frames) ---
   init_ratio_test: 0.8            # Lowe's ratio for the brute-force matches to the reference
