@@ -24,7 +24,7 @@ import numpy as np
 
 from vo_core.pose import invert, make_pose, so3_exp
 
-__all__ = ["BAResult", "local_bundle_adjustment", "reprojection_residuals", "scale_focal"]
+__all__ = ["BAResult", "local_bundle_adjustment", "project_with_jacobian", "reprojection_residuals", "scale_focal"]
 
 
 @dataclass
@@ -57,7 +57,7 @@ def reprojection_residuals(R: np.ndarray, t: np.ndarray, X: np.ndarray, uv: np.n
     M×2 observed pixels.
     """
     Xc = np.einsum("mij,mj->mi", R, X) + t
-    proj, J = _project(Xc, K)
+    proj, J = project_with_jacobian(Xc, K)
     return proj - uv, Xc, J
 
 
@@ -69,7 +69,7 @@ def scale_focal(K: np.ndarray, m: float) -> np.ndarray:
     return out
 
 
-def _project(Xc: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def project_with_jacobian(Xc: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pixels (M×2) of camera points M×3 and their Jacobians d uv / d Xc (M×2×3)."""
     z = Xc[:, 2]
     zs = np.where(np.abs(z) < 1e-9, 1e-9, z)
@@ -139,7 +139,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
         return Xc
 
     def errors(T_cw_, X_, m_):
-        return _project(camera_points(T_cw_, X_), scale_focal(K, m_))[0] - obs_uv
+        return project_with_jacobian(camera_points(T_cw_, X_), scale_focal(K, m_))[0] - obs_uv
 
     refine_focal = focal_sigma > 0
     focal_info = 1.0 / focal_sigma ** 2 if refine_focal else 0.0
@@ -177,7 +177,7 @@ def local_bundle_adjustment(poses: dict, fixed: set, X: np.ndarray, obs_point: n
     for it in range(iterations):
         converged = False
         Xc = camera_points(T_cw, X)
-        proj, Jproj = _project(Xc, scale_focal(K, m))
+        proj, Jproj = project_with_jacobian(Xc, scale_focal(K, m))
         r = proj - obs_uv
         w = _huber_weights(np.linalg.norm(r, axis=1) * whiten, huber_px) * ow
         Jp = np.empty((M, 2, 3))  # d r / d X = Jproj R
@@ -303,7 +303,7 @@ def refine_pose(T_world_cam: np.ndarray, X: np.ndarray, uv: np.ndarray, K: np.nd
 
     def cost_of(T):
         Xc = X @ T[:3, :3].T + T[:3, 3]
-        proj, J = _project(Xc, K)
+        proj, J = project_with_jacobian(Xc, K)
         r = proj - uv
         return float(np.einsum("ni,nij,nj->", r, W, r)), Xc, r, J
 

@@ -68,7 +68,7 @@ from vo_core.frame import Frame
 from vo_core.frontend import FrontEnd, ProgressFn, RelativePoseMeasurement, RunResult, StepResult, TrackObservations
 from vo_core.pose import invert, make_pose, pose_from_vector, pose_to_vector, relative_pose
 
-from .local_ba import local_bundle_adjustment, refine_pose, scale_focal
+from .local_ba import local_bundle_adjustment, project_with_jacobian, refine_pose, scale_focal
 from .local_map import (MapKeyframe, MapPoints, Observations, best_per_query, knn2, project, search_by_projection,
                         search_epipolar)
 from .opencv_vo import OrbDetectionConfig, detect_orb_bucketed, load_config, make_orb
@@ -703,10 +703,8 @@ class OrbMapFrontEnd(FrontEnd):
         step = (ray / np.maximum(depth, 1e-12)[:, None]) * (depth * sigma / angle)[:, None]  # N×3, world
         R_cw = T_world_cam[:3, :3].T
         Xc = (X - T_world_cam[:3, 3]) @ R_cw.T
-        z = np.maximum(Xc[:, 2], 1e-6)
-        d = step @ R_cw.T  # the step in camera coordinates
-        fx, fy = K[0, 0], K[1, 1]
-        delta = np.c_[fx * (d[:, 0] - Xc[:, 0] / z * d[:, 2]) / z, fy * (d[:, 1] - Xc[:, 1] / z * d[:, 2]) / z]
+        _, J = project_with_jacobian(Xc, K)
+        delta = np.einsum("nij,nj->ni", J, step @ R_cw.T)  # the step in camera coordinates, to pixels
         # (I/w + δδᵀ)⁻¹ = w (I − w δδᵀ / (1 + w |δ|²))   (Sherman-Morrison)
         w = np.asarray(weights, np.float64)
         outer = delta[:, :, None] * delta[:, None, :]
