@@ -8,9 +8,10 @@ here every geometric step happens on the input frames with their full K:
 * **Correspondences (FlowNet + sub-pixel refinement).** Corners are tracked from the last good
   frame to the new one. FlowNet's forward flow, upsampled to the frame, is each track's initial
   guess; Lucas-Kanade over ``lk_levels`` pyramid levels refines it, and the track is kept when
-  the refined backward track (seeded by FlowNet's backward flow, or at its start with
-  ``backward_seed: reference``) returns within ``fb_threshold_px`` of where it started (``refine: false`` keeps the network flow as it is, with its own
-  forward-backward check ``flow_fb_threshold_px`` in full-resolution pixels).
+  the refined backward track (seeded by FlowNet's backward flow; ``backward_seed`` has cheaper
+  seeds) returns within ``fb_threshold_px`` of where it started (``refine: false`` keeps the
+  network flow as it is, with its own forward-backward check ``flow_fb_threshold_px`` in
+  full-resolution pixels).
 * **Keyframes by parallax.** Each frame is measured against the last keyframe, as in ``klt``
   (:class:`baselines.opencv_vo.MonoVOFrontEnd`): 5-point E, triangulation, the structure check. A
   frame becomes the next keyframe once the median parallax left after removing E's rotation
