@@ -426,6 +426,23 @@ def test_hybrid_overlap_depth_is_the_sequential_run(drive, random_runner, monkey
     assert runs[0][2] == keyframes  # the sequential run computes the keyframes' depth alone
 
 
+def test_forward_flow_alone_is_flow_pairs_first_and_hybrid_decodes_only_it(drive, random_runner, monkeypatch):
+    """``flow(a, b)`` decodes one direction: flow_pair's forward flow (to float rounding: a batch of 1, not
+    2). With a backward seed other than the network's, hybrid never asks for the backward flow."""
+    frames = drive[0][:6]
+    forward, pair = random_runner.flow(frames[0], frames[1]), random_runner.flow_pair(frames[0], frames[1])[0]
+    np.testing.assert_allclose(forward, pair, atol=1e-4 * np.abs(pair).max())
+    calls = {"flow": 0, "flow_pair": 0}
+    for name in calls:
+        method = getattr(type(random_runner), name)
+        monkeypatch.setattr(random_runner, name, lambda a, b, _m=method, _n=name:
+                            (calls.__setitem__(_n, calls[_n] + 1), _m(random_runner, a, b))[1])
+    random_runner.reset()
+    result = HybridFrontEnd(provider=random_runner, backward_seed="forward").run(frames)
+    assert len(result.poses) == len(frames)
+    assert calls["flow"] >= len(frames) - 1 and calls["flow_pair"] == 0
+
+
 def test_hybrid_flow_level_decodes_flownet_to_that_level(drive, random_runner):
     frames = drive[0][:2]
     try:
