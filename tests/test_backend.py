@@ -288,3 +288,22 @@ def test_back_ends_say_whether_they_read_skip_measurements():
     assert GtsamBackend().reads_extra_measurements
     assert not GtsamBackend(use_skip_measurements=False).reads_extra_measurements
     assert not GtsamBABackend().reads_extra_measurements
+
+
+def test_pipeline_drops_keyframe_tracks_once_the_back_end_took_them():
+    """A long vo-run does not keep every keyframe's tracks (they and the heap they pin grow its memory): the
+    steps come back without them, and the bundle adjustment, which copied what it reads, refines the same
+    poses either way; a caller that will replay the run keeps them."""
+    from baselines.opencv_vo import KltFrontEnd
+    from vo_app.pipeline import build_backend, run
+    from vo_core.sources.synthetic import SyntheticSource
+    from vo_core.synthetic import SyntheticConfig
+
+    source = SyntheticSource(SyntheticConfig(seed=5, num_frames=30))
+    frontend = KltFrontEnd()
+    dropped = run(source, frontend, build_backend("gtsam-ba", frontend))
+    kept = run(source, frontend, build_backend("gtsam-ba", frontend), keep_observations=True)
+    assert all(s.observations is None for s in dropped.result.steps)
+    assert sum(s.observations is not None for s in kept.result.steps) >= 3
+    np.testing.assert_array_equal(np.array(dropped.refined.poses_se3), np.array(kept.refined.poses_se3))
+    assert all(s.observations is None for s in run(source, frontend).result.steps)

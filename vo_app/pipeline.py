@@ -97,11 +97,15 @@ def build_backend(kind: str, frontend: FrontEnd, config=None):
 
 
 def run(source, frontend: FrontEnd, backend=None, *,
-        progress: Callable[[StepResult], None] | None = None) -> RunOutcome:
+        progress: Callable[[StepResult], None] | None = None, keep_observations: bool = False) -> RunOutcome:
     """Drive every frame of ``source`` through ``frontend`` (and ``backend``, from :func:`build_backend`).
 
-    ``progress(step)`` is called once per posed frame, after the back end has taken it. Raises
-    InputError when the front end posed no frame (nothing that looks like a trajectory is returned).
+    ``progress(step)`` is called once per posed frame, after the back end has taken it. A keyframe's
+    tracks (``StepResult.observations``) are dropped once the back end has taken the step, unless
+    ``keep_observations`` (to replay the run through a back end later): kept, they and the heap they pin
+    grow a long run's memory (``benchmarks/bench_memory.py``, 2000 frames: hybrid 2.4 against 1.5 MB per
+    1000 frames here; stepped by hand with every step kept, 26 against 1.8). Raises InputError when the
+    front end posed no frame (nothing that looks like a trajectory is returned).
     """
     fed: list[StepResult] = []  # the steps the back end saw, in its order (its poses come back in this order)
     # Only a back end reads the measurements beyond each frame's own (the pose graph's skips).
@@ -111,6 +115,8 @@ def run(source, frontend: FrontEnd, backend=None, *,
         if backend is not None:
             backend.add(step)
             fed.append(step)
+        if not keep_observations:
+            step.observations = None  # the back end copied what it reads (gtsam-ba's window)
         if progress is not None:
             progress(step)
 
