@@ -31,10 +31,10 @@ import numpy as np
 from method_spec import parse_spec
 
 from baselines.orb_map import OrbMapFrontEnd
+from baselines.two_view import triangulate
 from vo_app.registry import build_frontend
 from vo_core.sources.synthetic import SyntheticSource
 from vo_core.synthetic import SyntheticConfig
-from baselines.two_view import triangulate
 from vo_core.pose import invert, relative_pose
 from vo_core.threads import configure_threads
 
@@ -102,10 +102,10 @@ class GroundTruthPointsOrbMap(OrbMapFrontEnd):
 
 def _rows_of(point_ids: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rows of ``point_ids`` holding each of ``ids``, and which were found."""
-    order = np.argsort(point_ids, kind="stable")
-    k = np.clip(np.searchsorted(point_ids[order], ids), 0, max(len(order) - 1, 0))
-    if not len(order):
+    if not len(point_ids):
         return np.zeros(len(ids), np.int64), np.zeros(len(ids), bool)
+    order = np.argsort(point_ids, kind="stable")
+    k = np.clip(np.searchsorted(point_ids[order], ids), 0, len(order) - 1)
     return order[k], point_ids[order][k] == ids
 
 
