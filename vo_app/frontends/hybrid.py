@@ -127,7 +127,7 @@ class HybridConfig(KltConfig, NetworkOptions):
     #: step, beside the next frames' steps, read where the depth is first needed): DepthNet on a fraction of
     #: the frames, for a wait where the next step needs the depth before it is ready. The same poses (tested);
     #: bench_real_clips, one thread, frames -> keyframes: synth25 26.9 -> 29.7 fps, dash25 23.1 -> 23.7,
-    #: KITTI 03 23.1 -> 23.2 (at 10 fps nearly every frame is a keyframe); bench_frontends KITTI 00 23.6 -> 24.6.
+    #: KITTI 03 23.1 -> 23.2 (at 10 fps nearly every frame is a keyframe); bench_frontends KITTI 00 22.5 -> 25.6.
     overlap_depth_on: Literal["frames", "keyframes"] = "keyframes"
     #: Run FlowNet of each consecutive pair in the read-ahead thread (``FrontEnd.prepare``), a frame ahead of
     #: the tracking that uses it; a pair whose first frame is not the tracking's reference (a lost frame
