@@ -426,6 +426,19 @@ def test_hybrid_overlap_depth_is_the_sequential_run(drive, random_runner, monkey
     assert runs[0][2] == keyframes  # the sequential run computes the keyframes' depth alone
 
 
+def test_hybrid_runs_again_the_same_after_a_keyframe_depth_left_running(drive, random_runner):
+    """The last keyframe's DepthNet may still run when ``run`` returns; the next run waits for it before it
+    resets the provider, and poses the same frames the same."""
+    frames = drive[0][:6]
+    front = HybridFrontEnd(provider=random_runner, keyframe_parallax_px=20.0)
+    first = front.run(frames)
+    assert front._keyframe_job is not None
+    second = front.run(frames)
+    np.testing.assert_array_equal(first.poses, second.poses)
+    front.reset()
+    assert front._keyframe_job is None
+
+
 def test_forward_flow_alone_is_flow_pairs_first_and_hybrid_decodes_only_it(drive, random_runner, monkeypatch):
     """``flow(a, b)`` decodes one direction: flow_pair's forward flow (to float rounding: a batch of 1, not
     2). With a backward seed other than the network's, hybrid never asks for the backward flow."""

@@ -228,7 +228,13 @@ class HybridFrontEnd(KltFrontEnd):
     #: the thread of ``overlap_depth``, made on first use
     _worker: ThreadPoolExecutor | None = None
 
+    #: the last keyframe's DepthNet run of ``overlap_depth_on: keyframes`` (it may outlive its run's last step)
+    _keyframe_job: Future | None = None
+
     def reset(self) -> None:
+        if self._keyframe_job is not None:
+            wait([self._keyframe_job])  # a new run starts on a provider no earlier run still writes to
+            self._keyframe_job = None
         super().reset()
         self.provider.reset()
         #: (frame index, DepthNet of that frame running in the worker) while a step is in progress
@@ -293,7 +299,8 @@ class HybridFrontEnd(KltFrontEnd):
         if self._depth_job is not None and self._depth_job[0] == frame.index:
             return self._depth_job[1].result()
         if self.config.overlap_depth and self.config.overlap_depth_on == "keyframes":
-            return self._depth_worker().submit(self.provider.depth, frame)
+            self._keyframe_job = self._depth_worker().submit(self.provider.depth, frame)
+            return self._keyframe_job
         return self.provider.depth(frame)
 
     # --- correspondences ---------------------------------------------------------------------

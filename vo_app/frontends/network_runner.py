@@ -204,7 +204,8 @@ class NetworkRunner(GeometryProvider):
 
     # --- per-frame state -------------------------------------------------------------------------
     def reset(self) -> None:
-        self._cache.clear()
+        with self._cache_lock:
+            self._cache.clear()
 
     def _entry(self, frame: Frame) -> dict:
         # Locked: a front end may call the networks from its read-ahead and depth threads too.
