@@ -91,11 +91,13 @@ def test_kitti00_guessed_focal_is_refined(shared_data, tmp_path):
     clip = shared_data / "kitti00_f000-150_gray"
     source = ImageFolderSource(clip / "image_0", camera=lambda w, h: Camera.from_fov(w, h, 70.0),
                                options=SourceOptions(max_frames=40, resize=(620, 188)), gt=clip / "poses.txt")
-    result = ColmapFrontEnd(work_dir=tmp_path, max_num_features=1024, num_threads=2).run(source)
+    # One thread: COLMAP's two-thread runs order their work by scheduling and refined the focal length to
+    # 392-394 px on a quiet machine, 421 px (over the bound) beside a training job; one thread gives 408 every time.
+    result = ColmapFrontEnd(work_dir=tmp_path, max_num_features=1024, num_threads=1).run(source)
     notes = result.notes["colmap"]
     assert notes["camera_model"] == "SIMPLE_PINHOLE" and notes["camera_refined"]
     guess, true_f = source.camera.fx, 718.856 * 620 / 1241
-    assert abs(notes["camera_params"][0] - true_f) < 0.7 * abs(guess - true_f)  # measured 443 → 397
+    assert abs(notes["camera_params"][0] - true_f) < 0.7 * abs(guess - true_f)  # measured 443 → 408
     assert len(result.steps) == 40
     ref = gt_of_posed(result, source.indices, source.ground_truth())
     assert ate_sim3(result.poses, ref) < 0.01 * path_length(ref)  # measured 0.21 m over 35.4 m
