@@ -60,6 +60,15 @@ def maker(spec: str):
     return lambda: build_frontend(name, **options)
 
 
+def true_depth_at(frame, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The synthetic frame's depth (m) at the nearest pixel of each of N×2 ``uv``, and where no depth edge
+    lies within 2 px of it (depths there differ by < 5 %), so that a keypoint's depth is its surface's."""
+    depth = frame.extras["depth"]
+    lo, hi = cv2.erode(depth, np.ones((5, 5))), cv2.dilate(depth, np.ones((5, 5)))
+    px = np.clip(np.round(uv).astype(int), 0, [depth.shape[1] - 1, depth.shape[0] - 1])
+    return depth[px[:, 1], px[:, 0]], hi[px[:, 1], px[:, 0]] < 1.05 * lo[px[:, 1], px[:, 0]]
+
+
 class GroundTruthPointsOrbMap(OrbMapFrontEnd):
     """orb-map whose new map points are moved to their ground-truth positions (``--gt-points``; diagnosis only:
     it reads the synthetic frames' depth and poses)."""
@@ -88,12 +97,9 @@ class GroundTruthPointsOrbMap(OrbMapFrontEnd):
             new = present & (m.first_kf[r] == k.counter) & ~np.isin(k.point_ids[rows], list(self._placed))
             if not new.any():
                 continue
-            depth = frames[k.index].extras["depth"]
-            lo, hi = cv2.erode(depth, np.ones((5, 5))), cv2.dilate(depth, np.ones((5, 5)))
             uv = k.pts[rows[new]]
-            px = np.clip(np.round(uv).astype(int), 0, [depth.shape[1] - 1, depth.shape[0] - 1])
-            smooth = hi[px[:, 1], px[:, 0]] < 1.05 * lo[px[:, 1], px[:, 0]]
-            X_cam = (np.c_[uv, np.ones(len(uv))] @ np.linalg.inv(frames[k.index].camera.K).T) * depth[px[:, 1], px[:, 0]][:, None]
+            z, smooth = true_depth_at(frames[k.index], uv)
+            X_cam = (np.c_[uv, np.ones(len(uv))] @ np.linalg.inv(frames[k.index].camera.K).T) * z[:, None]
             T_k0_k = invert(T_world_k0_gt) @ frames[k.index].T_world_cam
             X_k0 = (X_cam @ T_k0_k[:3, :3].T + T_k0_k[:3, 3]) * units_per_m
             m.X[r[new][smooth]] = (X_k0 @ T_map_k0[:3, :3].T + T_map_k0[:3, 3])[smooth]
@@ -140,11 +146,8 @@ class NewPointsProbe(OrbMapFrontEnd):
         pa, pb = prev.pts[ia], kf.pts[ib]
         X_cam = (m.X[rows] - prev.T_world_cam[:3, 3]) @ prev.T_world_cam[:3, :3]
         with_gt = triangulate(pa, pb, K, T_gt, max_reprojection_px=1e9)
-        depth = self._frames[prev.index].extras["depth"]
-        lo, hi = cv2.erode(depth, np.ones((5, 5))), cv2.dilate(depth, np.ones((5, 5)))
-        px = np.clip(np.round(pa).astype(int), 0, [depth.shape[1] - 1, depth.shape[0] - 1])
-        smooth = hi[px[:, 1], px[:, 0]] < 1.05 * lo[px[:, 1], px[:, 0]]  # no depth edge under the keypoint
-        z_gt = depth[px[:, 1], px[:, 0]] * unit
+        z_gt, smooth = true_depth_at(self._frames[prev.index], pa)
+        z_gt = z_gt * unit
         ok = smooth & with_gt.valid & (X_cam[:, 2] > 0)
         self.ratios.append(np.c_[X_cam[ok, 2] / z_gt[ok], with_gt.X_i[ok, 2] / z_gt[ok]])
         return n
