@@ -278,7 +278,7 @@ class HybridFrontEnd(KltFrontEnd):
         if not self.config.overlap_depth:
             return super().step(frame)
         self.provider.prepare(frame)  # the frame's input is made here, so the threads only read it
-        if self.config.overlap_depth_on == "keyframes":
+        if self._depth_on_keyframes:
             return super().step(frame)  # _set_keyframe starts DepthNet
         job = self._depth_worker().submit(self.provider.depth, frame)
         self._depth_job = (frame.index, job)
@@ -287,6 +287,11 @@ class HybridFrontEnd(KltFrontEnd):
         finally:
             self._depth_job = None
             wait([job])  # never leave DepthNet running into the next frame (a frame that was no keyframe)
+
+    @property
+    def _depth_on_keyframes(self) -> bool:
+        """DepthNet of each new keyframe in the second thread (``overlap_depth_on: keyframes``)."""
+        return self.config.overlap_depth and self.config.overlap_depth_on == "keyframes"
 
     def _depth_worker(self) -> ThreadPoolExecutor:
         if self._worker is None:
@@ -298,7 +303,7 @@ class HybridFrontEnd(KltFrontEnd):
         once either way), or with ``overlap_depth_on: keyframes`` its run, started now."""
         if self._depth_job is not None and self._depth_job[0] == frame.index:
             return self._depth_job[1].result()
-        if self.config.overlap_depth and self.config.overlap_depth_on == "keyframes":
+        if self._depth_on_keyframes:
             self._keyframe_job = self._depth_worker().submit(self.provider.depth, frame)
             return self._keyframe_job
         return self.provider.depth(frame)
