@@ -1,7 +1,7 @@
 """Bundle-adjustment back end (``--backend gtsam-ba``) against its front end on the real clips.
 
 ``python benchmarks/bench_backend_ba.py [--clips kitti00 kitti01 kitti03] [--methods klt hybrid]
-[--backend-config YAML] [--set key=value ...] [--long-frames 1000]``
+[--backend-config YAML] [--set key=value ...] [--focal-scale 1.1] [--long-frames 1000]``
 
 Protocol: each clip (``benchmarks/bench_real_clips.py``'s loading: decoded before the clock starts)
 is run once per front end with the back end (default preset ``configs/backend/gtsam_ba.yaml``,
@@ -12,6 +12,9 @@ Umeyama alignment of the whole run; **t_err** KITTI devkit drift over 100-800 m 
 clips shorter than 100 m); **ms/frame** mean wall time per source frame. The refined row is the
 back end's final estimate (each frame composed onto its keyframe's last refinement); ``online`` is
 the ATE of the poses ``add`` returned as each frame arrived.
+
+``--focal-scale S`` hands both the clip's K with fx and fy × S (a wrong ``--fov`` guess), to measure
+``--set focal_sigma=...`` (the back end refining the focal length).
 
 Then the back end alone on ``--long-frames`` simulated frames (exact tracks + 0.5 px noise,
 :func:`vo_app.testing.simulated_tracks.simulate_track_steps`): ms per frame and landmarks held, per
@@ -37,6 +40,7 @@ from vo_app.backend import build_backend
 from vo_app.testing.simulated_odometry import winding_trajectory
 from vo_app.testing.simulated_tracks import simulate_track_steps
 from vo_app.registry import build_frontend
+from vo_app.self_calibration import FocalScaledSource
 from vo_core.threads import configure_threads
 
 from bench_real_clips import CLIPS, default_data_dir, open_clip, parse_method  # noqa: E402  (benchmarks/ is the script's folder)
@@ -49,7 +53,7 @@ def run_online(clip, name: str, config, overrides: dict):
 
     Returns ``(steps, refined N×4×4, online N×4×4, front-end ms/frame, back-end ms/frame, diagnostics)``.
     """
-    _, frontend_name, options = parse_method(name)  # "klt:anchor_observations=true": a front end's options
+    _, frontend_name, options = parse_method(name)  # "klt:lk_window_px=15": a front end's options
     frontend = build_frontend(frontend_name, **options)
     frontend.reset()
     backend = build_backend(config, kind="gtsam-ba", frontend=frontend_name, **overrides)
@@ -112,6 +116,7 @@ def main(argv=None) -> int:
     p.add_argument("--methods", nargs="+", default=["klt"], help="front ends with tracks (klt, hybrid)")
     p.add_argument("--backend-config", type=Path, default=None, help="default configs/backend/gtsam_ba.yaml")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="back-end option overrides")
+    p.add_argument("--focal-scale", type=float, default=1.0, help="the clip's fx, fy given x this (a wrong K)")
     p.add_argument("--long-frames", type=int, default=1000, help="simulated frames of the flatness run (0: skip)")
     p.add_argument("--threads", type=int, default=0)
     p.add_argument("--data", type=Path, default=default_data_dir())
@@ -119,14 +124,15 @@ def main(argv=None) -> int:
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.set)}
     threads = configure_threads(args.threads)
     metrics = TrajectoryMetricsConfig()
-    print(f"threads {threads}; back-end overrides {overrides or 'none'}; ATE after Sim(3) Umeyama, "
-          "t_err KITTI devkit 100-800 m")
+    print(f"threads {threads}; back-end overrides {overrides or 'none'}; K given x{args.focal_scale}; ATE after "
+          "Sim(3) Umeyama, t_err KITTI devkit 100-800 m")
     print(f"{'clip':8s} {'method':18s} {'ATE[m]':>8s} {'online':>8s} {'t_err[%]':>9s} {'ms/frame':>9s} "
           f"{'BA/FE':>6s} {'ratio':>6s}")
     for clip_name in args.clips:
         clip = open_clip(clip_name, args.data, None)
         for name in args.methods:
-            steps, poses, online, fe_ms, ba_ms, diag = run_online(clip, name, args.backend_config, overrides)
+            frames = clip if args.focal_scale == 1.0 else FocalScaledSource(clip, args.focal_scale)
+            steps, poses, online, fe_ms, ba_ms, diag = run_online(frames, name, args.backend_config, overrides)
             raw = np.stack([s.T_world_cam for s in steps])
             ev = score(clip, raw, steps, name, metrics)
             print(f"{clip_name:8s} {name:18s} {_fmt(ev.ate_rmse_m, '8.3f')} {'':>8s} {_fmt(ev.t_err_pct, '9.2f')} "
@@ -137,7 +143,7 @@ def main(argv=None) -> int:
             print(f"{clip_name:8s} {name + '+gtsam-ba':18s} {_fmt(ev_ba.ate_rmse_m, '8.3f')} "
                   f"{_fmt(ev_on.ate_rmse_m, '8.3f')} {_fmt(ev_ba.t_err_pct, '9.2f')} {ba_ms:9.1f} "
                   f"{ba_ms / fe_ms:6.2f} {ratio:6.2f}   ({diag['keyframes']} keyframes, "
-                  f"{diag['landmarks_per_solve']:.0f} landmarks/solve)", flush=True)
+                  f"{diag['landmarks_per_solve']:.0f} landmarks/solve, focal x{diag['focal_scale']:.3f})", flush=True)
     if args.long_frames > 0:
         long_run(args.long_frames, args.backend_config, overrides)
     return 0

@@ -10,6 +10,8 @@ alignment (``eval.alignment`` 7dof), as everywhere in monovo.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import yaml
@@ -186,7 +188,7 @@ def test_preset_mirrors_the_config_dataclass():
 
 @pytest.mark.parametrize("options", [dict(kernel="tukey"), dict(window_keyframes=2, fixed_keyframes=2),
                                      dict(pixel_sigma=0.0), dict(min_observations=1), dict(guard_step_ratio=0.5),
-                                     dict(track_drift_px=-0.1)])
+                                     dict(track_drift_px=-0.1), dict(focal_sigma=-0.01), dict(focal_max_change=0.0)])
 def test_bad_options_are_input_errors(options):
     with pytest.raises(InputError):
         GtsamBABackend(None, **options)
@@ -327,3 +329,35 @@ def test_factors_follow_the_front_ends_current_intrinsics(clean_steps):
     assert backend._cal.fx() == pytest.approx(true_fx)
     cached = [f for lm in backend._table.landmarks.values() for f in lm.factors.values()]
     assert cached and all(f.calibration().fx() == pytest.approx(true_fx) for f in cached)
+
+
+def _with_focal_scaled(steps, scale: float):
+    """The same steps with every observation's K given with fx and fy × scale (a wrong --fov guess)."""
+    out = []
+    for step in steps:
+        obs = step.observations
+        if obs is not None:
+            K = obs.K.copy()
+            K[0, 0] *= scale
+            K[1, 1] *= scale
+            obs = dataclasses.replace(obs, K=K)
+        out.append(dataclasses.replace(step, observations=obs))
+    return out
+
+
+def test_a_wrong_focal_length_is_refined_towards_the_truth(gt, clean_steps, capfd):
+    """Tracks of a camera whose K is given 8 % long: held, the window fits the wrong K (measured ATE
+    0.30 m); refined (focal_sigma 0.02), the estimate comes within 0.4 % of the true focal length and
+    the ATE back to the exact K's (0.047 against 0.051 m), and GTSAM's cheirality lines stay off stdout."""
+    wrong = _with_focal_scaled(clean_steps, 1.08)
+    held, _ = run_online(wrong)
+    refined, _ = run_online(wrong, focal_sigma=0.02)
+    exact, _ = run_online(clean_steps)
+    assert held.diagnostics["focal_scale"] == 1.0
+    assert abs(refined.diagnostics["focal_scale"] * 1.08 - 1.0) < 0.01, refined.diagnostics["focal_scale"]
+    assert ate(refined.poses, gt) < 0.3 * ate(held.poses, gt)
+    assert ate(refined.poses, gt) < 1.2 * ate(exact.poses, gt)
+    assert "Cheirality" not in capfd.readouterr().out
+    # With the exact K it stays where it is.
+    right, _ = run_online(clean_steps, focal_sigma=0.02)
+    assert abs(right.diagnostics["focal_scale"] - 1.0) < 0.01

@@ -176,3 +176,18 @@ options:
   # 0.251 / 0.374 / 0.469 m, hybrid+gtsam-ba 0.551 / 0.214 / 0.591 -> 0.548 / 0.225 / 0.592,
   # orb-map+gtsam-ba - / 0.344 / 1.435 -> 0.525 / 0.347 / 1.433.
   interpolate_frames: true
+  # > 0: every solve also refines one focal length (fx = fy, principal point held; GTSAM's Cal3f with
+  # GeneralSFMFactor2), with a prior of this sigma (relative) at its last estimate: COLMAP refines the
+  # focal length in its bundle adjustment and puts these KITTI clips at 0.97-0.98 x the published fx.
+  # bench_backend_ba.py, klt, ATE KITTI 00 / 01 / 03 [m]: 0 -> 0.374 / 0.251 / 0.469; 0.02 -> 0.256 /
+  # 0.459 / 0.467 (estimate x0.969 / x1.007 / x0.985); 0.01 -> 0.264 / 0.982 / 0.466 (replayed steps);
+  # hybrid 0 -> 0.225 / 0.548 / 0.592, 0.02 -> 0.337 / 0.789 / 0.687: the 50-frame highway (17 solves,
+  # too few to find the focal length) and hybrid lose, so it is off. With the K given 10 % off (a --fov
+  # guess, --focal-scale), klt alone / held / 0.02: x1.1 KITTI 00 1.958 / 1.653 / 0.491 m (estimate
+  # x0.883, the truth ~x0.88), KITTI 03 1.183 / 1.134 / 1.073 (x0.902); x0.9 KITTI 00 1.102 / 0.973 /
+  # 0.574 (x1.080), KITTI 03 1.008 / 1.604 / 1.334 (x1.089): the estimate finds the focal length, but
+  # the front end's own poses stay made at the wrong K; vo-run --self-calibrate corrects the front end
+  # itself. The simulated drive (tests/test_backend_ba.py) with K x1.08: estimate within 0.4 %.
+  focal_sigma: 0.0
+  # The estimate stays within this fraction of the front end's first focal length.
+  focal_max_change: 0.2

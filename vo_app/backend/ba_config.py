@@ -96,6 +96,12 @@ class GtsamBAConfig:
     #: refinement's correction spread over the interval, no jump at the next keyframe); False: each
     #: frame composed onto its own keyframe's final estimate, as online. Online poses are unchanged.
     interpolate_frames: bool = True
+    #: > 0: every solve refines one focal length (fx = fy, principal point held) with a prior of this
+    #: sigma, relative, at its last estimate (COLMAP refines the focal length in its bundle
+    #: adjustment; orb-map's ``focal_sigma``); 0: the front end's K is held.
+    focal_sigma: float = 0.0
+    #: The focal length's estimate stays within this fraction of the front end's first.
+    focal_max_change: float = 0.2
 
     def __post_init__(self):
         one_of(self, "kernel", choices=BA_KERNELS, what="robust kernel")
@@ -104,9 +110,9 @@ class GtsamBAConfig:
         at_least(self, self.fixed_keyframes + 1, "window_keyframes")
         at_least(self, 2, "min_observations")
         non_negative(self, "frozen_keyframes", "frozen_views", "scale_ratio_steps", "max_track_keyframes",
-                     "max_track_px", "scale_sigma_rel", "guard_step_ratio", "track_drift_px")
+                     "max_track_px", "scale_sigma_rel", "guard_step_ratio", "track_drift_px", "focal_sigma")
         positive(self, "guard_step_deg", "min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px",
-                 "min_depth_baselines", "odometry_sigma_rot", "odometry_sigma_trans_rel")
+                 "min_depth_baselines", "odometry_sigma_rot", "odometry_sigma_trans_rel", "focal_max_change")
         if 0 < self.guard_step_ratio <= 1:
             raise InputError(f"guard_step_ratio {self.guard_step_ratio} would reject every solve",
                              "give 0 (no guard) or a factor above 1, e.g. 1.5")

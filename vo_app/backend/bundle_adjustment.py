@@ -39,6 +39,9 @@ composed onto the keyframe's refined pose, so poses come out frame by frame onli
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 from collections import Counter, deque
 
@@ -70,6 +73,40 @@ def _X(position: int) -> int:
 
 def _L(track_id: int) -> int:
     return gtsam.symbol("l", track_id)
+
+
+#: The refined focal length's key (``focal_sigma`` > 0).
+_F = gtsam.symbol("f", 0)
+
+
+@contextlib.contextmanager
+def _native_stdout_silenced(active: bool):
+    """While active, the process's file descriptor 1 goes to the null device: GTSAM's calibrated
+    projection factor (``GeneralSFMFactor2``) writes a line to C++'s stdout for each view it finds
+    behind its camera during a trial step (the view then counts zero; the gate drops it after the
+    solve). Python's own stdout is flushed first, so nothing of ours is lost."""
+    if not active:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _focal_prior(f0: float, sigma: float) -> gtsam.CustomFactor:
+    """A prior on the refined focal length (a ``Cal3f``, one parameter) at ``f0``: GTSAM has no
+    ``PriorFactorCal3f``; this is its one-line equivalent, called a few times per solve."""
+    def error(this, values, H):
+        if H is not None:
+            H[0] = np.ones((1, 1))
+        return np.array([values.atCal3f(_F).fx() - f0])
+    return gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(1, sigma), [_F], error)
 
 
 def _scaled(T: np.ndarray, ratio: float) -> np.ndarray:
@@ -108,6 +145,8 @@ class GtsamBABackend:
         self._table = LandmarkTable(cfg.max_track_keyframes, cfg.max_track_px)
         self._K: np.ndarray | None = None
         self._cal: gtsam.Cal3_S2 | None = None
+        #: the front end's first fx, the refinement's anchor (``focal_sigma`` > 0)
+        self._fx_given: float | None = None
         # Keyframes, by position: source index, the front end's pose, the refined pose (4×4 each).
         self._kf_index: list[int] = []
         self._kf_raw: list[np.ndarray] = []
@@ -191,7 +230,10 @@ class GtsamBABackend:
     def _add_keyframe(self, step: StepResult, raw: np.ndarray) -> np.ndarray:
         cfg = self.config
         obs = step.observations
-        if self._K is None or not np.allclose(obs.K, self._K, rtol=1e-9, atol=0.0):
+        if cfg.focal_sigma > 0:
+            if self._K is None:  # the focal length is the back end's own from here on
+                self._K, self._fx_given = obs.K.astype(np.float64).copy(), float(obs.K[0, 0])
+        elif self._K is None or not np.allclose(obs.K, self._K, rtol=1e-9, atol=0.0):
             # The front end's current intrinsics (orb-map self-calibrates its focal length): every factor
             # is rebuilt with them, as if the whole window had been observed through this K.
             self._K = obs.K.copy()
@@ -253,6 +295,11 @@ class GtsamBABackend:
             values.insert(_X(p), gtsam.Pose3(self._kf_est[p]))
         for p in fixed:
             graph.add(gtsam.PriorFactorPose3(_X(p), gtsam.Pose3(self._kf_est[p]), hold))
+        refine_focal = cfg.focal_sigma > 0
+        if refine_focal:
+            f = float(self._K[0, 0])
+            values.insert(_F, gtsam.Cal3f(f, float(self._K[0, 2]), float(self._K[1, 2])))
+            graph.add(_focal_prior(f, cfg.focal_sigma * f))
         for p in window:
             if p not in fixed:
                 self._add_odometry(graph, p)
@@ -260,9 +307,11 @@ class GtsamBABackend:
         in_window, first = first, lo  # the landmarks' observations from the frozen keyframes count from here on
         self._n_landmarks.append(len(landmarks))
         cap = cfg.frozen_views if cfg.frozen_views > 0 else len(self._kf_est)
+        add, insert = graph.add, values.insert
         for lm in landmarks:
-            values.insert(_L(lm.track_id), lm.point)
+            insert(_L(lm.track_id), lm.point)
             frozen = 0
+            cached = lm.factors
             for p in lm.obs:  # in keyframe order: the oldest frozen views (the longest lever) first
                 if p < first:
                     continue
@@ -270,16 +319,21 @@ class GtsamBABackend:
                     frozen += 1
                     if frozen > cap:
                         continue
-                factor = lm.factors.get(p)
-                if factor is None:
+                factor = cached.get(p)
+                if factor is None and refine_focal:
+                    factor = lm.factors[p] = gtsam.GeneralSFMFactor2Cal3f(
+                        np.asarray(lm.obs[p], np.float64), self._noise_at(p - lm.first), _X(p),
+                        _L(lm.track_id), _F)
+                elif factor is None:
                     factor = lm.factors[p] = gtsam.GenericProjectionFactorCal3_S2(
                         np.asarray(lm.obs[p], np.float64), self._noise_at(p - lm.first), _X(p),
                         _L(lm.track_id), self._cal)
-                graph.add(factor)
+                add(factor)
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(cfg.max_iterations)
-        optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
-        result = optimizer.optimize()
+        with _native_stdout_silenced(refine_focal):  # the constructor evaluates the error too
+            optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+            result = optimizer.optimize()
         self._counts["lm_iterations"] += optimizer.iterations()
         if cfg.guard_step_ratio > 0 and not self._plausible(result, window, fixed):
             self._counts["rejected_solves"] += 1
@@ -290,6 +344,10 @@ class GtsamBABackend:
                 self._kf_est[p] = result.atPose3(_X(p)).matrix()
         for lm in landmarks:
             lm.point = np.asarray(result.atPoint3(_L(lm.track_id)), np.float64)
+        if refine_focal:
+            lo_f, hi_f = (1.0 - cfg.focal_max_change) * self._fx_given, (1.0 + cfg.focal_max_change) * self._fx_given
+            f = float(np.clip(result.atCal3f(_F).fx(), lo_f, hi_f))
+            self._K[0, 0] = self._K[1, 1] = f
         self._gate(landmarks, first)
 
     def _plausible(self, result, window, fixed) -> bool:
@@ -420,15 +478,13 @@ class GtsamBABackend:
         if not landmarks:
             return
         est = np.stack(self._kf_est[first:])  # the solve's keyframes only: the cost must not grow with the run
-        owner, views, pixels, counts = [], [], [], []
+        views, pixels, counts = [], [], []
         for lm in landmarks:
-            n = len(views)
-            for p, uv in lm.obs.items():
-                if p >= first:
-                    owner.append(lm)
-                    views.append(p)
-                    pixels.append(uv)
-            counts.append(len(views) - n)
+            mine = [p for p in lm.obs if p >= first]
+            views += mine
+            pixels += [lm.obs[p] for p in mine]
+            counts.append(len(mine))
+        owner = np.repeat(np.arange(len(landmarks)), counts)  # each view's landmark
         ps = np.array(views) - first
         X = np.repeat(np.array([lm.point for lm in landmarks]), counts, axis=0)
         uv = np.array(pixels, np.float64)
@@ -437,12 +493,13 @@ class GtsamBABackend:
         centres = est[:, :3, 3]
         baseline = float(np.mean(np.linalg.norm(np.diff(centres, axis=0), axis=1))) if len(centres) > 1 else 0.0
         too_near = z < cfg.min_depth_baselines * baseline
-        for k in np.flatnonzero((err > cfg.outlier_px) | too_near | ~np.isfinite(err)):
-            owner[k].drop(views[k])
-            self._counts["outlier_observations"] += 1
-        for lm in landmarks:
-            if sum(1 for p in lm.obs if p >= first) < cfg.min_observations:
-                lm.point = None  # re-triangulated when seen again
+        bad = np.flatnonzero((err > cfg.outlier_px) | too_near | ~np.isfinite(err))
+        for k in bad.tolist():
+            landmarks[owner[k]].drop(views[k])
+        self._counts["outlier_observations"] += len(bad)
+        left = np.asarray(counts) - np.bincount(owner[bad], minlength=len(landmarks))
+        for i in np.flatnonzero(left < cfg.min_observations).tolist():
+            landmarks[i].point = None  # re-triangulated when seen again
 
     # --------------------------------------------------------------------------------------------
     def _final_poses(self) -> np.ndarray:
@@ -488,6 +545,7 @@ class GtsamBABackend:
             "landmarks_per_solve": float(np.mean(self._n_landmarks)) if self._n_landmarks else 0.0,
             "landmarks_in_memory": len(self._table),
             "scale_ratio_last": self.ratio,
+            "focal_scale": (float(self._K[0, 0]) / self._fx_given) if self._fx_given else 1.0,
             "ms_per_frame": {"mean": float(ms.mean()), "max": float(ms.max())},
             "ms_per_solve": {"mean": float(solve.mean()), "max": float(solve.max())},
             "warnings": [],

@@ -21,7 +21,9 @@ class Landmark:
 
     Attributes:
         track_id: the front end's id (``TrackObservations.track_ids``).
-        obs: keyframe position (0, 1, ... in the back end's keyframe list) → pixel (2,).
+        obs: keyframe position (0, 1, ... in the back end's keyframe list) → pixel (2,), in
+            ascending position order (keyframes only come later; :meth:`LandmarkTable.forget_before`
+            reads the newest view as the last key).
         depth_hint: ``(keyframe position, depth)``: the front end's depth in that keyframe's camera
             (its units), the first one it reported; None when it reported none.
         point: (3,) world position once initialised, else None.
@@ -103,7 +105,7 @@ class LandmarkTable:
         for p in [p for p in self.seen if p < position]:
             for tid in self.seen.pop(p).tolist():
                 lm = self.landmarks.get(tid)
-                if lm is not None and (not lm.obs or max(lm.obs) < position):
+                if lm is not None and (not lm.obs or next(reversed(lm.obs)) < position):
                     del self.landmarks[tid]
         if self._segment_of:  # segments of lost tracks: their front-end ids never come back
             live = self.landmarks
