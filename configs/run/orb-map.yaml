@@ -118,7 +118,10 @@ options:
   new_point_max_octave: 7         # new points only from keypoints found at or below this octave (7: all). 2 holds the
                                   # synthetic drives (300-frame path, seeds 7/0/1: +0.3/+1.6/-7.2 % against -4.4/-3.5/-9.0;
                                   # 4: -3.8/-1.5/-9.7) but the real clips lose: KITTI 00/01/03/synth25 0.265/0.202/1.528
-                                  # (t_err 2.38 %)/0.199 m, 3: 0.233/0.172/1.507/0.149, against 0.223/0.156/0.473/0.171
+                                  # (t_err 2.38 %)/0.199 m, 3: 0.233/0.172/1.507/0.149, against 0.223/0.156/0.473/0.171.
+                                  # Tried 2026-12-24 and removed: new points only from matches found at the same octave in
+                                  # both keyframes: seeds -2.4/-0.6/-8.8 %, but KITTI 00/01/03/synth25 0.243/0.148/0.720
+                                  # (t_err 1.33 %)/0.158 m; octave difference 0..1: -5.2/-3.1/-8.3 %
   obs_lk_window_px: 0             # > 0: each keyframe observation of a map point moved by Lucas-Kanade (this window, <= 1 px)
                                   # from the point's latest earlier one: ORB's detected flow reads long at coarse octaves
                                   # (bench_keypoint_bias.py). The 300-frame synthetic drive's path, seeds 1 / 7 / 0 (off:
