@@ -33,6 +33,7 @@ from eval.flow_metrics import flow_errors
 from eval.snippet_ate import snippet_ate_from_windows
 from vo_core.atomic import atomic_write_text
 from vo_core.errors import EXIT_USER_ERROR, InputError, error_line
+from vo_core.pose import so3_log
 
 from .config import ValidationConfig
 from .data import FrameStore, open_sources
@@ -40,7 +41,7 @@ from .geometry.so3 import invert_pose
 
 __all__ = ["ValidationSet", "validate", "log_log_slope", "scale_invariant_log_error", "triangulated_depth",
            "rotation_error_deg", "translation_cosine", "sequence_references", "real_sequence_scores", "lidar_frames", "lidar_scores",
-           "kitti_flow_scores", "load_kitti03_held_back", "real_scores", "REAL_SETS", "HELD_BACK_FRAMES"]
+           "kitti_flow_scores", "load_kitti03_held_back", "real_scores", "REAL_SETS", "HELD_BACK_FRAMES", "yaw_gain"]
 
 
 @dataclass
@@ -266,7 +267,7 @@ def real_sequence_scores(depth_net, pose_net, frames: list[np.ndarray], poses: n
         size: the networks' ``(W, H)``.
         gap: frame ``k`` is triangulated against ``k + gap`` (KITTI at 10 Hz, ~0.7 m a frame: ~2 m).
     Returns ``{"depth_slope", "depth_si_log", "depth_points", "depth_frames", "pose_rot_err_deg",
-    "pose_rot_err_deg_median", "pose_t_cos", "pose_pairs"}``: the slope and SI error are the means
+    "pose_rot_err_deg_median", "pose_t_cos", "pose_yaw_gain", "pose_pairs"}`` (:func:`yaw_gain`): the slope and SI error are the means
     of the per-frame values (each frame's depth has its own scale); the pose ones are over the
     consecutive pairs ``(k, k+1)`` from PoseNet's triplet output ``T_k_{k+1}``.
     """
@@ -274,7 +275,7 @@ def real_sequence_scores(depth_net, pose_net, frames: list[np.ndarray], poses: n
     modes = [n.training for n in nets]
     for n in nets:
         n.eval()
-    slopes, sis, n_points, rot, cos = [], [], 0, [], []
+    slopes, sis, n_points, rot, cos, yaw = [], [], 0, [], [], []
     try:
         if references is None:
             references = sequence_references(frames, poses, K, gap, max_points)
@@ -290,6 +291,7 @@ def real_sequence_scores(depth_net, pose_net, frames: list[np.ndarray], poses: n
             T_gt = np.linalg.inv(poses[k]) @ poses[k + 1]
             rot.append(rotation_error_deg(T[:3, :3], T_gt[:3, :3]))
             cos.append(translation_cosine(T[:3, 3], T_gt[:3, 3]))
+            yaw.append((float(so3_log(T[:3, :3])[1]), float(so3_log(T_gt[:3, :3])[1])))
     finally:
         for n, m in zip(nets, modes):
             n.train(m)
@@ -300,7 +302,19 @@ def real_sequence_scores(depth_net, pose_net, frames: list[np.ndarray], poses: n
     return {"depth_slope": mean(slopes), "depth_si_log": mean(sis), "depth_points": n_points,
             "depth_frames": len(slopes), "pose_rot_err_deg": mean(rot),
             "pose_rot_err_deg_median": float(np.median(rot)) if rot else None,
-            "pose_t_cos": mean(cos), "pose_pairs": len(rot)}
+            "pose_t_cos": mean(cos), "pose_yaw_gain": yaw_gain(yaw), "pose_pairs": len(rot)}
+
+
+def yaw_gain(pairs: list[tuple[float, float]]) -> float | None:
+    """How much of the turning PoseNet reports: the least-squares slope through the origin of its yaw
+    (rotation about the camera's y axis, rad) against the ground truth's over ``(predicted, true)``
+    pairs. 1: every curve as it is; 0: every curve read as straight; None without any turning.
+    (A rotation error per frame cannot tell a PoseNet that under-reads every curve from a noisy one.)"""
+    if not pairs:
+        return None
+    p, g = np.array(pairs, dtype=np.float64).T
+    energy = float(g @ g)
+    return float(p @ g / energy) if energy > 1e-12 else None
 
 
 def lidar_frames(folder: str | Path) -> list[tuple[np.ndarray, np.ndarray]]:

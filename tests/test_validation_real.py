@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from jointgeo.validation import (kitti_flow_scores, lidar_frames, lidar_scores, log_log_slope,
-                                 real_sequence_scores, rotation_error_deg, scale_invariant_log_error,
+                                 real_sequence_scores, rotation_error_deg, scale_invariant_log_error, yaw_gain,
                                  translation_cosine, triangulated_depth)
 from vo_core.pose import relative_pose
 from vo_core.synthetic import SyntheticConfig, SyntheticWorld
@@ -91,6 +91,7 @@ def test_sequence_scores_give_gt_depth_slope_one_and_gt_poses_no_error(drive):
     # GT depth resized to the network's 208x64 and back: slope ~1, small SI error (the resizing's)
     assert s["depth_slope"] == pytest.approx(1.0, abs=0.15)
     assert s["pose_rot_err_deg"] == pytest.approx(0.0, abs=1e-3) and s["pose_t_cos"] == pytest.approx(1.0, abs=1e-6)
+    assert s["pose_yaw_gain"] == pytest.approx(1.0, abs=1e-3)
     flat = _Lookup(depths=[np.full_like(f.depth, 5.0, dtype=np.float32) for f in frames], images=images, size=size)
     f = real_sequence_scores(flat, pose, images, poses, frames[0].K, size, gap=3)
     print("GT depth: slope", s["depth_slope"], "SI", s["depth_si_log"], "; flat: slope", f["depth_slope"], "SI", f["depth_si_log"])
@@ -152,3 +153,11 @@ def test_real_scores_of_the_v1_weights_on_the_held_back_frames(shared_data, tmp_
     assert 0.0 < seq["depth_slope"] < 1.0 and lidar["lidar_abs_rel"] < 0.5
     assert seq["pose_t_cos"] > 0.9 and seq["pose_rot_err_deg"] < 2.0
     assert r["kitti2015_flow"]["devkit_estimate"]["flow_fl_all"] == pytest.approx(20.6879, abs=1e-3)
+
+
+def test_yaw_gain_reads_how_much_of_the_turning_is_reported():
+    true = np.radians([0.5, 1.0, 2.0, -1.5, 0.1])
+    assert yaw_gain(list(zip(true, true))) == pytest.approx(1.0)
+    assert yaw_gain(list(zip(0.3 * true, true))) == pytest.approx(0.3)  # every curve under-read alike
+    assert yaw_gain(list(zip(np.zeros(5), true))) == pytest.approx(0.0)  # every curve read as straight
+    assert yaw_gain(list(zip(true, np.zeros(5)))) is None and yaw_gain([]) is None  # no turning to read
