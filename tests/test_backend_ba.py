@@ -188,7 +188,8 @@ def test_preset_mirrors_the_config_dataclass():
 
 @pytest.mark.parametrize("options", [dict(kernel="tukey"), dict(window_keyframes=2, fixed_keyframes=2),
                                      dict(pixel_sigma=0.0), dict(min_observations=1), dict(guard_step_ratio=0.5),
-                                     dict(track_drift_px=-0.1), dict(focal_sigma=-0.01), dict(focal_max_change=0.0)])
+                                     dict(track_drift_px=-0.1), dict(focal_sigma=-0.01), dict(focal_max_change=0.0),
+                                     dict(focal_max_change=1.0)])
 def test_bad_options_are_input_errors(options):
     with pytest.raises(InputError):
         GtsamBABackend(None, **options)

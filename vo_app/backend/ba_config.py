@@ -113,6 +113,9 @@ class GtsamBAConfig:
                      "max_track_px", "scale_sigma_rel", "guard_step_ratio", "track_drift_px", "focal_sigma")
         positive(self, "guard_step_deg", "min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px",
                  "min_depth_baselines", "odometry_sigma_rot", "odometry_sigma_trans_rel", "focal_max_change")
+        if self.focal_max_change >= 1:
+            raise InputError(f"focal_max_change {self.focal_max_change} would let the focal length reach zero",
+                             "give a fraction below 1, e.g. 0.2")
         if 0 < self.guard_step_ratio <= 1:
             raise InputError(f"guard_step_ratio {self.guard_step_ratio} would reject every solve",
                              "give 0 (no guard) or a factor above 1, e.g. 1.5")
