@@ -320,14 +320,10 @@ class GtsamBABackend:
                     if frozen > cap:
                         continue
                 factor = cached.get(p)
-                if factor is None and refine_focal:
-                    factor = lm.factors[p] = gtsam.GeneralSFMFactor2Cal3f(
-                        np.asarray(lm.obs[p], np.float64), self._noise_at(p - lm.first), _X(p),
-                        _L(lm.track_id), _F)
-                elif factor is None:
-                    factor = lm.factors[p] = gtsam.GenericProjectionFactorCal3_S2(
-                        np.asarray(lm.obs[p], np.float64), self._noise_at(p - lm.first), _X(p),
-                        _L(lm.track_id), self._cal)
+                if factor is None:
+                    args = (np.asarray(lm.obs[p], np.float64), self._noise_at(p - lm.first), _X(p), _L(lm.track_id))
+                    factor = cached[p] = (gtsam.GeneralSFMFactor2Cal3f(*args, _F) if refine_focal
+                                          else gtsam.GenericProjectionFactorCal3_S2(*args, self._cal))
                 add(factor)
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(cfg.max_iterations)
