@@ -168,8 +168,26 @@ class LossConfig:
     #: Rotation vector error (rad) weighted against translation (m): a frame's rotation is ~100x
     #: smaller than its translation (DeepVO weights it by κ = 100 on the squared error: 10 on L1).
     gt_rotation_weight: float = 10.0
+    # --- rotation equivariance (not in the paper; off by default) ---
+    #: Weight of the rotation-equivariance term (losses.rotation_equivariance_error): PoseNet also sees
+    #: the triplet with ``I_{t+1}`` replaced by the exact view of a camera turned by a random rotation
+    #: (geometry.rotation_warp), and its two motions must then be the unturned ones, the forward one
+    #: turned by that rotation. Why: trained on the photometric terms alone PoseNet reports a fraction
+    #: of the true yaw (slope 0.1-0.6 on real clips, ~0 on KITTI 01's curve) though the loss prefers the
+    #: true rotation (benchmarks/bench_posenet_rotation.py); a pure rotation is the one motion whose
+    #: image change is known whatever the depth, so it gives rotation a direct target. Peers: ARFlow's
+    #: augmentation-as-regularisation (the prediction on the original input, detached, is the target of
+    #: the prediction on the transformed one). 0: the term is not computed.
+    rotation_equivariance_weight: float = 0.0
+    #: Bounds (deg) of the random rotation about the camera's x (pitch), y (yaw) and z (roll).
+    rotation_aug_max_deg: tuple[float, float, float] = (1.0, 3.0, 1.0)
 
     def __post_init__(self):
+        object.__setattr__(self, "rotation_aug_max_deg", tuple(float(v) for v in self.rotation_aug_max_deg))
+        require(len(self.rotation_aug_max_deg) == 3 and all(0.0 <= v <= 15.0 for v in self.rotation_aug_max_deg),
+                f"loss rotation_aug_max_deg {list(self.rotation_aug_max_deg)} is invalid",
+                "give three angles in degrees, 0-15, about x (pitch), y (yaw) and z (roll)")
+        non_negative(self, "rotation_equivariance_weight")
         one_of(self, "flow_consistency_form", "depth_flow_consistency_form", "depth_flow_consistency_detach",
                "depth_occlusion_from", "gt_depth_form", "gt_scale")
         non_negative(self, "gt_depth_weight", "gt_flow_weight", "gt_pose_weight", "gt_rotation_weight",

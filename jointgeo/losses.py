@@ -11,6 +11,7 @@ function                       equation                                         
 :func:`depth_flow_consistency_error`  ``|p^f_{t+1} − p^dp_{t+1}|``                         ``L_c^df``
 :func:`flow_direction_consistency_error`  ``|F_f/‖F_f‖² + F_b/‖F_b‖²|`` (or unit form)     ``L_c^f``
 :func:`epipolar_loss`          ``|F_est − F_cal|``                                         ``L_g``
+:func:`rotation_equivariance_error`  PoseNet on a turned view against its own motion (not the paper)  ``L_rot``
 :func:`total_loss`             the total-loss equation, λ-weighted, masked, at 4 scales    ``L``
 =============================  ==========================================================  ==============
 
@@ -29,11 +30,13 @@ from .geometry.epipolar import (estimate_fundamental_from_flow, fundamental_from
                                 normalize_fundamental)
 from .geometry.image_ops import resize_image, second_order_gradients, ssim_dissimilarity
 from .geometry.projection import pixel_grid, reproject, scale_intrinsics
+from .geometry.so3 import so3_log
 from .geometry.warping import resize_flow, sample_at, warp_with_flow
 from .masks import dynamic_mask, occlusion_masks, validity_mask
 
 __all__ = ["photometric_error", "smoothness_loss", "depth_consistency_error",
            "depth_flow_consistency_error", "flow_direction_consistency_error", "epipolar_loss",
+           "rotation_equivariance_error",
            "masked_mean", "Predictions", "LossOutput", "TERM_NAMES", "DIRECTIONS", "computed_terms", "total_loss",
            "flow_at_size"]
 
@@ -171,6 +174,25 @@ def epipolar_loss(flow: torch.Tensor, mask: torch.Tensor | None, T_ref_other: to
     return torch.where(found, loss, torch.zeros_like(loss)), found
 
 
+def rotation_equivariance_error(T_t_prev: torch.Tensor, T_t_next: torch.Tensor, T_t_prev_turned: torch.Tensor,
+                                T_t_virtual: torch.Tensor, R_next_virtual: torch.Tensor) -> torch.Tensor:
+    """``L_rot`` per sample (``B``): PoseNet's motions for the triplet whose ``I_{t+1}`` was replaced by the
+    view of a camera turned by ``R_next_virtual`` (``B×3×3``, :func:`~jointgeo.geometry.rotation_warp.rotated_view`)
+    against its motions for the real triplet, which are the **detached** targets (ARFlow's
+    augmentation-as-regularisation: the real input's prediction teaches the transformed one).
+
+    The turned camera sits where ``t+1`` is, so ``T_t_virtual`` must be ``T_t_next · [R_next_virtual | 0]`` and
+    the backward motion must not change. The error is the L1 of the rotation-vector residual (rad) plus the L1
+    of the translation residual (the networks' units), forward plus backward. All poses ``B×4×4``.
+    """
+    R_target = T_t_next[:, :3, :3].detach() @ R_next_virtual.to(T_t_next.dtype)
+    rot_fwd = so3_log(T_t_virtual[:, :3, :3].transpose(1, 2) @ R_target).abs().sum(1)
+    rot_bwd = so3_log(T_t_prev_turned[:, :3, :3].transpose(1, 2) @ T_t_prev[:, :3, :3].detach()).abs().sum(1)
+    trans_fwd = (T_t_virtual[:, :3, 3] - T_t_next[:, :3, 3].detach()).abs().sum(1)
+    trans_bwd = (T_t_prev_turned[:, :3, 3] - T_t_prev[:, :3, 3].detach()).abs().sum(1)
+    return rot_fwd + rot_bwd + trans_fwd + trans_bwd
+
+
 def masked_mean(values: torch.Tensor, mask: torch.Tensor, min_count: float = 1.0) -> torch.Tensor:
     """``Σ M·v / Σ M`` over every element (the denominator at least ``min_count``), a scalar."""
     mask = mask.expand_as(values)
@@ -202,6 +224,9 @@ class Predictions:
         pose_bwd, pose_fwd: ``B×4×4`` ``T_t_{t−1}``, ``T_t_{t+1}`` (PoseNet).
         flow_bwd, flow_fwd: FlowNet outputs ``t → t−1``, ``t → t+1`` (≥ 4 maps ``B×2×h×w`` finest
             first, pixels of their own size).
+        pose_bwd_turned, pose_fwd_turned: PoseNet's ``(T_t_{t−1}, T_t_virtual)`` for the triplet whose
+            ``I_{t+1}`` is the view turned by ``rotation_aug`` (``B×3×3``, ``R_{t+1}_virtual``); None
+            unless the rotation-equivariance term is on.
     """
 
     depth_prev: list[torch.Tensor]
@@ -211,6 +236,9 @@ class Predictions:
     pose_fwd: torch.Tensor
     flow_bwd: list[torch.Tensor]
     flow_fwd: list[torch.Tensor]
+    pose_bwd_turned: torch.Tensor | None = None
+    pose_fwd_turned: torch.Tensor | None = None
+    rotation_aug: torch.Tensor | None = None
 
 
 @dataclass
@@ -525,6 +553,8 @@ def total_loss(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], K: torch
 
     A term whose ``λ`` is 0 or whose switch is off (:func:`computed_terms`) is not computed: it is
     absent from :attr:`LossOutput.terms` (the training log writes it as None), never a zero.
+    ``config.rotation_equivariance_weight > 0`` adds ``L_rot`` (:func:`rotation_equivariance_error`, not
+    the paper's) as the term ``rotation_equivariance``; it needs ``pred.pose_*_turned``.
     """
     _check_inputs(images, pred, config.num_scales)
     computed = computed_terms(config, weights)
@@ -553,4 +583,10 @@ def total_loss(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], K: torch
     for name in TERM_NAMES:
         if name in terms:
             total = total + getattr(weights, name) * terms[name]
+    if config.rotation_equivariance_weight > 0:
+        if pred.pose_fwd_turned is None or pred.rotation_aug is None:
+            raise ValueError("rotation_equivariance_weight > 0 but the predictions hold no turned view's poses")
+        terms["rotation_equivariance"] = rotation_equivariance_error(
+            pred.pose_bwd, pred.pose_fwd, pred.pose_bwd_turned, pred.pose_fwd_turned, pred.rotation_aug).mean()
+        total = total + config.rotation_equivariance_weight * terms["rotation_equivariance"]
     return LossOutput(total=total, terms=terms, masks=masks_out, stats=stats)

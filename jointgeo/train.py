@@ -53,6 +53,7 @@ from .config import TrainConfig
 from .data import TripletDataset
 from .device import resolve_device
 from .factory import build_networks
+from .geometry.rotation_warp import random_rotations, rotated_view
 from .losses import TERM_NAMES, Predictions, total_loss
 from .supervised import supervised_loss
 
@@ -69,16 +70,24 @@ class JointNetworks(nn.Module):
         super().__init__()
         self.depth, self.pose, self.flow = depth, pose, flow
 
-    def forward(self, net_images: torch.Tensor) -> Predictions:
-        """``B×3×3×H×W`` triplets ``(t−1, t, t+1)`` → :class:`~jointgeo.losses.Predictions`."""
+    def forward(self, net_images: torch.Tensor, turned_next: torch.Tensor | None = None) -> Predictions:
+        """``B×3×3×H×W`` triplets ``(t−1, t, t+1)`` → :class:`~jointgeo.losses.Predictions`;
+        ``turned_next`` (``B×3×H×W``, the rotation-equivariance term's view of ``t+1``): PoseNet also on
+        ``(t−1, t, turned_next)``, in the same pass (one forward, as DDP wants)."""
         prev, cur, nxt = net_images.unbind(1)
         B = cur.shape[0]
         depths = self.depth(torch.cat([prev, cur, nxt]))              # one batched pass, 3B
-        pose_bwd, pose_fwd = self.pose(prev, cur, nxt)
+        if turned_next is None:
+            pose_bwd, pose_fwd = self.pose(prev, cur, nxt)
+            turned = (None, None)
+        else:
+            T_bwd, T_fwd = self.pose(torch.cat([prev, prev]), torch.cat([cur, cur]), torch.cat([nxt, turned_next]))
+            pose_bwd, pose_fwd, turned = T_bwd[:B], T_fwd[:B], (T_bwd[B:], T_fwd[B:])
         flows = self.flow(torch.cat([cur, cur]), torch.cat([prev, nxt]))  # t→t−1 and t→t+1, 2B
         return Predictions(depth_prev=[d[:B] for d in depths], depth_cur=[d[B:2 * B] for d in depths],
                            depth_next=[d[2 * B:] for d in depths], pose_bwd=pose_bwd, pose_fwd=pose_fwd,
-                           flow_bwd=[f[:B] for f in flows], flow_fwd=[f[B:] for f in flows])
+                           flow_bwd=[f[:B] for f in flows], flow_fwd=[f[B:] for f in flows],
+                           pose_bwd_turned=turned[0], pose_fwd_turned=turned[1])
 
 
 def learning_rate(base_lr: float, iteration: int, milestones, gamma: float) -> float:
@@ -473,7 +482,13 @@ class Trainer:
         cv2.setRNGSeed(_seed_for(cfg.seed, self.iteration, self.dist.rank, 2) % (1 << 31))
         batch = self._batch(self.iteration, stage.optim.batch_size, supervised=stage.supervised)
         images = batch["images"].unbind(1)
-        pred = self.train_model(batch["net_images"])
+        turned_next, rotation = None, None
+        if not stage.supervised and stage.loss.rotation_equivariance_weight > 0:
+            g_rot = torch.Generator().manual_seed(_seed_for(cfg.seed, self.iteration, self.dist.rank, 4))
+            rotation = random_rotations(batch["K"].shape[0], stage.loss.rotation_aug_max_deg, g_rot).to(self.device)
+            turned_next, _ = rotated_view(batch["net_images"][:, 2], batch["K"], rotation)
+        pred = self.train_model(batch["net_images"], turned_next)
+        pred.rotation_aug = rotation
         if stage.supervised:
             out = supervised_loss(pred, batch, stage.loss)
         else:

@@ -91,6 +91,8 @@ def test_ablation_switches_are_one_override_each(tmp_path):
     ("optim: {lr: fast}", "optim.lr"),
     ("stages: [{name: a, iterations: 3, loss: {bogus: 1}}]", "bogus"),
     ("stages: [{name: a, iterations: 3}, {name: a, iterations: 3}]", "repeat"),
+    ("loss: {rotation_aug_max_deg: [1, 3]}", "rotation_aug_max_deg"),
+    ("loss: {rotation_equivariance_weight: -1}", "rotation_equivariance_weight"),
 ])
 def test_bad_configs_fail_with_one_line_naming_the_key(tmp_path, text, needle):
     f = tmp_path / "bad.yaml"
@@ -359,6 +361,18 @@ def test_tiny_run_total_loss_falls_in_stage_one(tiny_run):
     totals = [r["total"] for r in read_metrics(out) if r["kind"] == "train" and r["stage"] == "independent"]
     print("stage-1 total loss:", [round(v, 3) for v in totals])
     assert np.mean(totals[-2:]) < 0.8 * np.mean(totals[:2])
+
+
+def test_rotation_equivariance_runs_in_training_and_is_logged(tmp_path):
+    stages = [{"name": "independent", "iterations": 2,
+               "loss": {"dynamic_mask": False, "weights": PAPER_LAMBDAS[0], "rotation_equivariance_weight": 1.0}}]
+    base = yaml.safe_load((TRAIN_CONFIG_DIR / "base.yaml").read_text())
+    config = TrainConfig.from_dict(deep_merge(base, {**TINY, "stages": stages}))
+    Trainer(config, tmp_path / "rot", progress=False).run()
+    logged = [r["rotation_equivariance"] for r in read_metrics(tmp_path / "rot") if r.get("kind") == "train"
+              and r.get("rotation_equivariance") is not None]
+    # PoseNet at its start reports ~no turn: the term is about the turns' mean L1 (<= 1/3/1 deg), not a zero
+    assert len(logged) == 2 and all(0.005 < v < 0.2 for v in logged)
 
 
 def test_depth_net_is_held_for_the_frozen_iterations_then_trains(tmp_path):
