@@ -4,7 +4,10 @@
 
 Clips (all real KITTI, left gray camera, full resolution, read through the project's sources):
 ``kitti00`` frames 0-150 (110 m, image folder), ``kitti01`` frames 0-50 (52 m, highway, image folder),
-``kitti03`` frames 301-800 (358 m, the H.264 video); ``synth25``, the embedded synthetic drive as a
+``kitti03`` frames 301-800 (358 m, the H.264 video); ``kitti03_held``, that video's last 100 frames (KITTI 03
+701-800, 72 m), which the networks' training recipes hold back (``jointgeo.validation``): the one real clip
+besides ``kitti01`` that ``learned`` and ``hybrid`` never trained on (``kitti00`` and most of ``kitti03`` they
+did); ``synth25``, the embedded synthetic drive as a
 25 fps camera sees it (416×128, 0.4 m per frame, seed 2024); and ``dash25``, the synthetic drive as a 25 fps
 dashcam sees it (960×540, 60° horizontal field of view, 1 m per frame: a highway at 90 km/h, seed 11, 150
 frames). Frames are decoded (rendered) before the clock starts.
@@ -21,6 +24,7 @@ thread count printed in the header (ratios between rows of one run are what a sh
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -88,6 +92,14 @@ def open_clip(name: str, data: Path, max_frames: int | None) -> _Preloaded:
         from vo_core.synthetic import SyntheticConfig
 
         return _Preloaded(SyntheticSource(SyntheticConfig(**SYNTHETIC_CLIPS[name]), with_flow=False), max_frames)
+    if name == "kitti03_held":
+        from jointgeo.validation import HELD_BACK_FRAMES
+
+        spec = {k: str(data / v) for k, v in CLIPS["kitti03"].items()}
+        source = open_source(**spec, gt=str(data / "kitti03_f301-800_video" / "poses.txt"))
+        start = source.indices[len(source.indices) - HELD_BACK_FRAMES]
+        source.options = dataclasses.replace(source.options, start=start, max_frames=HELD_BACK_FRAMES)
+        return _Preloaded(source, max_frames)
     spec = {k: str(data / v) for k, v in CLIPS[name].items()}
     # A video carries no ground truth: the clip's poses file (sequence world frame; eval re-bases it).
     gt_file = data / "kitti03_f301-800_video" / "poses.txt" if name == "kitti03" else None
@@ -124,7 +136,7 @@ def _fmt(v, spec):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--clips", nargs="+", default=list(CLIPS), choices=[*CLIPS, *SYNTHETIC_CLIPS])
+    p.add_argument("--clips", nargs="+", default=list(CLIPS), choices=[*CLIPS, "kitti03_held", *SYNTHETIC_CLIPS])
     p.add_argument("--methods", nargs="+", default=["klt", "hybrid", "hybrid:refine=false", "learned"])
     p.add_argument("--max-frames", type=int, default=None)
     p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: vo_core.threads default)")

@@ -178,6 +178,19 @@ class LossConfig:
     #: image change is known whatever the depth, so it gives rotation a direct target. Peers: ARFlow's
     #: augmentation-as-regularisation (the prediction on the original input, detached, is the target of
     #: the prediction on the transformed one). 0: the term is not computed.
+    #: Measured (configs/train/real_416_rotaug*.yaml: real_416_longer's stage 1 continued 400 iterations, against
+    #: the same continuation without the term): the term's residual [rad]; PoseNet's rotation error [deg/frame]
+    #: and yaw gain on KITTI 03 701-800 (jointgeo.validation); learned's rotation error on KITTI 01 / 03 701-800
+    #: and ATE [m] on KITTI 01 / 03 701-800 / 00 / 03 301-800 (bench_real_clips.py; the last two trained on);
+    #: LiDAR AbsRel:
+    #:   0 (control):         -     | 0.489, 0.13 | 1.717 / 0.485 | 3.197 / 1.312 / 3.382 / 8.781  | 0.228
+    #:   1:                   0.038 | 0.442, 0.20 | 1.721 / -     | 3.188 / -     / 4.529 / 11.510 | 0.247
+    #:   5:                   0.029 | 0.208, 0.81 | 0.823 / 0.208 | 1.624 / 1.205 / 2.962 / 22.546 | 0.268
+    #:   5, yaw only (1 axis): 0.019 | 0.214, 0.83 | 0.877 / 0.215 | 1.851 / 1.277 / 3.447 / 20.236 | 0.259
+    #:   5, 800 iterations:   0.023 | -           | 0.764 / 0.229 | 1.762 / 1.234 / 3.230 / 27.374 | -
+    #: At 5 it halves PoseNet's rotation error on frames it never saw, but over-reads the trained KITTI 00's
+    #: turns (yaw slope 0.80 -> 1.52, 1.72 at 800), loses the KITTI 03 video it trained on and some depth;
+    #: hybrid, posed by geometry, is unchanged (KITTI 01 / 00 0.127 / 0.285 -> 0.109 / 0.305 m). Off.
     rotation_equivariance_weight: float = 0.0
     #: Bounds (deg) of the random rotation about the camera's x (pitch), y (yaw) and z (roll).
     rotation_aug_max_deg: tuple[float, float, float] = (1.0, 3.0, 1.0)

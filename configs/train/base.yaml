@@ -72,6 +72,10 @@ loss:
   gt_max_depth: 80.0
   gt_flow_level_weights: [0.32, 0.08, 0.02, 0.01, 0.005]   # PWC-Net's α, finest first
   gt_rotation_weight: 10.0      # DeepVO weights rotation up (κ = 100 on squared errors)
+  # Not in the paper: PoseNet on a view of I_{t+1} turned by a random rotation must report the turn
+  # (jointgeo/config.py has what it measured; configs/train/real_416_rotaug*.yaml). 0: off.
+  rotation_equivariance_weight: 0.0
+  rotation_aug_max_deg: [1.0, 3.0, 1.0]   # bounds about x (pitch), y (yaw), z (roll)
 
 optim:
   lr: 1.0e-4               # Adam, lr 1e-4 -> 1e-5 after 200K iterations (paper)

@@ -4,6 +4,8 @@
 #   nohup .venv/bin/vo-train --config configs/train/real_416_longest.yaml --out runs/real_416_longest \
 #       --init runs/real_416_longer/stage1_independent.pt --threads 1 > runs/real_416_longest.log 2>&1 &
 #   (later: the same command with --resume instead of --init)
+# Measured at 400 of its 1200 (3600 in all; runs/real_416_longest/checkpoint.pt is at 400, resume it): LiDAR
+# AbsRel 0.228 (0.212 at 3200: three LiDAR frames scatter), KITTI 03 701-800 slope 0.548, yaw gain 0.129.
 base: real_416_long.yaml
 
 stages:
