@@ -22,7 +22,9 @@ options:
   min_detection_height_px: 256    # smaller images are upsampled x2, x3, ... for detection
   pixel_centres: false            # true: keypoints of pyramid levels placed by pixel centres (OpenCV's level pixel x
                                   # scale is 0.1-0.3 px off a centre-aligned resize; baselines.opencv_vo.orb_level_to_image).
-                                  # Measured worse on every clip (OrbDetectionConfig.pixel_centres has the figures)
+                                  # Measured worse on every clip (OrbDetectionConfig.pixel_centres has the figures), and on
+                                  # the 300-frame synthetic path (bench_map_scale.py, seeds 7 / 0 / 1): -6.9 / -8.6 / -8.6 %
+                                  # against -4.4 / -3.5 / -9.0 %
   min_features: 100               # fewer keypoints: the frame is lost as no_features (black, blurred)
   subpixel: true                  # keypoints refined by cv2.cornerSubPix (FAST's are integer pixels of their level):
                                   # ATE KITTI 00/01/03 0.22/0.62/0.62 m against 0.26/0.60/0.97 m without (BA as below)
