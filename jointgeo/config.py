@@ -194,6 +194,10 @@ class LossConfig:
     rotation_equivariance_weight: float = 0.0
     #: Bounds (deg) of the random rotation about the camera's x (pitch), y (yaw) and z (roll).
     rotation_aug_max_deg: tuple[float, float, float] = (1.0, 3.0, 1.0)
+    #: Cut the border the turned view has past the image (replicated pixels, whose width tells the turn's size)
+    #: from all four images alike (the largest centred crop every view fills, resized back; K zoomed), PoseNet's
+    #: targets then its motions for the cropped real triplet.
+    rotation_aug_crop: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "rotation_aug_max_deg", tuple(float(v) for v in self.rotation_aug_max_deg))

@@ -227,6 +227,8 @@ class Predictions:
         pose_bwd_turned, pose_fwd_turned: PoseNet's ``(T_t_{t−1}, T_t_virtual)`` for the triplet whose
             ``I_{t+1}`` is the view turned by ``rotation_aug`` (``B×3×3``, ``R_{t+1}_virtual``); None
             unless the rotation-equivariance term is on.
+        pose_bwd_target, pose_fwd_target: the unturned motions those are compared with when they come from
+            a cropped copy of the triplet (``loss.rotation_aug_crop``); None: ``pose_bwd``, ``pose_fwd``.
     """
 
     depth_prev: list[torch.Tensor]
@@ -239,6 +241,8 @@ class Predictions:
     pose_bwd_turned: torch.Tensor | None = None
     pose_fwd_turned: torch.Tensor | None = None
     rotation_aug: torch.Tensor | None = None
+    pose_bwd_target: torch.Tensor | None = None
+    pose_fwd_target: torch.Tensor | None = None
 
 
 @dataclass
@@ -586,7 +590,9 @@ def total_loss(images: tuple[torch.Tensor, torch.Tensor, torch.Tensor], K: torch
     if config.rotation_equivariance_weight > 0:
         if pred.pose_fwd_turned is None or pred.rotation_aug is None:
             raise ValueError("rotation_equivariance_weight > 0 but the predictions hold no turned view's poses")
+        targets = ((pred.pose_bwd, pred.pose_fwd) if pred.pose_fwd_target is None
+                   else (pred.pose_bwd_target, pred.pose_fwd_target))
         terms["rotation_equivariance"] = rotation_equivariance_error(
-            pred.pose_bwd, pred.pose_fwd, pred.pose_bwd_turned, pred.pose_fwd_turned, pred.rotation_aug).mean()
+            *targets, pred.pose_bwd_turned, pred.pose_fwd_turned, pred.rotation_aug).mean()
         total = total + config.rotation_equivariance_weight * terms["rotation_equivariance"]
     return LossOutput(total=total, terms=terms, masks=masks_out, stats=stats)

@@ -53,7 +53,7 @@ from .config import TrainConfig
 from .data import TripletDataset
 from .device import resolve_device
 from .factory import build_networks
-from .geometry.rotation_warp import random_rotations, rotated_view
+from .geometry.rotation_warp import centre_crop, random_rotations, rotated_view, valid_centre_crop
 from .losses import TERM_NAMES, Predictions, total_loss
 from .supervised import supervised_loss
 
@@ -70,24 +70,34 @@ class JointNetworks(nn.Module):
         super().__init__()
         self.depth, self.pose, self.flow = depth, pose, flow
 
-    def forward(self, net_images: torch.Tensor, turned_next: torch.Tensor | None = None) -> Predictions:
-        """``B×3×3×H×W`` triplets ``(t−1, t, t+1)`` → :class:`~jointgeo.losses.Predictions`;
-        ``turned_next`` (``B×3×H×W``, the rotation-equivariance term's view of ``t+1``): PoseNet also on
-        ``(t−1, t, turned_next)``, in the same pass (one forward, as DDP wants)."""
+    def forward(self, net_images: torch.Tensor, turned: torch.Tensor | None = None) -> Predictions:
+        """``B×3×3×H×W`` triplets ``(t−1, t, t+1)`` → :class:`~jointgeo.losses.Predictions`.
+
+        ``turned``, for the rotation-equivariance term: ``B×3×H×W``, a turned view of ``t+1`` (PoseNet also on
+        ``(t−1, t, turned)``, the real triplet's motions its targets), or ``B×4×3×H×W`` ``(t−1, t, t+1, turned)``
+        cropped alike (PoseNet on the cropped triplet gives the targets, on its turned one the predictions).
+        One PoseNet pass either way (one forward, as DDP wants)."""
         prev, cur, nxt = net_images.unbind(1)
         B = cur.shape[0]
         depths = self.depth(torch.cat([prev, cur, nxt]))              # one batched pass, 3B
-        if turned_next is None:
+        extra = {}
+        if turned is None:
             pose_bwd, pose_fwd = self.pose(prev, cur, nxt)
-            turned = (None, None)
+        elif turned.dim() == 4:
+            T_bwd, T_fwd = self.pose(torch.cat([prev, prev]), torch.cat([cur, cur]), torch.cat([nxt, turned]))
+            pose_bwd, pose_fwd = T_bwd[:B], T_fwd[:B]
+            extra = dict(pose_bwd_turned=T_bwd[B:], pose_fwd_turned=T_fwd[B:])
         else:
-            T_bwd, T_fwd = self.pose(torch.cat([prev, prev]), torch.cat([cur, cur]), torch.cat([nxt, turned_next]))
-            pose_bwd, pose_fwd, turned = T_bwd[:B], T_fwd[:B], (T_bwd[B:], T_fwd[B:])
+            c_prev, c_cur, c_next, c_turned = turned.unbind(1)
+            T_bwd, T_fwd = self.pose(torch.cat([prev, c_prev, c_prev]), torch.cat([cur, c_cur, c_cur]),
+                                     torch.cat([nxt, c_next, c_turned]))
+            pose_bwd, pose_fwd = T_bwd[:B], T_fwd[:B]
+            extra = dict(pose_bwd_target=T_bwd[B:2 * B], pose_fwd_target=T_fwd[B:2 * B],
+                         pose_bwd_turned=T_bwd[2 * B:], pose_fwd_turned=T_fwd[2 * B:])
         flows = self.flow(torch.cat([cur, cur]), torch.cat([prev, nxt]))  # t→t−1 and t→t+1, 2B
         return Predictions(depth_prev=[d[:B] for d in depths], depth_cur=[d[B:2 * B] for d in depths],
                            depth_next=[d[2 * B:] for d in depths], pose_bwd=pose_bwd, pose_fwd=pose_fwd,
-                           flow_bwd=[f[:B] for f in flows], flow_fwd=[f[B:] for f in flows],
-                           pose_bwd_turned=turned[0], pose_fwd_turned=turned[1])
+                           flow_bwd=[f[:B] for f in flows], flow_fwd=[f[B:] for f in flows], **extra)
 
 
 def learning_rate(base_lr: float, iteration: int, milestones, gamma: float) -> float:
@@ -486,7 +496,11 @@ class Trainer:
         if not stage.supervised and stage.loss.rotation_equivariance_weight > 0:
             g_rot = torch.Generator().manual_seed(_seed_for(cfg.seed, self.iteration, self.dist.rank, 4))
             rotation = random_rotations(batch["K"].shape[0], stage.loss.rotation_aug_max_deg, g_rot).to(self.device)
-            turned_next, _ = rotated_view(batch["net_images"][:, 2], batch["K"], rotation)
+            turned_next, valid = rotated_view(batch["net_images"][:, 2], batch["K"], rotation)
+            if stage.loss.rotation_aug_crop:
+                margins = valid_centre_crop(valid)
+                stacked = torch.cat([batch["net_images"], turned_next[:, None]], dim=1)  # B×4×3×H×W
+                turned_next, _ = centre_crop(stacked, batch["K"], *margins)
         pred = self.train_model(batch["net_images"], turned_next)
         pred.rotation_aug = rotation
         if stage.supervised:

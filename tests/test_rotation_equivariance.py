@@ -10,6 +10,7 @@ import torch
 
 from jointgeo.config import LossConfig, LossWeights
 from jointgeo.geometry import (pose_mat_to_vec, random_rotations, reproject, rotated_view, sample_at, so3_exp,
+                               centre_crop, valid_centre_crop,
                                so3_log)
 from jointgeo.losses import rotation_equivariance_error, total_loss
 from jointgeo.nets.pose_net import PoseNet
@@ -153,3 +154,38 @@ def test_posenet_trained_with_the_term_learns_to_report_turns():
     after = yaw_gain(net, held_out, K_net, torch.Generator().manual_seed(2))
     assert abs(before) < 0.2  # untrained: the turn barely registers
     assert after > 0.5, (before, after)  # 1 reads every turn as it is, on frames it never trained on
+
+
+def test_the_crop_keeps_only_real_pixels_and_zooms_the_camera_consistently():
+    t = render_truth(width=128, height=64)
+    R = random_rotations(3, (1.0, 3.0, 1.0), torch.Generator().manual_seed(5))
+    images = t.images[2].expand(3, -1, -1, -1)
+    K3 = t.K.expand(3, 3, 3)
+    view, valid = rotated_view(images, K3, R)
+    mx, my = valid_centre_crop(valid)
+    assert 0 < mx < 20 and valid[..., my:64 - my, mx:128 - mx].min() == 1
+    assert valid[..., my:64 - my, mx - 1:128 - mx + 1].min() == 0 or valid[..., my - 1:64 - my + 1, :].min() == 0
+    cropped, K_crop = centre_crop(torch.stack([images, view], 1), K3, mx, my)
+    # The crop of the turned view is the turned view of the crop: the same camera, zoomed.
+    turned_crop, valid_crop = rotated_view(cropped[:, 0], K_crop, R)
+    assert valid_crop.mean() > 0.7
+    error = ((turned_crop - cropped[:, 1]).abs() * valid_crop).sum() / (valid_crop.sum() * 3)
+    wrong_K, _ = rotated_view(cropped[:, 0], K3, R)  # the un-zoomed intrinsics would not fit
+    wrong = ((wrong_K - cropped[:, 1]).abs() * valid_crop).sum() / (valid_crop.sum() * 3)
+    assert error < 0.01 and error < 0.6 * wrong, (float(error), float(wrong))  # 0.0038 against 0.0073
+
+
+def test_training_with_the_crop_takes_targets_from_the_cropped_triplet(tmp_path):
+    from jointgeo.train import JointNetworks
+    from jointgeo.factory import build_networks
+
+    nets = build_networks("lite")
+    model = JointNetworks(nets["depth"], nets["pose"], nets["flow"]).eval()
+    t = render_truth(width=128, height=64)
+    triplet = torch.stack(t.images, 1)                                   # 1×3×3×H×W
+    with torch.no_grad():
+        plain = model(triplet)
+        four = torch.cat([triplet, t.images[2][:, None]], 1)             # the "turned" view is t+1 itself
+        cropped = model(triplet, four)
+    assert torch.allclose(cropped.pose_fwd, plain.pose_fwd, atol=1e-6)  # the main motions are the uncropped
+    assert torch.allclose(cropped.pose_fwd_target, cropped.pose_fwd_turned, atol=1e-6)

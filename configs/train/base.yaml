@@ -76,6 +76,7 @@ loss:
   # (jointgeo/config.py has what it measured; configs/train/real_416_rotaug*.yaml). 0: off.
   rotation_equivariance_weight: 0.0
   rotation_aug_max_deg: [1.0, 3.0, 1.0]   # bounds about x (pitch), y (yaw), z (roll)
+  rotation_aug_crop: false      # cut the turned view's border from every image alike (config.py)
 
 optim:
   lr: 1.0e-4               # Adam, lr 1e-4 -> 1e-5 after 200K iterations (paper)

@@ -20,13 +20,13 @@ from .epipolar import (FundamentalEstimate, epipolar_residual, estimate_fundamen
 from .image_ops import image_gradients, resize_image, second_order_gradients, ssim_dissimilarity
 from .projection import (MIN_DEPTH, as_batched_K, back_project, pixel_grid, project, reproject,
                          rigid_flow, scale_intrinsics, transform_points)
-from .rotation_warp import random_rotations, rotated_view
+from .rotation_warp import centre_crop, random_rotations, rotated_view, valid_centre_crop
 from .so3 import (compose_poses, invert_pose, pose_mat_to_vec, pose_vec_to_mat, skew, so3_exp,
                   so3_log)
 from .warping import ALIGN_CORNERS, pixels_to_normalized, resize_flow, sample_at, warp_with_flow
 
 __all__ = [
-    "random_rotations", "rotated_view",
+    "centre_crop", "random_rotations", "rotated_view", "valid_centre_crop",
     "FundamentalEstimate", "epipolar_residual", "estimate_fundamental",
     "estimate_fundamental_from_flow", "fundamental_distance", "fundamental_from_pose",
     "normalize_fundamental", "sampson_distance", "select_fundamental",
