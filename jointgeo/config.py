@@ -188,9 +188,16 @@ class LossConfig:
     #:   5:                   0.029 | 0.208, 0.81 | 0.823 / 0.208 | 1.624 / 1.205 / 2.962 / 22.546 | 0.268
     #:   5, yaw only (1 axis): 0.019 | 0.214, 0.83 | 0.877 / 0.215 | 1.851 / 1.277 / 3.447 / 20.236 | 0.259
     #:   5, 800 iterations:   0.023 | -           | 0.764 / 0.229 | 1.762 / 1.234 / 3.230 / 27.374 | -
+    #:   5, rotation_aug_crop: 0.028 | 0.244, 0.73 | 0.878 / 0.244 | 1.879 / 1.313 / 3.439 / 10.486 | 0.232
+    #:   (v1, the shipped 208x64 weights, for reference: learned 1.775 / 0.660 deg/frame, 3.212 / 1.328 / 5.801 /
+    #:   15.280 m)
     #: At 5 it halves PoseNet's rotation error on frames it never saw, but over-reads the trained KITTI 00's
     #: turns (yaw slope 0.80 -> 1.52, 1.72 at 800), loses the KITTI 03 video it trained on and some depth;
-    #: hybrid, posed by geometry, is unchanged (KITTI 01 / 00 0.127 / 0.285 -> 0.109 / 0.305 m). Off.
+    #: hybrid, posed by geometry, is unchanged (KITTI 01 / 00 0.127 / 0.285 -> 0.109 / 0.305 m). Most of that
+    #: cost was the turned view's replicated border (its width tells the turn): cut from every image alike
+    #: (rotation_aug_crop) the depth and the trained video come back near the control's (LiDAR 0.232, KITTI 03
+    #: 10.5 m) and most of the gain on unseen frames stays; KITTI 00's slope 1.29. Off until weights trained with
+    #: it are scored in full and shipped (configs/train/real_416_rotaug5_crop.yaml).
     rotation_equivariance_weight: float = 0.0
     #: Bounds (deg) of the random rotation about the camera's x (pitch), y (yaw) and z (roll).
     rotation_aug_max_deg: tuple[float, float, float] = (1.0, 3.0, 1.0)
