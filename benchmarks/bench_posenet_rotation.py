@@ -86,9 +86,7 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     clips = {name: clip_frames(name, args.data) for name in args.clips}
     for ckpt in args.checkpoint:
-        depth_net, pose_net, _, meta = load_networks(ckpt, "cpu")
-        depth_net.eval()
-        pose_net.eval()
+        depth_net, pose_net, _, meta = load_networks(ckpt, "cpu")  # in eval mode
         size = tuple(meta["architecture"]["input_size"])
         print(f"{ckpt} ({size[0]}x{size[1]})")
         for name, (images, poses, K) in clips.items():

@@ -24,7 +24,6 @@ thread count printed in the header (ratios between rows of one run are what a sh
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 import time
@@ -93,13 +92,9 @@ def open_clip(name: str, data: Path, max_frames: int | None) -> _Preloaded:
 
         return _Preloaded(SyntheticSource(SyntheticConfig(**SYNTHETIC_CLIPS[name]), with_flow=False), max_frames)
     if name == "kitti03_held":
-        from jointgeo.validation import HELD_BACK_FRAMES
+        from jointgeo.validation import kitti03_held_back_source
 
-        spec = {k: str(data / v) for k, v in CLIPS["kitti03"].items()}
-        source = open_source(**spec, gt=str(data / "kitti03_f301-800_video" / "poses.txt"))
-        start = source.indices[len(source.indices) - HELD_BACK_FRAMES]
-        source.options = dataclasses.replace(source.options, start=start, max_frames=HELD_BACK_FRAMES)
-        return _Preloaded(source, max_frames)
+        return _Preloaded(kitti03_held_back_source(data), max_frames)
     spec = {k: str(data / v) for k, v in CLIPS[name].items()}
     # A video carries no ground truth: the clip's poses file (sequence world frame; eval re-bases it).
     gt_file = data / "kitti03_f301-800_video" / "poses.txt" if name == "kitti03" else None

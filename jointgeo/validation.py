@@ -366,14 +366,20 @@ def kitti_flow_scores(flow_est: np.ndarray, flow_gt: np.ndarray, valid: np.ndarr
     return {"flow_epe": fe.epe_all, "flow_fl_all": fe.fl_all_pct, "flow_pixels": fe.num_all}
 
 
-def load_kitti03_held_back(data_root: str | Path, frames: int = HELD_BACK_FRAMES):
-    """The KITTI 03 video's last ``frames`` frames at full resolution: ``(images, poses N×4×4, K)``."""
+def kitti03_held_back_source(data_root: str | Path, frames: int = HELD_BACK_FRAMES):
+    """The frame source of the KITTI 03 video's last ``frames`` frames, with their ground truth."""
     from vo_core.sources.factory import open_source
 
     folder = Path(data_root) / REAL_SETS["kitti03_video"]
     src = open_source(video=folder / "kitti03_f301-800.mp4", calib=folder / "K.txt", gt=folder / "poses.txt")
     n = len(src.indices)
     src.options = dataclasses.replace(src.options, start=src.indices[n - frames], max_frames=frames)
+    return src
+
+
+def load_kitti03_held_back(data_root: str | Path, frames: int = HELD_BACK_FRAMES):
+    """The KITTI 03 video's last ``frames`` frames at full resolution: ``(images, poses N×4×4, K)``."""
+    src = kitti03_held_back_source(data_root, frames)
     items = list(src)
     return [f.image for f in items], np.stack([f.T_world_cam for f in items]), np.asarray(src.camera.K, dtype=np.float64)
 
