@@ -8,7 +8,10 @@ data the networks were trained on, the iterations of each stage, the config, the
 machine, the validation log of the run, and the metrics measured on data the run never saw —
 scored with :func:`jointgeo.validation.validate` (depth AbsRel, flow EPE, 3-frame snippet ATE) for
 the trained networks *and* for untrained ones of the same architecture, so the card says what the
-training bought. ``--comparison`` adds the ``learned``/``hybrid`` rows of a ``vo-eval`` suite.
+training bought; and the real-frame scores of :func:`jointgeo.validation.real_scores` (depth slope
+on the held-back KITTI 03 frames, LiDAR AbsRel, PoseNet's rotation), next to ``--baseline``'s (the
+weights this export replaces) on the same frames. ``--comparison`` adds the ``learned``/``hybrid``
+rows of a ``vo-eval`` suite.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from vo_core.errors import EXIT_USER_ERROR, InputError, error_line
 from .checkpoint import export_half, load_checkpoint, load_networks
 from .config import ValidationConfig
 from .factory import build_networks
-from .validation import ValidationSet, validate
+from .validation import REAL_SETS, ValidationSet, real_scores, validate
 
 __all__ = ["UNSEEN_SETS", "unseen_metrics", "render_model_card", "portable", "main"]
 
@@ -86,6 +89,31 @@ def unseen_metrics(checkpoint: str | Path, data_root: str | Path | None = None,
     return results
 
 
+#: The real-frame scores of the card: (group in real_scores' dict, key, label, the issue's target).
+_REAL_ROWS = (
+    ("kitti03_held_back", "depth_slope", "KITTI 03 video, last 100 frames: depth log-log slope against "
+                                         "GT-pose triangulation (1 = right up to scale)", "≥ 0.9"),
+    ("kitti03_held_back", "depth_si_log", "… depth scale-invariant log error", ""),
+    ("kitti03_held_back", "pose_rot_err_deg", "… PoseNet rotation error [deg/frame]", ""),
+    ("kitti03_held_back", "pose_yaw_gain", "… PoseNet yaw gain (1 = reads every turn as it is, 0 = as straight)", ""),
+    ("kitti03_held_back", "pose_t_cos", "… PoseNet translation direction cos", ""),
+    ("lidar", "lidar_abs_rel", "KITTI object LiDAR frames: depth AbsRel (Eigen crop, median scaling, 80 m)", "≤ 0.20"),
+    ("lidar", "lidar_a1", "… depth δ<1.25", ""),
+    ("lidar", "lidar_slope", "… depth log-log slope", ""),
+)
+
+
+def real_frame_scores(weights: str | Path, data_root: str | Path, baseline: str | Path | None = None) -> dict:
+    """``{"weights": real_scores, "baseline": real_scores or None}`` on the same frames (read once),
+    or ``{"skipped": why}`` when the data root lacks the real sets."""
+    missing = [name for name in REAL_SETS.values() if not (Path(data_root) / name).is_dir()]
+    if missing:
+        return {"skipped": f"no {', '.join(missing)} under the data root"}
+    cache: dict = {}
+    return {"weights": real_scores(weights, data_root, cache=cache),
+            "baseline": real_scores(baseline, data_root, cache=cache) if baseline is not None else None}
+
+
 def _fmt(value, missing: str = "–") -> str:
     """A metric to 3 decimals (a number, or a number read from a CSV cell); ``missing`` otherwise."""
     try:
@@ -122,9 +150,11 @@ def portable(value: Any, data_root: str | Path | None = None, base: str | Path |
 
 def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, unseen: dict[str, dict],
                       comparison: list[dict] | None = None, source: str = "", note: str = "",
-                      data_root: str | Path | None = None) -> str:
+                      data_root: str | Path | None = None, real: dict | None = None,
+                      baseline_label: str = "baseline") -> str:
     """The model card (Markdown) of a checkpoint dict (``load_checkpoint``'s) and its unseen scores;
-    paths are written relative to ``data_root`` (see :func:`portable`)."""
+    ``real``: :func:`real_frame_scores`' dict. Paths are written relative to ``data_root`` (see
+    :func:`portable`)."""
     source = portable(source, data_root)
     cfg = ckpt.get("config") or {}
     arch = ckpt.get("architecture") or {}
@@ -189,6 +219,25 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
             scores = res[which]
             lines.append(f"| {name} | {which} | {res['triplets']} | "
                          + " | ".join(_fmt(scores.get(k)) for k, _ in _METRICS) + " |")
+    if real:
+        lines += ["", "## Real frames the networks never saw", ""]
+        if "skipped" in real:
+            lines.append(f"Skipped: {real['skipped']}.")
+        else:
+            base = real.get("baseline")
+            lines += ["Protocol (jointgeo.validation.real_scores): the KITTI 03 video's last 100 frames (held back "
+                      "from every training config); depth at FAST corners triangulated from each frame and the "
+                      "one 3 frames on with the GT poses, per-frame slope and SI error averaged; PoseNet's "
+                      "T_k_k+1 from its triplet output against GT over the 98 consecutive pairs; LiDAR: the "
+                      "3 KITTI object frames, Velodyne projected into image 2. KITTI 2015 flow: the sample "
+                      "holds one frame and no pair, so the networks' EPE cannot be measured here.", "",
+                      "| measure | these weights | " + (f"{baseline_label} | " if base else "") + "target |",
+                      "|---|---:|" + ("---:|" if base else "") + "---|"]
+            for group, key, label, target in _REAL_ROWS:
+                cells = [_fmt(real["weights"][group].get(key))]
+                if base:
+                    cells.append(_fmt(base[group].get(key)))
+                lines.append(f"| {label} | " + " | ".join(cells) + f" | {target} |")
     if comparison:
         cols = [("sequence", "sequence"), ("method", "method"), ("ate_rmse_m", "ATE [m]"),
                 ("rpe_rot_deg", "RPE rot [deg]"), ("snippet_ate_5_mean", "snippet ATE 5 [m]"),
@@ -222,11 +271,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--comparison", default=None, help="results.csv of a vo-eval suite run with these weights")
     p.add_argument("--note", default=None, help="a Markdown file: why this checkpoint was chosen (added to the card)")
     p.add_argument("--max-mb", type=float, default=40.0, help="refuse to ship a larger file")
+    p.add_argument("--baseline", default=None,
+                   help="the weights this export replaces (e.g. the last shipped default.pt, from git): "
+                        "scored on the same real frames, beside the new ones")
+    p.add_argument("--baseline-label", default="baseline", help="its column's name in the card")
     args = p.parse_args(argv)
     try:
         src = Path(args.checkpoint)
         if not src.is_file():
             raise InputError(f"checkpoint not found: {src}", "pass the path of a vo-train checkpoint")
+        if args.baseline is not None and not Path(args.baseline).is_file():
+            raise InputError(f"baseline weights not found: {args.baseline}",
+                             "pass the file of the weights being replaced, or leave --baseline out")
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         weights = out / args.name
@@ -238,10 +294,12 @@ def main(argv: list[str] | None = None) -> int:
         unseen = unseen_metrics(weights, args.data_root)
         comparison = _comparison_rows(Path(args.comparison)) if args.comparison else None
         note = Path(args.note).read_text() if args.note else ""
+        real = real_frame_scores(weights, args.data_root, args.baseline)
         card = render_model_card(load_checkpoint(weights), args.name, size, unseen, comparison, source=str(src),
-                                 note=note, data_root=args.data_root)
+                                 note=note, data_root=args.data_root, real=real, baseline_label=args.baseline_label)
         atomic_write_text(out / "MODEL_CARD.md", card)
-        atomic_write_text(out / "unseen_metrics.json", json.dumps(unseen, indent=1, default=float))
+        atomic_write_text(out / "unseen_metrics.json",
+                          json.dumps(portable({**unseen, "real frames": real}, args.data_root), indent=1, default=float))
     except InputError as err:
         print(error_line("jointgeo.model_card", err), file=sys.stderr)
         return EXIT_USER_ERROR

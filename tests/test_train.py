@@ -535,11 +535,44 @@ def test_model_card_ships_half_weights_with_measured_unseen_metrics(tiny_run, tm
         assert needle in card, needle
 
 
+def test_model_card_scores_real_frames_beside_the_weights_it_replaces(tiny_run, tmp_path, shared_data):
+    from jointgeo.model_card import main as model_card
+    from vo_app.frontends.network_runner import DEFAULT_WEIGHTS
+
+    if not DEFAULT_WEIGHTS.is_file():
+        pytest.skip("no shipped weights to compare against")
+    out, _ = tiny_run
+    assert model_card(["--checkpoint", str(out / "checkpoint.pt"), "--out", str(tmp_path / "w"),
+                       "--data-root", str(shared_data), "--baseline", str(DEFAULT_WEIGHTS),
+                       "--baseline-label", "shipped"]) == 0
+    card = (tmp_path / "w" / "MODEL_CARD.md").read_text()
+    real = json.loads((tmp_path / "w" / "unseen_metrics.json").read_text())["real frames"]
+    ours, base = real["weights"], real["baseline"]
+    assert ours["kitti03_held_back"]["pose_pairs"] == base["kitti03_held_back"]["pose_pairs"] == 98
+    assert ours["lidar"]["lidar_frames"] == base["lidar"]["lidar_frames"] == 3
+    # two different networks on the same frames, each in its own column of the card
+    assert ours["lidar"]["lidar_abs_rel"] != base["lidar"]["lidar_abs_rel"]
+    row = next(line for line in card.splitlines() if line.startswith("| KITTI object LiDAR frames: depth AbsRel"))
+    assert row.split("|")[2:5] == [f" {ours['lidar']['lidar_abs_rel']:.3f} ", f" {base['lidar']['lidar_abs_rel']:.3f} ",
+                                   " ≤ 0.20 "]
+    assert "| measure | these weights | shipped | target |" in card and str(tmp_path) not in json.dumps(real)
+
+
 def test_model_card_refuses_a_missing_checkpoint(tmp_path, capsys):
     from jointgeo.model_card import main as model_card
 
     assert model_card(["--checkpoint", str(tmp_path / "none.pt"), "--out", str(tmp_path)]) == 2
     assert "checkpoint not found" in capsys.readouterr().err
+
+
+def test_model_card_refuses_a_missing_baseline(tiny_run, tmp_path, capsys):
+    from jointgeo.model_card import main as model_card
+
+    out, _ = tiny_run
+    assert model_card(["--checkpoint", str(out / "checkpoint.pt"), "--out", str(tmp_path / "w"),
+                       "--baseline", str(tmp_path / "v1.pt")]) == 2
+    assert "baseline weights not found" in capsys.readouterr().err
+    assert not (tmp_path / "w" / "MODEL_CARD.md").exists()
 
 
 def test_stage_weights_ramp_in_from_the_previous_stage(tmp_path):
