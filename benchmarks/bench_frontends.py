@@ -108,20 +108,22 @@ def row_threads(options: dict):
 
 
 def sized_runner(size: str, opts: dict) -> NetworkRunner:
-    """The shipped networks run at ``size`` (``"416x128"``) instead of their training resolution.
+    """The row's networks (``weights``, default the shipped ones) run at ``size`` (``"416x128"``)
+    instead of their training resolution.
 
     All three are fully convolutional, so this times the networks a checkpoint trained at that size
-    would be (what a larger training recipe costs), not their accuracy there.
+    would be (what a larger training recipe costs); their accuracy there is the row's ATE.
     """
     try:
         width, height = (int(v) for v in str(size).lower().split("x"))
     except ValueError:
         raise InputError(f"network_size {size!r} is not WxH", "write e.g. network_size=416x128") from None
     device = torch.device(opts.pop("device", "cpu"))
-    depth_net, pose_net, flow_net, metadata = load_networks(DEFAULT_WEIGHTS, device)
+    weights = Path(opts.pop("weights", DEFAULT_WEIGHTS))
+    depth_net, pose_net, flow_net, metadata = load_networks(weights, device)
     return NetworkRunner(depth_net, pose_net, flow_net, (width, height), device, metadata=metadata,
                          precision=opts.pop("precision", "fp32"), engine=opts.pop("engine", "auto"),
-                         engine_key=file_sha256(DEFAULT_WEIGHTS))
+                         engine_key=file_sha256(weights))
 
 
 def build_row_frontend(name: str, opts: dict):

@@ -1,6 +1,6 @@
 """Does the map hold the scale? orb-map's (and klt's) path length and speed drift on long synthetic drives.
 
-``python benchmarks/bench_map_scale.py [--seeds 7 0 1] [--frames 300] [--methods orb-map orb-map:focal_sigma=0 klt]``
+``python benchmarks/bench_map_scale.py [--seeds 7 0 1] [--frames 300] [--size 832 256] [--methods orb-map orb-map:focal_sigma=0 klt]``
 ``python benchmarks/bench_map_scale.py --seeds 1 --gt-points``  (where the scale goes: tracking or map)
 ``python benchmarks/bench_map_scale.py --new-points``  (are the new points near from the poses or the keypoints)
 
@@ -159,17 +159,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=300)
     p.add_argument("--methods", nargs="+", default=["orb-map", "orb-map:focal_sigma=0", "klt"])
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--size", type=int, nargs=2, default=[416, 128], metavar=("W", "H"),
+                   help="render the drives at this size (the same 82° field of view; KITTI is 1241×376)")
     p.add_argument("--gt-points", action="store_true",
                    help="orb-map without local BA: its own points against ground-truth-placed ones (diagnosis)")
     p.add_argument("--new-points", action="store_true",
                    help="orb-map's new points' depth against ground truth, from its poses and from true ones (diagnosis)")
     args = p.parse_args(argv)
     configure_threads(args.threads, args.threads)
-    print(f"synthetic drives of {args.frames} frames (416x128, 1 m a frame), seeds {args.seeds}; unit = first "
+    W, H = args.size
+    print(f"synthetic drives of {args.frames} frames ({W}x{H}, 1 m a frame), seeds {args.seeds}; unit = first "
           f"baseline; {args.threads} thread(s)")
     print(f"{'seed':>4}  {'method':28s} {'path':>7} {'drift':>7}  speed ratio per 50 frames")
     for seed in args.seeds:
-        frames = list(SyntheticSource(SyntheticConfig(num_frames=args.frames, seed=seed), with_flow=False))
+        frames = list(SyntheticSource(SyntheticConfig(num_frames=args.frames, seed=seed, width=W, height=H),
+                                      with_flow=False))
         gt = np.stack([f.T_world_cam for f in frames])
         runs = [(spec, maker(spec)) for spec in args.methods]
         if args.gt_points:

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench_frontends import sized_runner
 from method_spec import parse_spec
 
 from eval.config import TrajectoryMetricsConfig
@@ -114,6 +115,9 @@ def fallback_frames(result) -> int:
 
 
 def run_one(clip: _Preloaded, method: str, name: str, opts: dict, metrics: TrajectoryMetricsConfig) -> dict:
+    opts = dict(opts)
+    if "network_size" in opts:  # the row's networks at another input size (bench_frontends.sized_runner)
+        opts["provider"] = sized_runner(opts.pop("network_size"), opts)
     frontend = build_frontend(name, **opts)
     t0 = time.perf_counter()
     result = frontend.run(clip)
