@@ -3,8 +3,8 @@
     python -m jointgeo.model_card --checkpoint runs/cpu_hour/stage1_independent.pt \\
         --out vo_app/weights [--comparison runs/comparison/results.csv]
 
-writes ``OUT/default.pt`` (:func:`jointgeo.checkpoint.export_half`) and ``OUT/MODEL_CARD.md``: the
-data the networks were trained on, the iterations of each stage, the config, the training time and
+writes ``OUT/default.pt`` (:func:`jointgeo.checkpoint.export_half`; ``--name``) and ``OUT/MODEL_CARD.md``
+(:func:`card_paths`): the data the networks were trained on, the iterations of each stage, the config, the training time and
 machine, the validation log of the run, and the metrics measured on data the run never saw —
 scored with :func:`jointgeo.validation.validate` (depth AbsRel, flow EPE, 3-frame snippet ATE) for
 the trained networks *and* for untrained ones of the same architecture, so the card says what the
@@ -34,7 +34,7 @@ from .config import ValidationConfig
 from .factory import build_networks
 from .validation import REAL_SETS, ValidationSet, real_scores, validate
 
-__all__ = ["UNSEEN_SETS", "unseen_metrics", "render_model_card", "portable", "main"]
+__all__ = ["UNSEEN_SETS", "card_paths", "real_frame_scores", "unseen_metrics", "render_model_card", "portable", "main"]
 
 #: Held-out evaluation sets of the shipped model (never in a training config of this project):
 #: a synthetic drive of another seed (GT depth, flow, poses) and the real KITTI 01 frames (GT poses).
@@ -114,6 +114,15 @@ def real_frame_scores(weights: str | Path, data_root: str | Path, baseline: str 
             "baseline": real_scores(baseline, data_root, cache=cache) if baseline is not None else None}
 
 
+def card_paths(folder: str | Path, weights_name: str) -> tuple[Path, Path]:
+    """The model card and the metrics JSON beside ``folder/weights_name``: ``MODEL_CARD.md`` and
+    ``unseen_metrics.json`` for ``default.pt``, ``MODEL_CARD_<stem>.md`` and ``unseen_metrics_<stem>.json``
+    for any other (several shipped checkpoints share the folder)."""
+    folder, stem = Path(folder), Path(weights_name).stem
+    suffix = "" if stem == "default" else f"_{stem}"
+    return folder / f"MODEL_CARD{suffix}.md", folder / f"unseen_metrics{suffix}.json"
+
+
 def _fmt(value, missing: str = "–") -> str:
     """A metric to 3 decimals (a number, or a number read from a CSV cell); ``missing`` otherwise."""
     try:
@@ -151,7 +160,7 @@ def portable(value: Any, data_root: str | Path | None = None, base: str | Path |
 def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, unseen: dict[str, dict],
                       comparison: list[dict] | None = None, source: str = "", note: str = "",
                       data_root: str | Path | None = None, real: dict | None = None,
-                      baseline_label: str = "baseline") -> str:
+                      baseline_label: str = "baseline", default_for: str = "learned|hybrid") -> str:
     """The model card (Markdown) of a checkpoint dict (``load_checkpoint``'s) and its unseen scores;
     ``real``: :func:`real_frame_scores`' dict. Paths are written relative to ``data_root`` (see
     :func:`portable`)."""
@@ -164,7 +173,7 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
     stages = cfg.get("stages") or []
     done_index = int(stage.get("index", len(stages)))
     lines = [f"# Model card: `{weights_name}`", "",
-             "The default weights of `vo-run --frontend learned|hybrid` (DepthNet, PoseNet with attention, "
+             f"The default weights of `vo-run --frontend {default_for}` (DepthNet, PoseNet with attention, "
              "FlowNet), trained self-supervised with `vo-train` (jointgeo). Written by "
              "`python -m jointgeo.model_card`; every number below was measured, none is copied.", "",
              "## What it is", "",
@@ -174,6 +183,10 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
              f"- Stored as {arch.get('dtype', 'float32')}, {size_bytes / 1e6:.1f} MB; loaded as float32",
              f"- Trained from: `{source}`" if source else "- Trained from: (unknown file)",
              "", "## Training", ""]
+    init = ckpt.get("init") or {}
+    if init.get("path"):  # the run continued another's weights: its card's figures are not from scratch
+        lines.append(f"- Initialised from: `{portable(init['path'], data_root)}` (after its "
+                     f"{init.get('iteration', '?')} iterations)")
     lines.append(f"- Iterations: {ckpt.get('iteration', '?')} in all")
     for i, s in enumerate(stages):
         status = "done" if i < done_index else ("stopped here" if i == done_index else "not run")
@@ -275,6 +288,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="the weights this export replaces (e.g. the last shipped default.pt, from git): "
                         "scored on the same real frames, beside the new ones")
     p.add_argument("--baseline-label", default="baseline", help="its column's name in the card")
+    p.add_argument("--default-for", default="learned|hybrid", help="the front ends that load it by default (card text)")
+    p.add_argument("--card-only", action="store_true",
+                   help="rewrite the card of an already shipped file (--checkpoint, float16) in its folder; "
+                        "the weights stay byte for byte as they are")
     args = p.parse_args(argv)
     try:
         src = Path(args.checkpoint)
@@ -283,12 +300,20 @@ def main(argv: list[str] | None = None) -> int:
         if args.baseline is not None and not Path(args.baseline).is_file():
             raise InputError(f"baseline weights not found: {args.baseline}",
                              "pass the file of the weights being replaced, or leave --baseline out")
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        weights = out / args.name
-        size = export_half(src, weights)
+        if args.card_only:
+            if (load_checkpoint(src).get("architecture") or {}).get("dtype") != "float16":
+                raise InputError(f"--card-only: {src} is not a shipped (float16) export",
+                                 "drop --card-only to export it first")
+            out, args.name, size = src.parent, src.name, src.stat().st_size
+            weights = src
+        else:
+            out = Path(args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            weights = out / args.name
+            size = export_half(src, weights)
         if size > args.max_mb * 1e6:
-            weights.unlink()
+            if not args.card_only:  # never delete a file this call did not write
+                weights.unlink()
             raise InputError(f"the exported weights are {size / 1e6:.1f} MB, over {args.max_mb} MB",
                              "ship a smaller model preset (lite)")
         unseen = unseen_metrics(weights, args.data_root)
@@ -296,15 +321,17 @@ def main(argv: list[str] | None = None) -> int:
         note = Path(args.note).read_text() if args.note else ""
         real = real_frame_scores(weights, args.data_root, args.baseline)
         card = render_model_card(load_checkpoint(weights), args.name, size, unseen, comparison, source=str(src),
-                                 note=note, data_root=args.data_root, real=real, baseline_label=args.baseline_label)
-        atomic_write_text(out / "MODEL_CARD.md", card)
-        atomic_write_text(out / "unseen_metrics.json",
+                                 note=note, data_root=args.data_root, real=real, baseline_label=args.baseline_label,
+                                 default_for=args.default_for)
+        card_path, metrics_path = card_paths(out, args.name)
+        atomic_write_text(card_path, card)
+        atomic_write_text(metrics_path,
                           json.dumps(portable({**unseen, "real frames": real}, args.data_root), indent=1, default=float))
     except InputError as err:
         print(error_line("jointgeo.model_card", err), file=sys.stderr)
         return EXIT_USER_ERROR
     print(yaml.safe_dump({"weights": str(weights), "size_mb": round(size / 1e6, 2),
-                          "card": str(out / "MODEL_CARD.md")}, sort_keys=False), end="")
+                          "card": str(card_path)}, sort_keys=False), end="")
     return 0
 
 

@@ -565,6 +565,25 @@ def test_model_card_refuses_a_missing_checkpoint(tmp_path, capsys):
     assert "checkpoint not found" in capsys.readouterr().err
 
 
+def test_model_card_card_only_rewrites_the_card_and_keeps_the_weights(tiny_run, tmp_path, capsys):
+    from jointgeo.model_card import main as model_card
+
+    out, _ = tiny_run
+    assert model_card(["--checkpoint", str(out / "checkpoint.pt"), "--out", str(tmp_path / "w"),
+                       "--name", "v9.pt", "--data-root", str(tmp_path / "no_data")]) == 0
+    weights = tmp_path / "w" / "v9.pt"
+    before = weights.read_bytes()
+    assert "`vo-run --frontend learned|hybrid`" in (tmp_path / "w" / "MODEL_CARD_v9.md").read_text()
+    assert model_card(["--checkpoint", str(weights), "--card-only", "--default-for", "hybrid",
+                       "--data-root", str(tmp_path / "no_data")]) == 0
+    card = (tmp_path / "w" / "MODEL_CARD_v9.md").read_text()
+    assert "`vo-run --frontend hybrid`" in card and "Skipped: no kitti03_f301-800_video" in card
+    assert weights.read_bytes() == before and not (tmp_path / "w" / "MODEL_CARD.md").exists()
+    capsys.readouterr()
+    assert model_card(["--checkpoint", str(out / "checkpoint.pt"), "--card-only"]) == 2  # float32: not shipped
+    assert "not a shipped (float16) export" in capsys.readouterr().err
+
+
 def test_model_card_refuses_a_missing_baseline(tiny_run, tmp_path, capsys):
     from jointgeo.model_card import main as model_card
 
