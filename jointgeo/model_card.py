@@ -34,7 +34,7 @@ from .config import ValidationConfig
 from .factory import build_networks
 from .validation import REAL_SETS, ValidationSet, real_scores, validate
 
-__all__ = ["UNSEEN_SETS", "card_paths", "real_frame_scores", "unseen_metrics", "render_model_card", "portable", "main"]
+__all__ = ["UNSEEN_SETS", "card_paths", "lineage", "real_frame_scores", "unseen_metrics", "render_model_card", "portable", "main"]
 
 #: Held-out evaluation sets of the shipped model (never in a training config of this project):
 #: a synthetic drive of another seed (GT depth, flow, poses) and the real KITTI 01 frames (GT poses).
@@ -114,6 +114,33 @@ def real_frame_scores(weights: str | Path, data_root: str | Path, baseline: str 
             "baseline": real_scores(baseline, data_root, cache=cache) if baseline is not None else None}
 
 
+def _source_name(src: dict) -> str:
+    """A training source in a few words: the file or folder it read, or the synthetic seed."""
+    if src.get("source") == "synthetic":
+        return f"synthetic seed {src.get('seed')}"
+    where = src.get("path") or src.get("folder") or "?"
+    name = Path(str(where)).parent.name if Path(str(where)).name in ("image_0", "image_2") else Path(str(where)).name
+    return f"{name} ({src.get('frames_used', '?')} frames)"
+
+
+def lineage(ckpt: dict[str, Any], source: str | Path) -> list[dict]:
+    """The chain of runs behind a checkpoint, newest first: each ``{"path", "iterations", "minutes",
+    "input_size", "data"}``, following each run's ``--init`` while its file is on this machine (a run
+    that continued another's weights owes its figures to the whole chain, not to its own iterations)."""
+    chain, path, seen = [], str(source), set()
+    while ckpt is not None and path not in seen:
+        seen.add(path)
+        chain.append({"path": path, "iterations": int(ckpt.get("iteration", 0)),
+                      "minutes": float(ckpt.get("elapsed_s", 0.0)) / 60,
+                      "input_size": (ckpt.get("architecture") or {}).get("input_size"),
+                      "data": [_source_name(s) for s in (ckpt.get("data") or {}).get("sources") or []]})
+        path = (ckpt.get("init") or {}).get("path")
+        ckpt = load_checkpoint(path) if path and Path(path).is_file() else None
+        if path and ckpt is None:
+            chain.append({"path": path, "iterations": None, "minutes": None, "input_size": None, "data": []})
+    return chain
+
+
 def card_paths(folder: str | Path, weights_name: str) -> tuple[Path, Path]:
     """The model card and the metrics JSON beside ``folder/weights_name``: ``MODEL_CARD.md`` and
     ``unseen_metrics.json`` for ``default.pt``, ``MODEL_CARD_<stem>.md`` and ``unseen_metrics_<stem>.json``
@@ -160,10 +187,11 @@ def portable(value: Any, data_root: str | Path | None = None, base: str | Path |
 def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, unseen: dict[str, dict],
                       comparison: list[dict] | None = None, source: str = "", note: str = "",
                       data_root: str | Path | None = None, real: dict | None = None,
-                      baseline_label: str = "baseline", default_for: str = "learned|hybrid") -> str:
+                      baseline_label: str = "baseline", default_for: str = "learned|hybrid",
+                      chain: list[dict] | None = None) -> str:
     """The model card (Markdown) of a checkpoint dict (``load_checkpoint``'s) and its unseen scores;
-    ``real``: :func:`real_frame_scores`' dict. Paths are written relative to ``data_root`` (see
-    :func:`portable`)."""
+    ``real``: :func:`real_frame_scores`' dict; ``chain``: :func:`lineage`'s. Paths are written relative to
+    ``data_root`` (see :func:`portable`)."""
     source = portable(source, data_root)
     cfg = ckpt.get("config") or {}
     arch = ckpt.get("architecture") or {}
@@ -187,7 +215,13 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
     if init.get("path"):  # the run continued another's weights: its card's figures are not from scratch
         lines.append(f"- Initialised from: `{portable(init['path'], data_root)}` (after its "
                      f"{init.get('iteration', '?')} iterations)")
-    lines.append(f"- Iterations: {ckpt.get('iteration', '?')} in all")
+    total_its = sum(r["iterations"] or 0 for r in chain or [])
+    total_min = sum(r["minutes"] or 0 for r in chain or [])
+    if chain and len(chain) > 1:
+        lines.append(f"- Iterations: {ckpt.get('iteration', '?')} in this run, {total_its} over its {len(chain)} "
+                     f"runs ({total_min / 60:.1f} CPU hours; lineage below)")
+    else:
+        lines.append(f"- Iterations: {ckpt.get('iteration', '?')} in all")
     for i, s in enumerate(stages):
         status = "done" if i < done_index else ("stopped here" if i == done_index else "not run")
         weights = (s.get("loss") or {}).get("weights")
@@ -197,6 +231,11 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
     loss = cfg.get("loss") or {}
     lines.append(f"- Depth-flow consistency L_c^df: form `{loss.get('depth_flow_consistency_form', 'paper')}`, "
                  f"fixed target `{loss.get('depth_flow_consistency_detach', 'none')}` (jointgeo/config.py)")
+    stage_loss = {**loss, **((stages[min(done_index, len(stages) - 1)].get("loss") or {}) if stages else {})}
+    if float(stage_loss.get("rotation_equivariance_weight") or 0) > 0:
+        lines.append(f"- PoseNet rotation equivariance: weight {stage_loss['rotation_equivariance_weight']}, turns up to "
+                     f"{stage_loss.get('rotation_aug_max_deg')}° about x, y, z, border cut "
+                     f"{'yes' if stage_loss.get('rotation_aug_crop') else 'no'} (jointgeo/config.py)")
     optim = cfg.get("optim") or {}
     lines += [f"- Optimiser: Adam lr {optim.get('lr')}, batch {optim.get('batch_size')}, "
               f"DepthNet held for the first {optim.get('depth_frozen_iterations', 0)} iterations",
@@ -208,6 +247,15 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
               f"({data.get('static_dropped', 0)} static triplets dropped) from:", ""]
     for src in data.get("sources") or []:
         lines.append("- " + json.dumps(portable(src, data_root), sort_keys=True, default=str, ensure_ascii=False))
+    if chain and len(chain) > 1:
+        lines += ["", "### Lineage (each run initialised from the next row's weights)", "",
+                  "| run | iterations | minutes | input | data |", "|---|---:|---:|---|---|"]
+        for r in chain:
+            size = "×".join(str(v) for v in r["input_size"]) if r["input_size"] else "?"
+            its = r["iterations"] if r["iterations"] is not None else "? (file not on this machine)"
+            minutes = f"{r['minutes']:.0f}" if r["minutes"] is not None else "?"
+            lines.append(f"| `{portable(r['path'], data_root)}` | {its} | {minutes} | {size} | "
+                         f"{', '.join(r['data']) or '?'} |")
     lines += ["", "### Validation during training (held-back synthetic drive)", "",
               "| when | iteration | " + " | ".join(label for _, label in _METRICS) + " |",
               "|---|---|" + "---|" * len(_METRICS)]
@@ -254,21 +302,23 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
     if comparison:
         cols = [("sequence", "sequence"), ("method", "method"), ("ate_rmse_m", "ATE [m]"),
                 ("rpe_rot_deg", "RPE rot [deg]"), ("snippet_ate_5_mean", "snippet ATE 5 [m]"),
-                ("t_err_pct", "t_err [%]"), ("r_err_deg_per_100m", "r_err [deg/100 m]"), ("fps", "fps")]
+                ("t_err_pct", "t_err [%]"), ("r_err_deg_per_100m", "r_err [deg/100 m]")]
         lines += ["", "## Odometry with these weights (vo-eval suite)", "",
                   "ATE: RMSE of positions after Sim(3) Umeyama alignment; RPE rot: mean rotation-vector "
                   "angle over consecutive frames; snippet ATE 5: SfMLearner 5-frame windows; t_err/r_err: "
                   "KITTI devkit 100-800 m segments (n/a: path too short). The suite's results.md has the "
-                  "full protocol and the classical methods on the same frames.", "",
+                  "full protocol and the classical methods on the same frames; speed is not here (suite runs "
+                  "share the machine), the README's speed table measures it on a quiet one.", "",
                   "| " + " | ".join(label for _, label in cols) + " |", "|" + "---|" * len(cols)]
         for r in comparison:
             lines.append("| " + " | ".join(str(r.get(k, "")) if k in ("sequence", "method") else _fmt(r.get(k), "n/a")
                                            for k, _ in cols) + " |")
     if note:
         lines += ["", "## Why this checkpoint", "", note.strip()]
+    its = total_its if chain and len(chain) > 1 else ckpt.get("iteration", "?")
+    minutes = total_min if chain and len(chain) > 1 else float(ckpt.get("elapsed_s", 0.0)) / 60
     lines += ["", "## Limits", "",
-              f"Trained for {ckpt.get('iteration', '?')} iterations "
-              f"({float(ckpt.get('elapsed_s', 0.0)) / 60:.0f} min) at {W}×{H}: far from the paper's "
+              f"Trained for {its} iterations ({minutes:.0f} min of CPU) at up to {W}×{H}: far from the paper's "
               "300 K iterations at 832×256. Use it to run the pipeline end to end and as a starting "
               "point (`vo-train --config ...` on your data); compare against the classical baselines "
               "before trusting it.", ""]
@@ -320,9 +370,10 @@ def main(argv: list[str] | None = None) -> int:
         comparison = _comparison_rows(Path(args.comparison)) if args.comparison else None
         note = Path(args.note).read_text() if args.note else ""
         real = real_frame_scores(weights, args.data_root, args.baseline)
+        chain = lineage(load_checkpoint(src), src)
         card = render_model_card(load_checkpoint(weights), args.name, size, unseen, comparison, source=str(src),
                                  note=note, data_root=args.data_root, real=real, baseline_label=args.baseline_label,
-                                 default_for=args.default_for)
+                                 default_for=args.default_for, chain=chain)
         card_path, metrics_path = card_paths(out, args.name)
         atomic_write_text(card_path, card)
         atomic_write_text(metrics_path,

@@ -516,10 +516,13 @@ def test_bad_options_are_input_errors():
 
 
 def test_missing_weights_are_input_errors(tmp_path, monkeypatch):
-    monkeypatch.setattr(network_runner, "DEFAULT_WEIGHTS", tmp_path / "weights" / "default.pt")
-    with pytest.raises(InputError, match="vo-train") as err:
+    monkeypatch.setattr(LearnedFrontEnd, "default_weights", tmp_path / "weights" / "v2_416x128.pt")
+    with pytest.raises(InputError, match="no shipped weights at .*v2_416x128.pt.*vo-train") as err:
         registry.build_frontend("learned", device="cpu")
     assert "\n" not in str(err.value) and "--weights" in str(err.value)
+    monkeypatch.setattr(HybridFrontEnd, "default_weights", tmp_path / "weights" / "default.pt")
+    with pytest.raises(InputError, match="no shipped weights at .*default.pt"):
+        registry.build_frontend("hybrid", device="cpu")
     with pytest.raises(InputError, match="checkpoint not found"):
         HybridFrontEnd(weights=tmp_path / "nope.pt")
 

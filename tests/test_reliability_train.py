@@ -308,8 +308,21 @@ def test_f_video_fov_init_default_trains_without_a_yaml(tmp_path, monkeypatch, c
     previews = sorted(p.name for p in (out / "previews").glob("*.png"))
     assert previews == ["000000_initial.png", "000003_independent.png"]
     img = cv2.imread(str(out / "previews" / previews[1]))
-    assert img.shape[1] == 3 * 96 and img.shape[0] == 3 * 48  # image | depth | flow, the clip's 3 held-back triplets
-    assert img[:, 96:].std() > 1.0  # depth and flow are drawn, not blank
+    # trained at the shipped weights' resolution (208x64), not the preset's 96x48: fine-tuning at another
+    # size would undo what they learnt; image | depth | flow, the clip's 3 held-back triplets
+    assert ckpt["architecture"]["input_size"] == [208, 64]
+    assert img.shape[1] == 3 * 208 and img.shape[0] == 3 * 64
+    assert img[:, 208:].std() > 1.0  # depth and flow are drawn, not blank
+
+
+def test_f_clip_with_a_missing_init_is_a_one_line_error(tmp_path, capsys):
+    clip = tmp_path / "clip.mp4"
+    _write_clip(clip)
+    assert vo_train(["--video", str(clip), "--fov", "80", "--init", str(tmp_path / "mine.pt"),
+                     "--out", str(tmp_path / "o"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--init checkpoint not found" in err and "'v2'" in err and "\n" not in err
+    assert not (tmp_path / "o" / "checkpoint.pt").exists()
 
 
 def test_f_init_mismatch_names_both_models(tmp_path):

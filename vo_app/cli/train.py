@@ -1,6 +1,7 @@
 """``vo-train``: the three-stage self-supervised training of the joint networks.
 
     vo-train --video clip.mp4 --fov 80 --init default --out runs/mine          # fine-tune, no YAML
+    vo-train --video clip.mp4 --fov 80 --init v2 --out runs/mine               # ... v2, at its 416x128
     vo-train --images frames/ --calib K.txt --init default --out runs/mine
     vo-train --config configs/train/smoke.yaml --out runs/smoke
     vo-train --out runs/cpu_hour --resume                                       # the run's own config
@@ -43,7 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="cpu, cuda or cuda:N (default: cuda when available, else cpu)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--init", default=None, metavar="CKPT",
-                   help="start from these weights: a checkpoint, or 'default' for the shipped ones")
+                   help="start from these weights: a checkpoint, or a shipped one: 'default' (v1, 208x64, "
+                        "hybrid's) or 'v2' (416x128, learned's); a clip is then trained at its resolution")
     p.add_argument("--first-stage", default=None, metavar="NAME",
                    help="begin the schedule at this stage (e.g. joint, with --init of a stage-1 checkpoint)")
     p.add_argument("--threads", type=int, default=None, metavar="N",
@@ -62,10 +64,22 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _default_weights() -> Path:
-    from vo_app.frontends.network_runner import DEFAULT_WEIGHTS  # the shipped weights
+def _init_path(init: str | None) -> str | Path | None:
+    """``--init``: a checkpoint path, or the name of a shipped one ('default': v1, 'v2')."""
+    from vo_app.frontends.network_runner import DEFAULT_WEIGHTS, ROADS_WEIGHTS  # the shipped weights
 
-    return DEFAULT_WEIGHTS
+    return {"default": DEFAULT_WEIGHTS, "v2": ROADS_WEIGHTS}.get(init, init)
+
+
+def _init_size(init) -> tuple[int, int] | None:
+    """The input size ``(W, H)`` the ``--init`` checkpoint was trained at (None if it records none)."""
+    from jointgeo.checkpoint import load_checkpoint
+
+    path = Path(init)
+    if not path.is_file():
+        raise InputError(f"--init checkpoint not found: {path}", "pass a vo-train checkpoint, 'default' or 'v2'")
+    size = (load_checkpoint(path).get("architecture") or {}).get("input_size")
+    return (int(size[0]), int(size[1])) if size else None
 
 
 def _clip_config(args, cwd: Path):
@@ -87,6 +101,9 @@ def _clip_config(args, cwd: Path):
     val_sources = [s for s in preset["validation"]["sources"] if "synthetic" in s]
     data = deep_merge(preset, {"data": {"sources": [{**spec, "stop": -args.holdout}]},
                                "validation": {"sources": val_sources + [{**spec, "start": -args.holdout}]}})
+    size = _init_size(_init_path(args.init)) if args.init else None
+    if size is not None:  # fine-tune at the resolution the weights learnt at (v2: 416x128), not the preset's
+        data["data"]["width"], data["data"]["height"] = size
     data.pop("root", None)
     return TrainConfig.from_dict(data, root=str(cwd))
 
@@ -144,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.threads < 0:
                 raise InputError(f"--threads {args.threads} is negative", "give 0 (default) or a thread count")
             config = dataclasses.replace(config, threads=args.threads)
-        init = _default_weights() if args.init == "default" else args.init
+        init = _init_path(args.init)
         trainer = Trainer(config, args.out, device=device, resume=args.resume, progress=not args.no_progress,
                           init=init, first_stage=args.first_stage)
         for name, size in trainer.removed_temporaries:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Iterable
 
 import cv2
@@ -23,7 +24,7 @@ from vo_core.frontend import FrontEnd, ProgressFn, RunResult, StepResult
 from vo_core.pose import invert
 from vo_core.presets import at_least, in_range, load_preset_config, non_negative, one_of, positive
 from .depth_scale import anchored_scale, implied_depth_ratio
-from .network_runner import ENGINES, PRECISIONS, GeometryProvider, NetworkRunner
+from .network_runner import DEFAULT_WEIGHTS, ENGINES, PRECISIONS, GeometryProvider, NetworkRunner
 
 __all__ = ["NetworkOptions", "NetworkFrontEndConfig", "NetworkFrontEnd", "FrameState", "open_provider",
            "posenet_sigmas"]
@@ -98,8 +99,9 @@ def posenet_sigmas(T_i_j: np.ndarray, sigma_rot_rad: float, sigma_trans_rel: flo
 
 def open_provider(frontend: str, needs: tuple[str, ...], weights=None, device: str = "cpu",
                   provider: GeometryProvider | None = None, precision: str = "fp32",
-                  torch_threads: int = 0, engine: str = "auto") -> GeometryProvider:
-    """The given provider, or the networks of ``weights`` (default: the shipped checkpoint).
+                  torch_threads: int = 0, engine: str = "auto",
+                  default_weights: str | Path | None = None) -> GeometryProvider:
+    """The given provider, or the networks of ``weights`` (default: ``default_weights``, a shipped checkpoint).
 
     ``torch_threads`` 0 leaves the process's thread count as it is (the CLIs set it once,
     :mod:`vo_core.threads`). Raises :class:`InputError` when the checkpoint lacks a network in ``needs``.
@@ -108,7 +110,8 @@ def open_provider(frontend: str, needs: tuple[str, ...], weights=None, device: s
         if weights is not None:
             raise InputError("both a provider and --weights were given", "pass only one of them")
         return provider
-    runner = NetworkRunner.from_checkpoint(weights, device, precision, torch_threads or None, engine)
+    runner = NetworkRunner.from_checkpoint(weights, device, precision, torch_threads or None, engine,
+                                           default=default_weights)
     missing = [n for n in needs if getattr(runner, n) is None]
     if missing:
         raise InputError(f"front end {frontend} needs {', '.join(missing)} but the checkpoint has none",
@@ -134,7 +137,7 @@ class NetworkFrontEnd(FrontEnd):
 
     Args:
         config: YAML path (``configs/run/<name>.yaml`` layout), mapping or config instance.
-        weights: checkpoint path (default: the shipped :data:`~vo_app.frontends.network_runner.DEFAULT_WEIGHTS`).
+        weights: checkpoint path (default: the class's :attr:`default_weights`, a shipped checkpoint).
         device: torch device for the networks (``cpu``, ``cuda``, ``cuda:N``).
         provider: a ready :class:`~vo_app.frontends.network_runner.GeometryProvider` instead of a
             checkpoint (the oracle in tests, or networks built in memory); excludes ``weights``.
@@ -146,6 +149,8 @@ class NetworkFrontEnd(FrontEnd):
     persistent_track_ids = False
 
     config_class: type = NetworkFrontEndConfig
+    #: the shipped checkpoint used without ``weights``
+    default_weights: Path = DEFAULT_WEIGHTS
     #: networks the front end needs (``NetworkRunner`` attribute names).
     needs: tuple[str, ...] = ("depth_net", "pose_net")
 
@@ -154,7 +159,7 @@ class NetworkFrontEnd(FrontEnd):
         self.config = load_preset_config(self.config_class, config, kind_key="frontend", kind=self.name,
                                          **overrides)
         self.provider = open_provider(self.name, self.needs, weights, device, provider, self.config.precision,
-                                      self.config.torch_threads, self.config.engine)
+                                      self.config.torch_threads, self.config.engine, self.default_weights)
         lo, hi = self.provider.depth_range()
         #: depths of the provider that carry scale (see ``scale_depth_margin``)
         self._depth_lo, self._depth_hi = lo * self.config.scale_depth_margin, hi / self.config.scale_depth_margin

@@ -56,7 +56,7 @@ from vo_core.pose import invert
 from vo_core.presets import at_least, in_range, non_negative, one_of, positive, require
 from .base import NetworkOptions, open_provider, posenet_sigmas
 from .depth_scale import back_project, sample_nearest
-from .network_runner import GeometryProvider
+from .network_runner import DEFAULT_WEIGHTS, GeometryProvider
 
 __all__ = ["HybridConfig", "HybridFrontEnd", "FALLBACKS"]
 
@@ -201,7 +201,7 @@ class HybridFrontEnd(KltFrontEnd):
 
     Args:
         config: YAML path (``configs/run/hybrid.yaml`` layout), mapping or :class:`HybridConfig`.
-        weights: checkpoint (default: the shipped weights).
+        weights: checkpoint (default: :attr:`default_weights`, shipped).
         device: torch device of the networks.
         provider: a ready :class:`~vo_app.frontends.network_runner.GeometryProvider` (the oracle in
             tests) instead of a checkpoint.
@@ -213,13 +213,18 @@ class HybridFrontEnd(KltFrontEnd):
     cli_options = frozenset({"device", "weights", "camera_height_m"})
     config_class = HybridConfig
     needs = ("depth_net", "pose_net", "flow_net")
+    #: v1 (208×64), not learned's v2: hybrid poses by geometry and takes only flow seeds and a depth
+    #: scale from the networks. With v2 it loses the longest real clip and runs at 0.4× the frame rate
+    #: (bench_real_clips, KITTI 03 301-800 / 00 / 01 / synth25 / dash25: v2 1.017 / 0.305 / 0.109 / 0.243 /
+    #: 0.150 m, v1 0.730 / 0.314 / 0.143 / 0.277 / 0.115; FlowNet at 416×128 97 ms a frame pair, README).
+    default_weights = DEFAULT_WEIGHTS
 
     def __init__(self, config: Any = None, weights=None, device: str = "cpu",
                  provider: GeometryProvider | None = None, **overrides):
         self.config = load_config(HybridConfig, config, preset_for=self.base_name, **overrides)
         self.gt_scale = False
         self.provider = open_provider(self.name, self.needs, weights, device, provider, self.config.precision,
-                                      self.config.torch_threads, self.config.engine)
+                                      self.config.torch_threads, self.config.engine, self.default_weights)
         self.provider.flow_level = self.config.flow_level
         lo, hi = self.provider.depth_range()
         self._depth_lo, self._depth_hi = lo * self.config.depth_margin, hi / self.config.depth_margin

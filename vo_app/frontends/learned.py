@@ -30,6 +30,7 @@ from vo_core.frontend import RelativePoseMeasurement, StepResult
 from vo_core.pose import invert
 from vo_core.presets import at_least, one_of
 from .base import FrameState, NetworkFrontEnd, NetworkFrontEndConfig
+from .network_runner import ROADS_WEIGHTS
 
 __all__ = ["LearnedConfig", "LearnedFrontEnd"]
 
@@ -66,6 +67,10 @@ class LearnedFrontEnd(NetworkFrontEnd):
     name = "learned"
     config_class = LearnedConfig
     needs = ("depth_net", "pose_net")
+    #: v2: its PoseNet reads turns that v1's reads as straight (MODEL_CARD_v2_416x128.md); ATE on KITTI
+    #: 00 / 01 / 03 301-800 / 03 701-800 3.44 / 1.88 / 10.49 / 1.31 m against v1's 5.80 / 3.21 / 15.28 / 1.33
+    #: (benchmarks/bench_real_clips.py, one thread).
+    default_weights = ROADS_WEIGHTS
     #: the thread of ``overlap_depth``, made on first use
     _worker: ThreadPoolExecutor | None = None
 

@@ -35,7 +35,7 @@ from vo_core.frame import Frame
 
 from .onnx_engine import OnnxNetworks, file_sha256, onnx_available
 
-__all__ = ["DEFAULT_WEIGHTS", "ENGINES", "GeometryProvider", "NetworkRunner", "image_to_tensor"]
+__all__ = ["DEFAULT_WEIGHTS", "ENGINES", "ROADS_WEIGHTS", "WEIGHTS_DIR", "GeometryProvider", "NetworkRunner", "image_to_tensor"]
 
 PRECISIONS = ("fp32", "bf16")
 #: Inference engines: ``torch`` (eager, channels-last), ``onnx`` (ONNX Runtime for DepthNet and
@@ -52,8 +52,14 @@ def resolve_engine(engine: str, device: torch.device, precision: str, cacheable:
     fits = device.type == "cpu" and precision == "fp32" and cacheable
     return "onnx" if fits and onnx_available() else "torch"
 
-#: The checkpoint shipped with monovo (``vo-run --frontend learned|hybrid`` without ``--weights``).
-DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "default.pt"
+#: The folder of the shipped checkpoints, each with its model card.
+WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+#: The first shipped checkpoint (v1: 208×64, trained on synthetic drives and KITTI 00): ``hybrid``'s
+#: default (``vo-run --frontend hybrid`` without ``--weights``) and ``vo-train --init default``'s.
+DEFAULT_WEIGHTS = WEIGHTS_DIR / "default.pt"
+#: v2 (416×128, trained on real roads with PoseNet's rotation-equivariance term): ``learned``'s default.
+#: Each front end defaults to the checkpoint it measured best with (HybridFrontEnd, LearnedFrontEnd).
+ROADS_WEIGHTS = WEIGHTS_DIR / "v2_416x128.pt"
 
 
 def image_to_tensor(image: np.ndarray, size: tuple[int, int], device: torch.device) -> torch.Tensor:
@@ -185,11 +191,14 @@ class NetworkRunner(GeometryProvider):
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, device: str = "cpu",
-                        precision: str = "fp32", threads: int | None = None, engine: str = "auto") -> "NetworkRunner":
-        """Load a ``vo-train`` checkpoint (default :data:`DEFAULT_WEIGHTS`); errors are one-line InputErrors."""
-        path = Path(path) if path is not None else DEFAULT_WEIGHTS
+                        precision: str = "fp32", threads: int | None = None, engine: str = "auto",
+                        default: str | Path | None = None) -> "NetworkRunner":
+        """Load a ``vo-train`` checkpoint (``path``; else ``default``, else :data:`DEFAULT_WEIGHTS`);
+        errors are one-line InputErrors."""
+        default = Path(default) if default is not None else DEFAULT_WEIGHTS
+        path = Path(path) if path is not None else default
         if not path.is_file():
-            if path == DEFAULT_WEIGHTS:
+            if path == default:
                 raise InputError(f"no shipped weights at {path}",
                                  "train them with vo-train or pass --weights CHECKPOINT.pt")
             raise InputError(f"checkpoint not found: {path}", "check the --weights path")
