@@ -271,6 +271,33 @@ def test_e_model_card_writes_paths_relative_to_the_data_root(tmp_path):
     assert str(tmp_path) not in card
 
 
+def test_e_model_card_follows_the_init_chain_and_sums_it(tmp_path):
+    from jointgeo.model_card import lineage
+
+    def run(name, iterations, minutes, init=None):
+        payload = {"models": {}, "iteration": iterations, "elapsed_s": 60.0 * minutes,
+                   "architecture": {"input_size": [208, 64]},
+                   "data": {"sources": [{"source": "synthetic", "seed": iterations}]}}
+        if init is not None:
+            payload["init"] = {"path": str(init), "iteration": 0}
+        save_checkpoint(tmp_path / name, payload)
+        return tmp_path / name
+
+    first = run("a.pt", 100, 10)
+    second = run("b.pt", 50, 5, init=first)
+    third = run("c.pt", 20, 2, init=second)
+    chain = lineage(load_checkpoint(third), third)
+    assert [(r["path"], r["iterations"], r["data"]) for r in chain] == [
+        (str(third), 20, ["synthetic seed 20"]), (str(second), 50, ["synthetic seed 50"]),
+        (str(first), 100, ["synthetic seed 100"])]
+    card = render_model_card(load_checkpoint(third), "v9.pt", 1000, {}, chain=chain, data_root=tmp_path)
+    assert "20 in this run, 170 over its 3 runs (0.3 CPU hours" in card and "Trained for 170 iterations (17 min" in card
+    first.unlink()  # a link whose file is gone is named, not followed, and not counted
+    chain = lineage(load_checkpoint(third), third)
+    assert [r["iterations"] for r in chain] == [20, 50, None]
+    assert "? (file not on this machine)" in render_model_card(load_checkpoint(third), "v9.pt", 1000, {}, chain=chain)
+
+
 # --- F: fine-tuning in one line (issue 16) ---------------------------------------------------
 
 def _write_clip(path: Path, frames: int = 14) -> None:
