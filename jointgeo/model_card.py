@@ -215,9 +215,10 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
     if init.get("path"):  # the run continued another's weights: its card's figures are not from scratch
         lines.append(f"- Initialised from: `{portable(init['path'], data_root)}` (after its "
                      f"{init.get('iteration', '?')} iterations)")
+    chained = chain is not None and len(chain) > 1  # a run that continued others' weights
     total_its = sum(r["iterations"] or 0 for r in chain or [])
     total_min = sum(r["minutes"] or 0 for r in chain or [])
-    if chain and len(chain) > 1:
+    if chained:
         lines.append(f"- Iterations: {ckpt.get('iteration', '?')} in this run, {total_its} over its {len(chain)} "
                      f"runs ({total_min / 60:.1f} CPU hours; lineage below)")
     else:
@@ -247,7 +248,7 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
               f"({data.get('static_dropped', 0)} static triplets dropped) from:", ""]
     for src in data.get("sources") or []:
         lines.append("- " + json.dumps(portable(src, data_root), sort_keys=True, default=str, ensure_ascii=False))
-    if chain and len(chain) > 1:
+    if chained:
         lines += ["", "### Lineage (each run initialised from the next row's weights)", "",
                   "| run | iterations | minutes | input | data |", "|---|---:|---:|---|---|"]
         for r in chain:
@@ -315,8 +316,8 @@ def render_model_card(ckpt: dict[str, Any], weights_name: str, size_bytes: int, 
                                            for k, _ in cols) + " |")
     if note:
         lines += ["", "## Why this checkpoint", "", note.strip()]
-    its = total_its if chain and len(chain) > 1 else ckpt.get("iteration", "?")
-    minutes = total_min if chain and len(chain) > 1 else float(ckpt.get("elapsed_s", 0.0)) / 60
+    its = total_its if chained else ckpt.get("iteration", "?")
+    minutes = total_min if chained else float(ckpt.get("elapsed_s", 0.0)) / 60
     lines += ["", "## Limits", "",
               f"Trained for {its} iterations ({minutes:.0f} min of CPU) at up to {W}×{H}: far from the paper's "
               "300 K iterations at 832×256. Use it to run the pipeline end to end and as a starting "
@@ -350,8 +351,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.baseline is not None and not Path(args.baseline).is_file():
             raise InputError(f"baseline weights not found: {args.baseline}",
                              "pass the file of the weights being replaced, or leave --baseline out")
+        src_ckpt = load_checkpoint(src)  # read once: the card-only check, the lineage and (card-only) the card
         if args.card_only:
-            if (load_checkpoint(src).get("architecture") or {}).get("dtype") != "float16":
+            if (src_ckpt.get("architecture") or {}).get("dtype") != "float16":
                 raise InputError(f"--card-only: {src} is not a shipped (float16) export",
                                  "drop --card-only to export it first")
             out, args.name, size = src.parent, src.name, src.stat().st_size
@@ -370,8 +372,8 @@ def main(argv: list[str] | None = None) -> int:
         comparison = _comparison_rows(Path(args.comparison)) if args.comparison else None
         note = Path(args.note).read_text() if args.note else ""
         real = real_frame_scores(weights, args.data_root, args.baseline)
-        chain = lineage(load_checkpoint(src), src)
-        card = render_model_card(load_checkpoint(weights), args.name, size, unseen, comparison, source=str(src),
+        chain = lineage(src_ckpt, src)
+        card = render_model_card(src_ckpt if args.card_only else load_checkpoint(weights), args.name, size, unseen, comparison, source=str(src),
                                  note=note, data_root=args.data_root, real=real, baseline_label=args.baseline_label,
                                  default_for=args.default_for, chain=chain)
         card_path, metrics_path = card_paths(out, args.name)
