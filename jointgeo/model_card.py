@@ -3,7 +3,7 @@
     python -m jointgeo.model_card --checkpoint runs/cpu_hour/stage1_independent.pt \\
         --out vo_app/weights [--comparison runs/comparison/results.csv]
 
-writes ``OUT/default.pt`` (:func:`jointgeo.checkpoint.export_half`; ``--name``) and ``OUT/MODEL_CARD.md``
+writes ``OUT/default.pt`` (float16, as :func:`jointgeo.checkpoint.export_half`; ``--name``) and ``OUT/MODEL_CARD.md``
 (:func:`card_paths`): the data the networks were trained on, the iterations of each stage, the config, the training time and
 machine, the validation log of the run, and the metrics measured on data the run never saw —
 scored with :func:`jointgeo.validation.validate` (depth AbsRel, flow EPE, 3-frame snippet ATE) for
@@ -29,7 +29,7 @@ import yaml
 from vo_core.atomic import atomic_write_text
 from vo_core.errors import EXIT_USER_ERROR, InputError, error_line
 
-from .checkpoint import export_half, load_checkpoint, load_networks
+from .checkpoint import load_checkpoint, load_networks, save_weights
 from .config import ValidationConfig
 from .factory import build_networks
 from .validation import REAL_SETS, ValidationSet, real_scores, validate
@@ -362,7 +362,10 @@ def main(argv: list[str] | None = None) -> int:
             out = Path(args.out)
             out.mkdir(parents=True, exist_ok=True)
             weights = out / args.name
-            size = export_half(src, weights)
+            # The shipped file's metadata (its data sources, config, init) names no machine path either:
+            # the same rewriting as the card's (portable), the weights as export_half writes them.
+            meta = portable({k: v for k, v in src_ckpt.items() if k != "models"}, args.data_root)
+            size = save_weights(weights, {**meta, "models": src_ckpt["models"]}, compress=True)
         if size > args.max_mb * 1e6:
             if not args.card_only:  # never delete a file this call did not write
                 weights.unlink()

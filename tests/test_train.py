@@ -558,6 +558,26 @@ def test_model_card_scores_real_frames_beside_the_weights_it_replaces(tiny_run, 
     assert "| measure | these weights | shipped | target |" in card and str(tmp_path) not in json.dumps(real)
 
 
+def test_model_card_ships_metadata_without_machine_paths(tiny_run, tmp_path, shared_data):
+    from jointgeo.checkpoint import save_checkpoint
+    from jointgeo.model_card import main as model_card
+
+    out, _ = tiny_run
+    ckpt = load_checkpoint(out / "checkpoint.pt")
+    ckpt["data"] = {**ckpt["data"], "sources": [
+        {"source": "images", "folder": str(shared_data / "kitti00_f000-150_gray" / "image_0")},
+        {"source": "video", "path": str(tmp_path / "elsewhere" / "clip.mp4")}]}
+    save_checkpoint(tmp_path / "run.pt", {k: v for k, v in ckpt.items() if k not in ("format", "version", "sha256")})
+    assert model_card(["--checkpoint", str(tmp_path / "run.pt"), "--out", str(tmp_path / "w"),
+                       "--data-root", str(shared_data)]) == 0
+    shipped = load_checkpoint(tmp_path / "w" / "default.pt")
+    assert [s["folder" if "folder" in s else "path"] for s in shipped["data"]["sources"]] == [
+        "<data root>/kitti00_f000-150_gray/image_0", "…/clip.mp4"]
+    meta = json.dumps({k: v for k, v in shipped.items() if k != "models"}, default=str)
+    assert str(tmp_path) not in meta and str(shared_data.resolve()) not in meta
+    assert shipped["models"].keys() == ckpt["models"].keys()
+
+
 def test_model_card_refuses_a_missing_checkpoint(tmp_path, capsys):
     from jointgeo.model_card import main as model_card
 
