@@ -36,7 +36,8 @@ class NetworkOptions:
 
     #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
     precision: str = "fp32"
-    #: Inference engine: ``auto`` (ONNX Runtime where it can run, else torch), ``torch`` or ``onnx``
+    #: Inference engine: ``auto`` (ONNX Runtime where it can run, DepthNet in int8 where the weights
+    #: ship its ranges, else torch), ``torch``, ``onnx`` or ``onnx-int8``
     #: (ONNX Runtime for DepthNet and PoseNet, faster on the CPU; FlowNet stays in torch,
     #: :mod:`vo_app.frontends.onnx_engine`).
     engine: str = "auto"

@@ -39,18 +39,24 @@ __all__ = ["DEFAULT_WEIGHTS", "ENGINES", "ROADS_WEIGHTS", "WEIGHTS_DIR", "Geomet
 
 PRECISIONS = ("fp32", "bf16")
 #: Inference engines: ``torch`` (eager, channels-last), ``onnx`` (ONNX Runtime for DepthNet and
-#: PoseNet, FlowNet stays in torch; :mod:`vo_app.frontends.onnx_engine` says why and what it buys) or
-#: ``auto``: ``onnx`` where it can run (CPU, fp32, onnxruntime installed, a checkpoint file to key its
-#: cache), else ``torch``.
-ENGINES = ("auto", "torch", "onnx")
+#: PoseNet, FlowNet stays in torch; :mod:`vo_app.frontends.onnx_engine` says why and what it buys),
+#: ``onnx-int8`` (the same with DepthNet's convolutions in int8, from calibration ranges shipped beside
+#: the weights; :mod:`vo_app.frontends.onnx_int8`) or ``auto``: ``onnx-int8`` where the weights have
+#: ranges for their input size, else ``onnx`` where it can run (CPU, fp32, onnxruntime installed, a
+#: checkpoint file to key its cache), else ``torch``.
+ENGINES = ("auto", "torch", "onnx", "onnx-int8")
+ONNX_ENGINES = ("onnx", "onnx-int8")
 
 
-def resolve_engine(engine: str, device: torch.device, precision: str, cacheable: bool) -> str:
+def resolve_engine(engine: str, device: torch.device, precision: str, cacheable: bool,
+                   int8_ready: bool = False) -> str:
     """The engine ``auto`` stands for here (other names unchanged, checked by the runner)."""
     if engine != "auto":
         return engine
     fits = device.type == "cpu" and precision == "fp32" and cacheable
-    return "onnx" if fits and onnx_available() else "torch"
+    if not (fits and onnx_available()):
+        return "torch"
+    return "onnx-int8" if int8_ready else "onnx"
 
 #: The folder of the shipped checkpoints, each with its model card.
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
@@ -159,7 +165,8 @@ class NetworkRunner(GeometryProvider):
 
     def __init__(self, depth_net, pose_net, flow_net, input_size: tuple[int, int], device: str = "cpu",
                  metadata: dict | None = None, precision: str = "fp32", threads: int | None = None,
-                 cache_frames: int = 8, engine: str = "torch", engine_key: str | None = None):
+                 cache_frames: int = 8, engine: str = "torch", engine_key: str | None = None,
+                 depth_int8: dict | None = None):
         self.device = resolve_device(device)
         if threads is not None:
             if threads < 1:
@@ -176,14 +183,19 @@ class NetworkRunner(GeometryProvider):
         self.metadata = dict(metadata or {})
         if engine not in ENGINES:
             raise InputError(f"unknown engine {engine!r}", f"choose one of: {', '.join(ENGINES)}")
-        engine = resolve_engine(engine, self.device, precision, cacheable=engine_key is not None)
+        engine = resolve_engine(engine, self.device, precision, cacheable=engine_key is not None,
+                                int8_ready=depth_int8 is not None)
         self.engine = engine
         self._onnx = None
-        if engine == "onnx":
+        if engine in ONNX_ENGINES:
             if self.device.type != "cpu" or precision != "fp32":
-                raise InputError(f"engine onnx runs on the CPU in fp32 (asked: {self.device}, {precision})",
+                raise InputError(f"engine {engine} runs on the CPU in fp32 (asked: {self.device}, {precision})",
                                  "use engine: torch for a GPU or bf16")
-            self._onnx = OnnxNetworks(self.depth_net, self.pose_net, self.input_size, engine_key)
+            if engine == "onnx-int8" and depth_int8 is None:
+                raise InputError("engine onnx-int8 needs DepthNet's int8 calibration ranges for these weights",
+                                 "make them with python -m vo_app.cli.calibrate_int8 --weights W <frames>, or use engine: onnx")
+            self._onnx = OnnxNetworks(self.depth_net, self.pose_net, self.input_size, engine_key,
+                                      depth_int8=depth_int8 if engine == "onnx-int8" else None)
         self.cache_frames = int(cache_frames)
         self._cache: OrderedDict[int, dict] = OrderedDict()
         self._cache_lock = threading.Lock()
@@ -204,12 +216,14 @@ class NetworkRunner(GeometryProvider):
             raise InputError(f"checkpoint not found: {path}", "check the --weights path")
         dev = resolve_device(device)
         depth_net, pose_net, flow_net, metadata = load_networks(path, dev)
-        key = None
-        if resolve_engine(engine, dev, precision, cacheable=True) == "onnx":
+        size = checkpoint_input_size(metadata, path)
+        key, int8 = None, None
+        if resolve_engine(engine, dev, precision, cacheable=True) in ONNX_ENGINES:
             key = file_sha256(path)
-        return cls(depth_net, pose_net, flow_net, checkpoint_input_size(metadata, path), dev,
+            int8 = int8_ranges(path, key, size, required=engine == "onnx-int8")
+        return cls(depth_net, pose_net, flow_net, size, dev,
                    metadata={"path": str(path), **metadata}, precision=precision, threads=threads,
-                   engine=engine, engine_key=key)
+                   engine=engine, engine_key=key, depth_int8=int8)
 
     # --- per-frame state -------------------------------------------------------------------------
     def reset(self) -> None:
@@ -327,6 +341,24 @@ class NetworkRunner(GeometryProvider):
                 "input_size": list(self.input_size),
                 "checkpoint": {k: self.metadata.get(k) for k in ("path", "architecture", "stage", "iteration")
                                if self.metadata.get(k) is not None}}
+
+
+def int8_ranges(weights: Path, weights_sha256: str, input_size: tuple[int, int], required: bool) -> dict | None:
+    """The int8 calibration ranges shipped beside ``weights`` if they fit them at ``input_size``; where
+    they are ``required`` (``engine: onnx-int8``), their absence or misfit is a one-line InputError."""
+    from .onnx_int8 import ranges_fit, ranges_path, read_ranges
+
+    path = ranges_path(weights)
+    if not path.is_file() and not required:
+        return None
+    data = read_ranges(path)
+    why = ranges_fit(data, weights_sha256, input_size)
+    if why is None:
+        return data
+    if required:
+        raise InputError(f"the int8 ranges {path} do not fit: {why}",
+                         "make them again with python -m vo_app.cli.calibrate_int8, or use engine: onnx")
+    return None
 
 
 def checkpoint_input_size(metadata: dict, path: Path) -> tuple[int, int]:

@@ -30,7 +30,7 @@ import torch
 from vo_core.atomic import atomic_write_bytes
 from vo_core.errors import InputError
 
-__all__ = ["OnnxNetworks", "onnx_available", "cache_dir"]
+__all__ = ["OnnxNetworks", "onnx_available", "cache_dir", "depth_graph"]
 
 OPSET = 18
 
@@ -119,10 +119,12 @@ class OnnxNetworks:
             in memory (networks built in memory, tests).
         threads: ONNX Runtime intra-op threads (torch's current setting by default, so one
             ``--threads`` governs both engines).
+        depth_int8: a ranges file's content (:mod:`.onnx_int8`): DepthNet runs with int8
+            convolutions made from them (``engine: onnx-int8``); None: fp32.
     """
 
     def __init__(self, depth_net, pose_net, input_size: tuple[int, int], key: str | None = None,
-                 threads: int | None = None):
+                 threads: int | None = None, depth_int8: dict | None = None):
         if not onnx_available():
             raise InputError("engine onnx needs the onnxruntime package, which is not installed",
                              "pip install onnxruntime, or use engine: torch")
@@ -136,23 +138,17 @@ class OnnxNetworks:
         # inputs into one, and PoseNet's graph then saw (a, a) for every pair (measured 4 % off).
         generator = torch.Generator().manual_seed(0)
         images = [torch.rand(1, 3, H, W, generator=generator) for _ in range(3)]
-        self.depth = None if depth_net is None else self._session(_Depth(depth_net), images[:1], key, "depth")
+        self.depth_int8 = depth_int8
+        self.depth = None if depth_net is None else self._session(_Depth(depth_net), images[:1], key, "depth",
+                                                                  int8=depth_int8)
         self.pose_pair = None if pose_net is None else self._session(_PosePair(pose_net), images[:2], key, "pose2")
         self.pose_triplet = None if pose_net is None else self._session(_PoseTriplet(pose_net), images, key,
                                                                          "pose3")
 
-    def _session(self, module, inputs: list, key, net: str):
-        W, H = self.input_size
-        if key is None:
-            path, source = Path("<memory>"), export_bytes(module, tuple(inputs))
-        else:
-            path = cache_dir() / f"{key[:16]}-{W}x{H}-{net}-opset{OPSET}-torch{torch.__version__}-v3.onnx"
-            if not path.is_file():
-                # Library code, but a silent 10-20 s pause on a first run would look like a hang.
-                print(f"monovo: exporting {net} to ONNX once for these weights (cached in {path.parent})",
-                      file=sys.stderr, flush=True)
-                _export_to(module, tuple(inputs), path)
-            source = str(path)
+    def _session(self, module, inputs: list, key, net: str, int8: dict | None = None):
+        path, source = self._graph(module, inputs, key, net)
+        if int8 is not None:
+            path, source = self._int8_graph(path, source, key, net, int8)
         options = self._ort.SessionOptions()
         options.intra_op_num_threads = self.threads
         options.inter_op_num_threads = 1
@@ -164,3 +160,40 @@ class OnnxNetworks:
                              f"delete {path.parent} and run again (it is re-exported)") from None
         names = [i.name for i in session.get_inputs()]
         return lambda *arrays: session.run(None, dict(zip(names, arrays)))
+
+    def _graph(self, module, inputs: list, key, net: str) -> tuple[Path, str | bytes]:
+        return fp32_graph(module, inputs, key, net, self.input_size)
+
+    def _int8_graph(self, path: Path, source, key, net: str, int8: dict) -> tuple[Path, str | bytes]:
+        """The int8 graph made from the fp32 one and the ranges, cached beside it."""
+        from .onnx_int8 import quantized_depth_bytes, ranges_digest
+
+        fp32 = source if isinstance(source, bytes) else Path(source).read_bytes()
+        if key is None:
+            return path, quantized_depth_bytes(fp32, int8)
+        out = path.with_name(path.name.replace(f"-{net}-", f"-{net}-int8-{ranges_digest(int8)}-"))
+        if not out.is_file():
+            atomic_write_bytes(out, quantized_depth_bytes(fp32, int8))
+        return out, str(out)
+
+
+def depth_graph(depth_net, input_size: tuple[int, int], key: str | None) -> bytes:
+    """DepthNet's fp32 graph at ``input_size`` as the engine runs it (from the cache where ``key``)."""
+    W, H = input_size
+    image = torch.rand(1, 3, H, W, generator=torch.Generator().manual_seed(0))
+    _, source = fp32_graph(_Depth(depth_net), [image], key, "depth", input_size)
+    return source if isinstance(source, bytes) else Path(source).read_bytes()
+
+
+def fp32_graph(module, inputs: list, key, net: str, input_size: tuple[int, int]) -> tuple[Path, str | bytes]:
+    """The fp32 graph: its cache file's path and name, or (no key) ``<memory>`` and its bytes."""
+    W, H = input_size
+    if key is None:
+        return Path("<memory>"), export_bytes(module, tuple(inputs))
+    path = cache_dir() / f"{key[:16]}-{W}x{H}-{net}-opset{OPSET}-torch{torch.__version__}-v3.onnx"
+    if not path.is_file():
+        # Library code, but a silent 10-20 s pause on a first run would look like a hang.
+        print(f"monovo: exporting {net} to ONNX once for these weights (cached in {path.parent})",
+              file=sys.stderr, flush=True)
+        _export_to(module, tuple(inputs), path)
+    return path, str(path)
