@@ -17,7 +17,9 @@ In the same process, on the same frames:
   scale, and the Python bookkeeping that remains; work in a front end's other threads, such as ORB
   detection or FlowNet in the read-ahead thread, counts in full, so where it overlaps the stages add up
   to more than the frame's time and the bookkeeping shows 0); ATE (Sim(3) Umeyama, metres) and lost frames of
-  that pass, so that an optimisation that costs accuracy shows up beside its speed.
+  that pass, so that an optimisation that costs accuracy shows up beside its speed: each later row of
+  a front end prints its ATE change against that front end's first row (list the unoptimised path
+  first, e.g. ``learned:engine=torch learned``).
 
 Threads: ``--threads`` for the networks and ``--opencv-threads`` for OpenCV (0: the policy of
 :func:`vo_core.threads.configure_threads`, 1 and 2 on a 2-core machine), both printed in the header;
@@ -207,12 +209,15 @@ def main(argv=None) -> int:
     floor_fps = len(frames) / min(seconds["floor"])
     print(f"  {'floor (naive ORB, f2f)':30s} {floor_fps:6.1f} fps ({len(frames) / statistics.median(seconds['floor']):5.1f})"
           f"  1.00x floor", flush=True)
+    reference_ate = {}  # front-end name -> (its first row, that row's ATE)
     for spec, (name, options) in rows.items():
         row = profiled_pass(name, options, frames)
         fps, fps_median = len(frames) / min(seconds[spec]), len(frames) / statistics.median(seconds[spec])
         stages = "  ".join(f"{s} {v:.1f}" for s, v in row["stages"].items())
+        ref_spec, ref_ate = reference_ate.setdefault(name, (spec, row["ate"]))
+        versus = "" if ref_spec == spec else f" ({100 * (row['ate'] / ref_ate - 1):+.1f} % vs {ref_spec})"
         print(f"  {spec:30s} {fps:6.1f} fps ({fps_median:5.1f})  {fps / floor_fps:4.2f}x floor"
-              f"  ATE {row['ate']:.3f}  lost {row['lost']}")
+              f"  ATE {row['ate']:.3f}{versus}  lost {row['lost']}")
         print(f"  {'':30s} ms/frame: {stages}", flush=True)
     return 0
 

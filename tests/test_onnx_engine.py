@@ -25,7 +25,7 @@ def runners(tmp_path_factory):
     """The shipped weights in both engines; the ONNX graphs cached in a fresh folder."""
     mp = pytest.MonkeyPatch()
     mp.setenv("MONOVO_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-    yield NetworkRunner.from_checkpoint(engine="torch"), NetworkRunner.from_checkpoint()
+    yield NetworkRunner.from_checkpoint(engine="torch"), NetworkRunner.from_checkpoint(engine="onnx")
     mp.undo()
 
 
@@ -42,7 +42,7 @@ def test_onnx_outputs_equal_torch_on_real_frames(kitti_frames, runners):
     # Distinct pairs give distinct motions: the exported graph reads both of its inputs.
     assert not np.allclose(onnx_runner.pose_pair(kitti_frames[0], kitti_frames[1]),
                            onnx_runner.pose_pair(kitti_frames[0], kitti_frames[6]), atol=1e-4)
-    assert onnx_runner.describe()["engine"] == "onnx"  # what ``auto`` stands for on a CPU in fp32
+    assert onnx_runner.describe()["engine"] == "onnx"
 
 
 def test_onnx_graphs_are_cached_and_reused(runners):
@@ -70,6 +70,8 @@ def test_onnx_engine_refuses_what_it_cannot_run():
 def test_auto_engine_is_torch_where_onnx_cannot_serve(runners):
     import jointgeo
 
+    # On a CPU in fp32 auto is ONNX Runtime, with DepthNet in int8 where the weights ship its ranges (v1 does).
+    assert NetworkRunner.from_checkpoint().engine == "onnx-int8"
     assert NetworkRunner.from_checkpoint(precision="bf16").engine == "torch"
     nets = jointgeo.build_networks("lite")  # in memory: no checkpoint file to key an ONNX cache
     assert NetworkRunner(nets["depth"], nets["pose"], nets["flow"], input_size=(208, 64), engine="auto").engine == "torch"

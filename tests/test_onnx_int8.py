@@ -97,10 +97,11 @@ def test_ranges_that_do_not_cover_the_graph_are_refused(v2_runners, kitti01_fram
 
 def test_int8_without_fitting_ranges_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setenv("MONOVO_CACHE_DIR", str(tmp_path / "cache"))
-    with pytest.raises(InputError, match="no int8 calibration ranges"):
-        NetworkRunner.from_checkpoint(DEFAULT_WEIGHTS, engine="onnx-int8")  # v1 ships none
     weights = tmp_path / "v1.pt"
-    weights.write_bytes(DEFAULT_WEIGHTS.read_bytes())
+    weights.write_bytes(DEFAULT_WEIGHTS.read_bytes())  # without the ranges that ship beside it
+    with pytest.raises(InputError, match="no int8 calibration ranges"):
+        NetworkRunner.from_checkpoint(weights, engine="onnx-int8")
+    assert NetworkRunner.from_checkpoint(weights).engine == "onnx"
     ranges_path(weights).write_text(ranges_path(ROADS_WEIGHTS).read_text())  # v2's, beside v1
     with pytest.raises(InputError, match="do not fit: they were measured for other weights"):
         NetworkRunner.from_checkpoint(weights, engine="onnx-int8")
