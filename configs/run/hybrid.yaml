@@ -5,7 +5,7 @@ frontend: hybrid
 options:
   # --- networks ---
   precision: fp32                 # fp32, or bf16 autocast (speed option; see benchmarks/bench_learned.py)
-  engine: auto                    # auto: ONNX Runtime for DepthNet/PoseNet on a CPU (faster), DepthNet int8 where the weights ship its ranges, else torch; or torch / onnx / onnx-int8
+  engine: auto                    # auto: ONNX Runtime for DepthNet/PoseNet on a CPU (faster), DepthNet and FlowNet's decoder in int8 where the weights ship their ranges, else torch; or torch / onnx / onnx-int8
   torch_threads: 0                # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
   overlap_depth: true             # DepthNet of the new frame in a second thread beside FlowNet and the geometry (same poses)
   overlap_depth_on: keyframes     # keyframes: DepthNet of each new keyframe, read when needed; frames: of every new frame (same poses)

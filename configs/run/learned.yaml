@@ -10,7 +10,7 @@ options:
   overlap_depth: true         # DepthNet of the new frame in a second thread beside PoseNet: same poses,
                               # KITTI 00 9.4 -> 11.8 fps (2.46x -> 3.09x the floor, one loaded run)
   precision: fp32             # fp32, or bf16 autocast (speed option; see benchmarks/bench_learned.py)
-  engine: auto                # auto: ONNX Runtime for DepthNet/PoseNet on a CPU (faster), DepthNet int8 where the weights ship its ranges, else torch; or torch / onnx / onnx-int8
+  engine: auto                # auto: ONNX Runtime for DepthNet/PoseNet on a CPU (faster), DepthNet and FlowNet's decoder in int8 where the weights ship their ranges, else torch; or torch / onnx / onnx-int8
   torch_threads: 0            # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
   # Depth-scale chain (vo_app/frontends/depth_scale.py). Untuned until shipped weights exist.
   scale_anchor: 0.1           # pull of each frame's log depth factor back to the network's scale

@@ -36,10 +36,10 @@ class NetworkOptions:
 
     #: Inference precision of the networks (``fp32``; ``bf16`` autocast, a speed option).
     precision: str = "fp32"
-    #: Inference engine: ``auto`` (ONNX Runtime where it can run, DepthNet in int8 where the weights
-    #: ship its ranges, else torch), ``torch``, ``onnx`` or ``onnx-int8``
-    #: (ONNX Runtime for DepthNet and PoseNet, faster on the CPU; FlowNet stays in torch,
-    #: :mod:`vo_app.frontends.onnx_engine`).
+    #: Inference engine: ``auto`` (ONNX Runtime where it can run, with int8 where the weights ship their
+    #: calibration ranges, else torch), ``torch``, ``onnx`` (DepthNet and PoseNet in ONNX Runtime, FlowNet
+    #: in torch, :mod:`vo_app.frontends.onnx_engine`) or ``onnx-int8`` (DepthNet and FlowNet's decoder
+    #: with int8 convolutions, :mod:`vo_app.frontends.onnx_int8`).
     engine: str = "auto"
     #: torch intra-op threads, process-wide (0: leave the process's setting, which the CLIs choose
     #: once with ``--threads``, see :mod:`vo_core.threads`).

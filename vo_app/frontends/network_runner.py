@@ -40,8 +40,8 @@ __all__ = ["DEFAULT_WEIGHTS", "ENGINES", "ROADS_WEIGHTS", "WEIGHTS_DIR", "Geomet
 PRECISIONS = ("fp32", "bf16")
 #: Inference engines: ``torch`` (eager, channels-last), ``onnx`` (ONNX Runtime for DepthNet and
 #: PoseNet, FlowNet stays in torch; :mod:`vo_app.frontends.onnx_engine` says why and what it buys),
-#: ``onnx-int8`` (the same with DepthNet's convolutions in int8, from calibration ranges shipped beside
-#: the weights; :mod:`vo_app.frontends.onnx_int8`) or ``auto``: ``onnx-int8`` where the weights have
+#: ``onnx-int8`` (the same with DepthNet's and FlowNet's decoder's convolutions in int8, from calibration
+#: ranges shipped beside the weights; :mod:`vo_app.frontends.onnx_int8`) or ``auto``: ``onnx-int8`` where the weights have
 #: ranges for their input size, else ``onnx`` where it can run (CPU, fp32, onnxruntime installed, a
 #: checkpoint file to key its cache), else ``torch``.
 ENGINES = ("auto", "torch", "onnx", "onnx-int8")
@@ -159,6 +159,8 @@ class NetworkRunner(GeometryProvider):
             runs on the CPU in fp32 only.
         engine_key: names the weights in the ONNX cache (the checkpoint's sha256); None exports in
             memory on every construction.
+        int8_ranges: the weights' int8 calibration ranges (:mod:`.onnx_int8`, read by
+            :meth:`from_checkpoint` from beside the checkpoint): what ``onnx-int8`` needs and ``auto`` looks for.
     """
 
     name = "networks"
@@ -166,7 +168,7 @@ class NetworkRunner(GeometryProvider):
     def __init__(self, depth_net, pose_net, flow_net, input_size: tuple[int, int], device: str = "cpu",
                  metadata: dict | None = None, precision: str = "fp32", threads: int | None = None,
                  cache_frames: int = 8, engine: str = "torch", engine_key: str | None = None,
-                 depth_int8: dict | None = None):
+                 int8_ranges: dict | None = None):
         self.device = resolve_device(device)
         if threads is not None:
             if threads < 1:
@@ -184,18 +186,19 @@ class NetworkRunner(GeometryProvider):
         if engine not in ENGINES:
             raise InputError(f"unknown engine {engine!r}", f"choose one of: {', '.join(ENGINES)}")
         engine = resolve_engine(engine, self.device, precision, cacheable=engine_key is not None,
-                                int8_ready=depth_int8 is not None)
+                                int8_ready=int8_ranges is not None)
         self.engine = engine
         self._onnx = None
         if engine in ONNX_ENGINES:
             if self.device.type != "cpu" or precision != "fp32":
                 raise InputError(f"engine {engine} runs on the CPU in fp32 (asked: {self.device}, {precision})",
                                  "use engine: torch for a GPU or bf16")
-            if engine == "onnx-int8" and depth_int8 is None:
-                raise InputError("engine onnx-int8 needs DepthNet's int8 calibration ranges for these weights",
+            if engine == "onnx-int8" and int8_ranges is None:
+                raise InputError("engine onnx-int8 needs int8 calibration ranges for these weights",
                                  "make them with python -m vo_app.cli.calibrate_int8 --weights W <frames>, or use engine: onnx")
-            self._onnx = OnnxNetworks(self.depth_net, self.pose_net, self.input_size, engine_key,
-                                      depth_int8=depth_int8 if engine == "onnx-int8" else None)
+            int8 = int8_ranges if engine == "onnx-int8" else None
+            self._onnx = OnnxNetworks(self.depth_net, self.pose_net, self.input_size, engine_key, int8_ranges=int8,
+                                      flow_net=self.flow_net if int8 is not None else None)
         self.cache_frames = int(cache_frames)
         self._cache: OrderedDict[int, dict] = OrderedDict()
         self._cache_lock = threading.Lock()
@@ -220,10 +223,10 @@ class NetworkRunner(GeometryProvider):
         key, int8 = None, None
         if resolve_engine(engine, dev, precision, cacheable=True) in ONNX_ENGINES:
             key = file_sha256(path)
-            int8 = int8_ranges(path, key, size, required=engine == "onnx-int8")
+            int8 = shipped_int8_ranges(path, key, size, required=engine == "onnx-int8")
         return cls(depth_net, pose_net, flow_net, size, dev,
                    metadata={"path": str(path), **metadata}, precision=precision, threads=threads,
-                   engine=engine, engine_key=key, depth_int8=int8)
+                   engine=engine, engine_key=key, int8_ranges=int8)
 
     # --- per-frame state -------------------------------------------------------------------------
     def reset(self) -> None:
@@ -315,7 +318,11 @@ class NetworkRunner(GeometryProvider):
         pyr_a, pyr_b = self._pyramid(a), self._pyramid(b)
         pyr_1 = [torch.cat([pa, pb]) for pa, pb in zip(pyr_a, pyr_b)]
         pyr_2 = [torch.cat([pb, pa]) for pa, pb in zip(pyr_a, pyr_b)]
-        flow = self._decode(pyr_1, pyr_2)
+        if self._onnx is not None and self._onnx.flow_decoder is not None and self.flow_level == 2:
+            levels = [np.ascontiguousarray(p.float().contiguous().cpu().numpy()) for p in pyr_1[1:] + pyr_2[1:]]
+            flow = np.ascontiguousarray(self._onnx.flow_decoder(*levels)[0].transpose(0, 2, 3, 1))
+        else:
+            flow = self._decode(pyr_1, pyr_2)
         return flow[0], flow[1]
 
     @torch.inference_mode()
@@ -343,7 +350,7 @@ class NetworkRunner(GeometryProvider):
                                if self.metadata.get(k) is not None}}
 
 
-def int8_ranges(weights: Path, weights_sha256: str, input_size: tuple[int, int], required: bool) -> dict | None:
+def shipped_int8_ranges(weights: Path, weights_sha256: str, input_size: tuple[int, int], required: bool) -> dict | None:
     """The int8 calibration ranges shipped beside ``weights`` if they fit them at ``input_size``; where
     they are ``required`` (``engine: onnx-int8``), their absence or misfit is a one-line InputError."""
     from .onnx_int8 import ranges_fit, ranges_path, read_ranges

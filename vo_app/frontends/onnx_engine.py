@@ -3,8 +3,9 @@
 Why: measured on this 2-core CPU, one thread, the shipped networks at 208×64
 (``benchmarks/bench_inference.py``, machine nearly idle): DepthNet 26.3 ms in ONNX Runtime vs 36.5 ms
 in PyTorch eager with channels-last (44.9 ms contiguous), PoseNet's triplet 2.4 vs 5.8 ms, outputs equal
-to 4e-7. FlowNet is *not* exported yet: the runner computes each frame's feature pyramid once and
-reuses it for the next pair, which needs the pyramid and the decoder as two graphs; the whole
+to 4e-7. FlowNet's decoder is exported only for ``engine: onnx-int8`` (:mod:`.onnx_int8`, 2.3× torch's); in fp32
+it stays in torch. The runner computes each frame's feature pyramid once (in torch) and reuses it for
+the next pair, so the decoder is its own graph (both directions in one batch of 2); the whole
 bidirectional network measured 56.7 ms in ONNX Runtime vs 62.0 ms in torch (an earlier run on the
 loaded machine had it slower, 103 vs 64 ms), and on an AMD EPYC (AVX-512) the decoder alone, exported
 separately, ran 25.0 ms against torch's 25.6 (the pyramid 0.7 vs 1.6 ms), so it stays in torch whatever the
@@ -19,9 +20,11 @@ TorchScript one) and cached under ``$MONOVO_CACHE_DIR`` (default ``~/.cache/mono
 from __future__ import annotations
 
 import hashlib
+import io
 import logging
 import os
 import sys
+import threading
 import warnings
 from pathlib import Path
 
@@ -30,7 +33,7 @@ import torch
 from vo_core.atomic import atomic_write_bytes
 from vo_core.errors import InputError
 
-__all__ = ["OnnxNetworks", "onnx_available", "cache_dir", "depth_graph"]
+__all__ = ["OnnxNetworks", "onnx_available", "cache_dir", "depth_graph", "flow_decoder_graph", "flow_decoder_inputs"]
 
 OPSET = 18
 
@@ -66,6 +69,29 @@ class _Depth(torch.nn.Module):
         return self.net(image)[0]
 
 
+class _FlowDecoder(torch.nn.Module):
+    """FlowNet's decoder of a batch of 2 (both directions of a pair): the two pyramids' levels 2-6 (5
+    tensors each, ``2×C_l×h_l×w_l``; level 1 is not read) → the refined flow ``2×2×H×W`` at ``output_size``."""
+
+    def __init__(self, net, output_size: tuple[int, int]):
+        super().__init__()
+        self.net, self.output_size = net, tuple(output_size)
+
+    def forward(self, *levels):
+        first, second = list(levels[:5]), list(levels[5:])
+        # decode() indexes pyramid level l at l - 1; level 1's slot is never read
+        return self.net.decode(first[:1] + first, second[:1] + second, self.output_size, finest_level=2)[0]
+
+
+def flow_decoder_inputs(flow_net, input_size: tuple[int, int]) -> list[torch.Tensor]:
+    """Example inputs of :class:`_FlowDecoder` (the pyramids of two random images, batch 2)."""
+    W, H = input_size
+    with torch.no_grad():  # not inference_mode: the TorchScript exporter traces through autograd
+        pyramid = flow_net.features(torch.rand(2, 3, H, W, generator=torch.Generator().manual_seed(0)))
+    swapped = [torch.cat([p[1:], p[:1]]) for p in pyramid]
+    return [p.contiguous() for p in pyramid[1:]] + [p.contiguous() for p in swapped[1:]]
+
+
 class _PosePair(torch.nn.Module):
     """``(a, b)`` → ``T_a_b`` ``1×4×4`` (:meth:`PoseNet.pairwise`)."""
 
@@ -88,21 +114,26 @@ class _PoseTriplet(torch.nn.Module):
         return self.net(prev, cur, nxt)
 
 
-def export_bytes(module: torch.nn.Module, inputs: tuple) -> bytes:
-    """The ONNX graph of ``module`` traced at ``inputs``."""
+def export_bytes(module: torch.nn.Module, inputs: tuple, dynamo: bool = True) -> bytes:
+    """The ONNX graph of ``module`` traced at ``inputs`` (``dynamo=False``: the TorchScript exporter)."""
     # The exporter is chatty (progress lines, deprecation notes) and none of it is for our user.
     logging.disable(logging.WARNING)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            if not dynamo:
+                buffer = io.BytesIO()
+                torch.onnx.export(module.eval(), inputs, buffer, dynamo=False, opset_version=OPSET)
+                return buffer.getvalue()
             program = torch.onnx.export(module.eval(), inputs, dynamo=True, opset_version=OPSET, verbose=False)
             return program.model_proto.SerializeToString()
     finally:
         logging.disable(logging.NOTSET)
 
 
-def _export_to(module: torch.nn.Module, inputs: tuple, path: Path) -> None:
-    atomic_write_bytes(path, export_bytes(module, inputs))  # a concurrent run never reads a half-written graph
+def _export_to(module: torch.nn.Module, inputs: tuple, path: Path, dynamo: bool = True) -> None:
+    # a concurrent run never reads a half-written graph
+    atomic_write_bytes(path, export_bytes(module, inputs, dynamo))
 
 
 class OnnxNetworks:
@@ -119,12 +150,14 @@ class OnnxNetworks:
             in memory (networks built in memory, tests).
         threads: ONNX Runtime intra-op threads (torch's current setting by default, so one
             ``--threads`` governs both engines).
-        depth_int8: a ranges file's content (:mod:`.onnx_int8`): DepthNet runs with int8
-            convolutions made from them (``engine: onnx-int8``); None: fp32.
+        int8_ranges: a ranges file's content (:mod:`.onnx_int8`): DepthNet runs with int8
+            convolutions made from them (``engine: onnx-int8``), and so does FlowNet's decoder
+            (``flow_decoder(*levels)``, :class:`_FlowDecoder`'s inputs as arrays) where ``flow_net`` is
+            given; None: fp32, FlowNet left to torch.
     """
 
     def __init__(self, depth_net, pose_net, input_size: tuple[int, int], key: str | None = None,
-                 threads: int | None = None, depth_int8: dict | None = None):
+                 threads: int | None = None, int8_ranges: dict | None = None, flow_net=None):
         if not onnx_available():
             raise InputError("engine onnx needs the onnxruntime package, which is not installed",
                              "pip install onnxruntime, or use engine: torch")
@@ -138,12 +171,30 @@ class OnnxNetworks:
         # inputs into one, and PoseNet's graph then saw (a, a) for every pair (measured 4 % off).
         generator = torch.Generator().manual_seed(0)
         images = [torch.rand(1, 3, H, W, generator=generator) for _ in range(3)]
-        self.depth_int8 = depth_int8
+        self.int8_ranges = int8_ranges
         self.depth = None if depth_net is None else self._session(_Depth(depth_net), images[:1], key, "depth",
-                                                                  int8=depth_int8)
+                                                                  int8=int8_ranges)
         self.pose_pair = None if pose_net is None else self._session(_PosePair(pose_net), images[:2], key, "pose2")
         self.pose_triplet = None if pose_net is None else self._session(_PoseTriplet(pose_net), images, key,
                                                                          "pose3")
+        # FlowNet's decoder is made on first use: learned never asks for flow.
+        self._key = key
+        self._flow_net = flow_net if int8_ranges is not None and "flow_decoder" in int8_ranges["graphs"] else None
+        self._flow_decoder = None
+        self._flow_lock = threading.Lock()
+
+    @property
+    def flow_decoder(self):
+        """FlowNet's int8 decoder (``(*levels) → [2×2×H×W]``), or None where it runs in torch."""
+        if self._flow_net is None:
+            return None
+        with self._flow_lock:  # the read-ahead thread and the step may both ask first
+            if self._flow_decoder is None:
+                W, H = self.input_size
+                self._flow_decoder = self._session(_FlowDecoder(self._flow_net, (H, W)),
+                                                   flow_decoder_inputs(self._flow_net, (W, H)), self._key, "flowdec",
+                                                   int8=self.int8_ranges)
+        return self._flow_decoder
 
     def _session(self, module, inputs: list, key, net: str, int8: dict | None = None):
         path, source = self._graph(module, inputs, key, net)
@@ -166,14 +217,16 @@ class OnnxNetworks:
 
     def _int8_graph(self, path: Path, source, key, net: str, int8: dict) -> tuple[Path, str | bytes]:
         """The int8 graph made from the fp32 one and the ranges, cached beside it."""
-        from .onnx_int8 import quantized_depth_bytes, ranges_digest
+        from .onnx_int8 import quantized_depth_bytes, quantized_flow_decoder_bytes, ranges_digest
 
+        graph, quantize = {"depth": ("depth", quantized_depth_bytes),
+                           "flowdec": ("flow_decoder", quantized_flow_decoder_bytes)}[net]
         fp32 = source if isinstance(source, bytes) else Path(source).read_bytes()
         if key is None:
-            return path, quantized_depth_bytes(fp32, int8)
-        out = path.with_name(path.name.replace(f"-{net}-", f"-{net}-int8-{ranges_digest(int8)}-"))
+            return path, quantize(fp32, int8)
+        out = path.with_name(path.name.replace(f"-{net}-", f"-{net}-int8-{ranges_digest(int8, graph)}-"))
         if not out.is_file():
-            atomic_write_bytes(out, quantized_depth_bytes(fp32, int8))
+            atomic_write_bytes(out, quantize(fp32, int8))
         return out, str(out)
 
 
@@ -185,15 +238,28 @@ def depth_graph(depth_net, input_size: tuple[int, int], key: str | None) -> byte
     return source if isinstance(source, bytes) else Path(source).read_bytes()
 
 
-def fp32_graph(module, inputs: list, key, net: str, input_size: tuple[int, int]) -> tuple[Path, str | bytes]:
-    """The fp32 graph: its cache file's path and name, or (no key) ``<memory>`` and its bytes."""
+def flow_decoder_graph(flow_net, input_size: tuple[int, int], key: str | None) -> bytes:
+    """FlowNet's fp32 decoder graph at ``input_size`` (:class:`_FlowDecoder`), from the cache where ``key``."""
     W, H = input_size
+    _, source = fp32_graph(_FlowDecoder(flow_net, (H, W)), flow_decoder_inputs(flow_net, input_size), key, "flowdec",
+                           input_size)
+    return source if isinstance(source, bytes) else Path(source).read_bytes()
+
+
+def fp32_graph(module, inputs: list, key, net: str, input_size: tuple[int, int]) -> tuple[Path, str | bytes]:
+    """The fp32 graph: its cache file's path and name, or (no key) ``<memory>`` and its bytes.
+
+    FlowNet's decoder goes through the TorchScript exporter: the dynamo one took 62 s over its 405
+    cost-volume products, TorchScript 5 s, the same outputs (to 2e-6); the others need dynamo (PoseNet's
+    adaptive pooling), and DepthNet's int8 recipe reads the module scopes only dynamo records."""
+    W, H = input_size
+    dynamo = net != "flowdec"
     if key is None:
-        return Path("<memory>"), export_bytes(module, tuple(inputs))
+        return Path("<memory>"), export_bytes(module, tuple(inputs), dynamo)
     path = cache_dir() / f"{key[:16]}-{W}x{H}-{net}-opset{OPSET}-torch{torch.__version__}-v3.onnx"
     if not path.is_file():
         # Library code, but a silent 10-20 s pause on a first run would look like a hang.
         print(f"monovo: exporting {net} to ONNX once for these weights (cached in {path.parent})",
               file=sys.stderr, flush=True)
-        _export_to(module, tuple(inputs), path)
+        _export_to(module, tuple(inputs), path, dynamo)
     return path, str(path)

@@ -1,25 +1,29 @@
-"""DepthNet with int8 convolutions under ONNX Runtime (``engine: onnx-int8`` of the network front ends).
+"""DepthNet and FlowNet's decoder with int8 convolutions under ONNX Runtime (``engine: onnx-int8``).
 
-Why: at v2's 416×128 DepthNet is what bounds ``learned`` (``benchmarks/bench_frontends.py``). On
-this AMD EPYC (AVX-512 VNNI), one thread, ONNX Runtime's static int8 convolutions ran DepthNet in
-39.6 ms against 61.9 ms in fp32; with every convolution in int8, 28 ms, but depth then came out
-8.7 % off per pixel (log-depth std) and 23 % off in scale.
+Why: at v2's 416×128 DepthNet bounds ``learned``, and FlowNet's decoder bounds ``hybrid``
+(``benchmarks/bench_frontends.py``). On this AMD EPYC (AVX-512 VNNI), one thread, ONNX Runtime's static
+int8 convolutions ran v2's DepthNet in 39.6 ms against 61.9 ms in fp32, and v1's FlowNet decoder (both
+directions of a 208×64 pair) in 13.8 ms against 32.3 ms in torch (29.9 in ONNX Runtime fp32).
 
-The recipe (each part measured on v2, on frames neither the networks nor the calibration saw, KITTI
-03 701-800 and KITTI 01):
+The recipe (each part measured on frames neither the networks nor the calibration saw, KITTI 03
+701-800 and KITTI 01):
 
 * static quantisation, QDQ, weights int8 per output channel, activations uint8 with their MinMax
-  range over calibration frames: the encoder and the decoder's two coarsest stages;
-* the decoder convolutions whose output is H/4 or finer stay fp32 (:func:`fp32_convolutions`): each
-  stage concatenates the disparity of the one below with its features, and one uint8 scale for that
-  concatenation crushed the disparity channel. Kept so, the depth is 0.9 % off per pixel and the
-  per-frame scale 0.2 % apart (0.4 % away from fp32's on average), which the trajectory does not see;
-* the calibration ranges are a small JSON beside the weights (``<weights stem>.depth-int8.json``),
-  measured once on real frames the weights were trained on (:func:`calibrate`, ``python -m
-  vo_app.cli.calibrate_int8``): ranges from the synthetic drive alone put the depth 2.2 % off.
+  range over calibration frames;
+* DepthNet: the encoder and the decoder's two coarsest stages; the decoder convolutions whose output
+  is H/4 or finer stay fp32 (:func:`fp32_convolutions`): each stage concatenates the disparity of the
+  one below with its features, and one uint8 scale for that concatenation crushed the disparity
+  channel (everything int8: 28 ms, but 8.7 % off per pixel, 23 % in scale). Kept so, the depth is
+  0.9 % off per pixel and the per-frame scale 0.2 % apart, which the trajectory does not see;
+* FlowNet: the whole decoder (estimators, cost-volume inputs, context network) in int8; the flow is
+  0.06-0.11 px from fp32's at 208×64 (flows of 3-5 px), a guess that hybrid's Lucas-Kanade refines;
+  the feature pyramid stays in torch (each frame's is reused by the next pair);
+* the calibration ranges are a small JSON beside the weights (``<weights stem>.int8.json``), measured
+  once on real frames the weights were trained on (:func:`calibrate_graph`, ``python -m
+  vo_app.cli.calibrate_int8``): depth ranges from the synthetic drive alone put the depth 2.2 % off.
 
-The quantised graph is made from the fp32 export (:mod:`.onnx_engine`) and the ranges at first use,
-in a second or two, and cached beside it.
+The quantised graphs are made from the fp32 exports (:mod:`.onnx_engine`) and the ranges at first
+use, in a second or two, and cached beside them.
 """
 
 from __future__ import annotations
@@ -34,12 +38,14 @@ import numpy as np
 from vo_core.atomic import atomic_write_text
 from vo_core.errors import InputError
 
-__all__ = ["RANGES_SUFFIX", "ranges_path", "read_ranges", "calibrate", "quantized_depth_bytes",
-           "fp32_convolutions", "ranges_fit"]
+__all__ = ["RANGES_SUFFIX", "GRAPHS", "ranges_path", "read_ranges", "calibrate_graph", "ranges_file",
+           "quantized_depth_bytes", "quantized_flow_decoder_bytes", "fp32_convolutions", "ranges_fit"]
 
 #: The ranges file of ``weights.pt`` is ``weights`` + this.
-RANGES_SUFFIX = ".depth-int8.json"
-FORMAT = "monovo-depth-int8-ranges/1"
+RANGES_SUFFIX = ".int8.json"
+FORMAT = "monovo-int8-ranges/2"
+#: The graphs a ranges file covers.
+GRAPHS = ("depth", "flow_decoder")
 #: Decoder convolutions whose output height is at least ``H / FP32_FROM`` stay in fp32.
 FP32_FROM = 4
 
@@ -112,52 +118,74 @@ def fp32_convolutions(model, height: int) -> list[str]:
     return keep
 
 
-def calibrate(fp32_bytes: bytes, images: list[np.ndarray], weights_sha256: str, input_size: tuple[int, int],
-              source: dict) -> dict:
-    """The MinMax range of every tensor of the DepthNet graph over ``images`` (each ``1×3×H×W`` float32,
-    as the runner feeds them), as the ranges file's content; ``source`` says which frames (portable)."""
+def calibrate_graph(fp32_bytes: bytes, feeds: list[list[np.ndarray]]) -> dict:
+    """The MinMax range of every tensor of an fp32 graph over ``feeds`` (each the graph's inputs in
+    order, float32 arrays as the runner feeds them): ``{tensor: [lowest, highest]}``."""
     from onnxruntime.quantization import CalibrationDataReader, CalibrationMethod, create_calibrator
 
-    if not images:
-        raise InputError("no frames to calibrate on", "give a source with frames (see --stride / --max-frames)")
+    if not feeds:
+        raise InputError("no frames to calibrate on", "give a source with frames (see --every / --max-frames)")
     model = _prepared(fp32_bytes)
-    name = model.graph.input[0].name
+    names = [i.name for i in model.graph.input]
 
-    class Frames(CalibrationDataReader):
+    class Feeds(CalibrationDataReader):
         def __init__(self):
-            self._it = iter(images)
+            self._it = iter(feeds)
 
         def get_next(self):
-            image = next(self._it, None)
-            return None if image is None else {name: image}
+            arrays = next(self._it, None)
+            return None if arrays is None else dict(zip(names, arrays))
 
     with tempfile.TemporaryDirectory(prefix="monovo-int8-") as tmp:
         path = Path(tmp) / "prepared.onnx"
         path.write_bytes(model.SerializeToString())
         calibrator = create_calibrator(str(path), ["Conv"], augmented_model_path=str(Path(tmp) / "augmented.onnx"),
                                        calibrate_method=CalibrationMethod.MinMax)
-        calibrator.collect_data(Frames())
+        calibrator.collect_data(Feeds())
         tensors = calibrator.compute_data()
     # Each bound is one value (per-tensor activations), stored as ORT gives it (shape () or (1,)).
-    ranges = {k: [np.asarray(v.range_value[0]).tolist(), np.asarray(v.range_value[1]).tolist()]
-              for k, v in tensors.data.items()}
+    return {k: [np.asarray(v.range_value[0]).tolist(), np.asarray(v.range_value[1]).tolist()]
+            for k, v in tensors.data.items()}
+
+
+def ranges_file(graphs: dict[str, dict], weights_sha256: str, input_size: tuple[int, int], source: dict) -> dict:
+    """A ranges file's content: ``graphs`` maps names of :data:`GRAPHS` to :func:`calibrate_graph` results."""
+    unknown = set(graphs) - set(GRAPHS)
+    if unknown:
+        raise ValueError(f"unknown graphs {sorted(unknown)}")
     return {"format": FORMAT, "weights_sha256": weights_sha256, "input_size": list(input_size),
-            "frames": len(images), "source": source, "method": "MinMax", "ranges": ranges}
+            "source": source, "method": "MinMax", "graphs": graphs}
 
 
 def quantized_depth_bytes(fp32_bytes: bytes, data: dict) -> bytes:
     """The int8 DepthNet graph made from its fp32 export and a ranges file's ``data``."""
-    from onnxruntime.quantization import (CalibrationMethod, QuantFormat, QuantType, quantize_static)
+    model = _prepared(fp32_bytes)
+    return _quantized(model, _graph_ranges(data, "depth"), fp32_convolutions(model, int(data["input_size"][1])),
+                      "DepthNet")
+
+
+def quantized_flow_decoder_bytes(fp32_bytes: bytes, data: dict) -> bytes:
+    """The int8 FlowNet decoder graph made from its fp32 export and a ranges file's ``data``."""
+    return _quantized(_prepared(fp32_bytes), _graph_ranges(data, "flow_decoder"), [], "FlowNet decoder")
+
+
+def _graph_ranges(data: dict, graph: str) -> dict:
+    ranges = data.get("graphs", {}).get(graph)
+    if ranges is None:
+        raise InputError(f"the int8 ranges file has no {graph} ranges",
+                         "make it again with python -m vo_app.cli.calibrate_int8, or use engine: onnx")
+    return ranges
+
+
+def _quantized(model, ranges: dict, keep: list[str], what: str) -> bytes:
+    """``model`` with its convolutions but ``keep`` in int8, from ``ranges``."""
+    from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.calibrate import TensorsData, save_tensors_data
 
-    model = _prepared(fp32_bytes)
-    height = int(data["input_size"][1])
-    keep = fp32_convolutions(model, height)
-    ranges = data["ranges"]
     missing = [t for n in model.graph.node if n.op_type == "Conv" and n.name not in keep
                for t in (n.input[0], n.output[0]) if t not in ranges]
     if missing:
-        raise InputError(f"the int8 ranges do not cover this DepthNet graph ({len(missing)} convolution tensors unknown, "
+        raise InputError(f"the int8 ranges do not cover this {what} graph ({len(missing)} convolution tensors unknown, "
                          "the graph was exported by another torch?)",
                          "make them again with python -m vo_app.cli.calibrate_int8, or use engine: onnx")
     tensors = TensorsData(CalibrationMethod.MinMax, {k: (np.asarray(lo, np.float32), np.asarray(hi, np.float32))
@@ -173,9 +201,9 @@ def quantized_depth_bytes(fp32_bytes: bytes, data: dict) -> bytes:
         return dst.read_bytes()
 
 
-def ranges_digest(data: dict) -> str:
-    """Names a ranges file's content in the graph cache."""
-    return hashlib.sha256(json.dumps(data["ranges"], sort_keys=True).encode()).hexdigest()[:12]
+def ranges_digest(data: dict, graph: str) -> str:
+    """Names one graph's ranges in the graph cache."""
+    return hashlib.sha256(json.dumps(_graph_ranges(data, graph), sort_keys=True).encode()).hexdigest()[:12]
 
 
 def write_ranges(path: Path, data: dict) -> None:
