@@ -1,19 +1,19 @@
-"""ONNX Runtime inference of DepthNet and PoseNet (``engine: onnx`` of the network front ends).
+"""ONNX Runtime inference: DepthNet and PoseNet (``engine: onnx``), FlowNet's decoder too (``onnx-int8``).
 
 Why: measured on this 2-core CPU, one thread, the shipped networks at 208×64
 (``benchmarks/bench_inference.py``, machine nearly idle): DepthNet 26.3 ms in ONNX Runtime vs 36.5 ms
 in PyTorch eager with channels-last (44.9 ms contiguous), PoseNet's triplet 2.4 vs 5.8 ms, outputs equal
-to 4e-7. FlowNet's decoder is exported only for ``engine: onnx-int8`` (:mod:`.onnx_int8`, 2.3× torch's); in fp32
-it stays in torch. The runner computes each frame's feature pyramid once (in torch) and reuses it for
-the next pair, so the decoder is its own graph (both directions in one batch of 2); the whole
-bidirectional network measured 56.7 ms in ONNX Runtime vs 62.0 ms in torch (an earlier run on the
-loaded machine had it slower, 103 vs 64 ms), and on an AMD EPYC (AVX-512) the decoder alone, exported
-separately, ran 25.0 ms against torch's 25.6 (the pyramid 0.7 vs 1.6 ms), so it stays in torch whatever the
-engine: its cost is the estimators' convolutions, which both engines run at the same speed.
+to 4e-7. FlowNet runs in torch in fp32: in ONNX Runtime the whole bidirectional network measured 56.7
+ms vs 62.0 ms in torch (an earlier run on the loaded machine had it slower, 103 vs 64 ms), and on an AMD
+EPYC (AVX-512) the decoder alone ran 25.0 ms against torch's 25.6 (the pyramid 0.7 vs 1.6 ms): its cost
+is the estimators' convolutions, which both engines run at the same speed in fp32. In int8 (``engine:
+onnx-int8``, :mod:`.onnx_int8`) ONNX Runtime runs the decoder 2.3× faster than torch, so there it is
+exported: as its own graph (both directions in one batch of 2), since the runner computes each
+frame's feature pyramid once, in torch, and reuses it for the next pair.
 
 The graphs are exported once per checkpoint and input size with ``torch.onnx.export`` (the dynamo
 exporter: PoseNet's adaptive pooling to a grid that does not divide the feature map is beyond the
-TorchScript one) and cached under ``$MONOVO_CACHE_DIR`` (default ``~/.cache/monovo``)
+TorchScript one, which :func:`fp32_graph` uses for FlowNet's decoder only) and cached under ``$MONOVO_CACHE_DIR`` (default ``~/.cache/monovo``)
 ``/onnx/<checkpoint sha256>-<W>x<H>-<net>.onnx``; a later run loads them in well under a second.
 """
 
