@@ -1,6 +1,8 @@
 # vo-run --frontend hybrid: FlowNet-seeded tracks refined at the input resolution, klt's keyframe geometry,
 # DepthNet as the scale anchor, PnP then PoseNet as fallbacks (vo_app/frontends/hybrid.py explains each).
 # vo_app.frontends.hybrid.HybridConfig mirrors these values (a test checks). Pixels are the input frames'.
+# The ATE figures below are single draws: hybrid's ATE moves by up to ~20 % (KITTI 01 0.07-0.18 m) when only the
+# rounding of its networks changes (README, ## Speed), so a setting is better only by more than that band.
 frontend: hybrid
 options:
   # --- networks ---
