@@ -41,13 +41,13 @@ def build_parser() -> argparse.ArgumentParser:
 def calibrate_int8(weights: Path, source, every: int = 20, out: Path | None = None, data_root: Path | None = None,
                    source_args: dict | None = None) -> Path:
     """Measure and write the ranges of ``weights`` over the frames of ``source``; returns the file."""
-    import numpy as np
     import torch
 
     from jointgeo.checkpoint import load_networks
     from jointgeo.model_card import portable
     from vo_app.frontends.network_runner import checkpoint_input_size, image_to_tensor
-    from vo_app.frontends.onnx_engine import depth_graph, file_sha256, flow_decoder_graph, onnx_available
+    from vo_app.frontends.onnx_engine import (depth_graph, file_sha256, flow_decoder_feed, flow_decoder_graph,
+                                              input_array, onnx_available)
     from vo_app.frontends.onnx_int8 import calibrate_graph, ranges_file, ranges_path, write_ranges
 
     if not onnx_available():
@@ -63,9 +63,6 @@ def calibrate_int8(weights: Path, source, every: int = 20, out: Path | None = No
     size = checkpoint_input_size(metadata, weights)
     key = file_sha256(weights)
 
-    def as_array(tensor):
-        return np.ascontiguousarray(tensor.float().contiguous().numpy())
-
     depth_feeds, flow_feeds, waiting = [], [], None
     with torch.inference_mode():
         for k, frame in enumerate(source):
@@ -73,13 +70,12 @@ def calibrate_int8(weights: Path, source, every: int = 20, out: Path | None = No
                 continue
             image = image_to_tensor(frame.image, size, cpu)
             if waiting is None:
-                depth_feeds.append([as_array(image)])
+                depth_feeds.append([input_array(image)])
                 waiting = image
                 continue
             # The decoder's inputs as the runner gives them: both directions of (frame k, frame k + 1).
             pyramid = flow_net.features(torch.cat([waiting, image]))
-            swapped = [torch.cat([p[1:], p[:1]]) for p in pyramid]
-            flow_feeds.append([as_array(p) for p in pyramid[1:] + swapped[1:]])
+            flow_feeds.append(flow_decoder_feed([p[:1] for p in pyramid], [p[1:] for p in pyramid]))
             waiting = None
             if len(depth_feeds) % 10 == 0:
                 print(f"{PROG}: read {len(depth_feeds)} frames", file=sys.stderr, flush=True)

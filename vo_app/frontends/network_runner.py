@@ -33,7 +33,7 @@ from vo_core.camera import Camera
 from vo_core.errors import InputError
 from vo_core.frame import Frame
 
-from .onnx_engine import OnnxNetworks, file_sha256, onnx_available
+from .onnx_engine import OnnxNetworks, file_sha256, flow_decoder_feed, input_array, onnx_available
 
 __all__ = ["DEFAULT_WEIGHTS", "ENGINES", "ROADS_WEIGHTS", "WEIGHTS_DIR", "GeometryProvider", "NetworkRunner", "image_to_tensor"]
 
@@ -255,7 +255,7 @@ class NetworkRunner(GeometryProvider):
     def _numpy(entry: dict) -> np.ndarray:
         """The entry's input as the contiguous NCHW float32 array ONNX Runtime takes (made once)."""
         if "image_np" not in entry:
-            entry["image_np"] = np.ascontiguousarray(entry["image"].float().cpu().numpy())
+            entry["image_np"] = input_array(entry["image"])
         return entry["image_np"]
 
     def _check_size(self, frame: Frame) -> None:
@@ -316,13 +316,12 @@ class NetworkRunner(GeometryProvider):
     def _flow_pair(self, a: Frame, b: Frame) -> tuple[np.ndarray, np.ndarray]:
         # Both directions decode in one batch of 2.
         pyr_a, pyr_b = self._pyramid(a), self._pyramid(b)
-        pyr_1 = [torch.cat([pa, pb]) for pa, pb in zip(pyr_a, pyr_b)]
-        pyr_2 = [torch.cat([pb, pa]) for pa, pb in zip(pyr_a, pyr_b)]
         if self._onnx is not None and self._onnx.flow_decoder is not None and self.flow_level == 2:
-            levels = [np.ascontiguousarray(p.float().contiguous().cpu().numpy()) for p in pyr_1[1:] + pyr_2[1:]]
-            flow = np.ascontiguousarray(self._onnx.flow_decoder(*levels)[0].transpose(0, 2, 3, 1))
+            both = self._onnx.flow_decoder(*flow_decoder_feed(pyr_a, pyr_b))[0]  # 2×2×H×W
+            flow = np.ascontiguousarray(both.transpose(0, 2, 3, 1))
         else:
-            flow = self._decode(pyr_1, pyr_2)
+            flow = self._decode([torch.cat([pa, pb]) for pa, pb in zip(pyr_a, pyr_b)],
+                                [torch.cat([pb, pa]) for pa, pb in zip(pyr_a, pyr_b)])
         return flow[0], flow[1]
 
     @torch.inference_mode()

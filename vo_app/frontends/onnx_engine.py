@@ -28,12 +28,14 @@ import threading
 import warnings
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from vo_core.atomic import atomic_write_bytes
 from vo_core.errors import InputError
 
-__all__ = ["OnnxNetworks", "onnx_available", "cache_dir", "depth_graph", "flow_decoder_graph", "flow_decoder_inputs"]
+__all__ = ["OnnxNetworks", "onnx_available", "cache_dir", "depth_graph", "flow_decoder_graph", "flow_decoder_feed",
+           "flow_decoder_inputs", "input_array"]
 
 OPSET = 18
 
@@ -83,13 +85,25 @@ class _FlowDecoder(torch.nn.Module):
         return self.net.decode(first[:1] + first, second[:1] + second, self.output_size, finest_level=2)[0]
 
 
+def input_array(tensor: torch.Tensor) -> np.ndarray:
+    """A tensor as the contiguous NCHW float32 array ONNX Runtime takes (channels-last ones included)."""
+    return np.ascontiguousarray(tensor.float().cpu().numpy())
+
+
+def flow_decoder_feed(pyramid_a: list[torch.Tensor], pyramid_b: list[torch.Tensor]) -> list[np.ndarray]:
+    """:class:`_FlowDecoder`'s inputs for both directions of the pair (a, b), from the two frames' pyramids
+    (``FlowNet.features``, one image each): levels 2-6 of ``[a, b]``, then of ``[b, a]``."""
+    levels = list(zip(pyramid_a[1:], pyramid_b[1:]))
+    return ([input_array(torch.cat([pa, pb])) for pa, pb in levels]
+            + [input_array(torch.cat([pb, pa])) for pa, pb in levels])
+
+
 def flow_decoder_inputs(flow_net, input_size: tuple[int, int]) -> list[torch.Tensor]:
-    """Example inputs of :class:`_FlowDecoder` (the pyramids of two random images, batch 2)."""
+    """Example inputs of :class:`_FlowDecoder` (the pyramids of two random images)."""
     W, H = input_size
     with torch.no_grad():  # not inference_mode: the TorchScript exporter traces through autograd
         pyramid = flow_net.features(torch.rand(2, 3, H, W, generator=torch.Generator().manual_seed(0)))
-    swapped = [torch.cat([p[1:], p[:1]]) for p in pyramid]
-    return [p.contiguous() for p in pyramid[1:]] + [p.contiguous() for p in swapped[1:]]
+    return [torch.from_numpy(a) for a in flow_decoder_feed([p[:1] for p in pyramid], [p[1:] for p in pyramid])]
 
 
 class _PosePair(torch.nn.Module):
