@@ -48,6 +48,7 @@ the translation norm from the frames' ground truth instead; the front end's name
 from __future__ import annotations
 
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -207,6 +208,13 @@ class KltConfig(MonoVOConfig):
     lk_iterations: int = 30
     fb_threshold_px: float = 1.0
     keyframe_min_matches: int = 400
+    #: Re-detect corners in a second thread while the frame's geometry (E, triangulation, scale) runs, as
+    #: soon as its tracks are known; the result is used when the frame is committed with new corners (a
+    #: keyframe, or tracks below ``redetect_below``) and dropped otherwise. The same corners, so the same
+    #: poses (tested). It hides the detection (~4 ms a frame at 1241×376) behind the geometry, so it gains
+    #: where there is geometry to hide behind (bench_frontends KITTI 00, one run: klt with a back end's skip
+    #: measurements 61.1 -> 66.8 fps, 1.94 -> 2.12x the floor; without them 55.7 -> 56.9; hybrid 20.5 -> 21.2).
+    overlap_corners: bool = True
 
     def __post_init__(self):
         super().__post_init__()
@@ -853,10 +861,16 @@ class KltFrontEnd(MonoVOFrontEnd):
     #: A track keeps its id while Lucas-Kanade follows it; a re-detected corner gets a new one.
     persistent_track_ids = True
 
+    #: the thread of ``overlap_corners``, made on first use
+    _corner_worker: ThreadPoolExecutor | None = None
+
     def reset(self) -> None:
         super().reset()
         self._ref: Features | None = None
         self._next_id = 0
+        self._drop_corner_job()
+        #: (the tracked features, their new corners being detected in the corner thread)
+        self._corner_job: tuple[Features, Future] | None = None
 
     def _features(self, frame: Frame) -> Features:
         cfg: KltConfig = self.config
@@ -865,7 +879,26 @@ class KltFrontEnd(MonoVOFrontEnd):
             return self._with_new_corners(Features(np.zeros(0, np.int64), np.zeros((0, 2), np.float32), gray=gray))
         pts, ok = track_klt(self._ref.gray, gray, self._ref.pts, window_px=cfg.lk_window_px, levels=cfg.lk_levels,
                             iterations=cfg.lk_iterations, fb_threshold_px=cfg.fb_threshold_px)
-        return Features(self._ref.ids[ok], pts[ok], gray=gray)
+        return self._tracked(Features(self._ref.ids[ok], pts[ok], gray=gray))
+
+    def step(self, frame: Frame) -> StepResult:
+        try:
+            return super().step(frame)
+        finally:
+            self._drop_corner_job()  # a lost frame's corners, never committed
+
+    def _tracked(self, feats: Features) -> Features:
+        """The frame's tracks, once known: with ``overlap_corners`` their new corners start in the corner thread."""
+        if self.config.overlap_corners:
+            if self._corner_worker is None:
+                self._corner_worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="klt-corners")
+            self._corner_job = (feats, self._corner_worker.submit(self._new_corners, feats))
+        return feats
+
+    def _new_corners(self, feats: Features) -> np.ndarray:
+        cfg: KltConfig = self.config
+        return detect_corners_bucketed(feats.gray, feats.pts, cfg.max_corners, cfg.grid_cols, cfg.grid_rows,
+                                       cfg.corner_quality, cfg.min_corner_distance_px)
 
     def _correspond(self, kf: _Keyframe, feats: Features):
         _, a, b = np.intersect1d(kf.features.ids, feats.ids, assume_unique=True, return_indices=True)
@@ -875,13 +908,25 @@ class KltFrontEnd(MonoVOFrontEnd):
         cfg: KltConfig = self.config
         if keyframe or len(feats) < cfg.redetect_below:
             feats = self._with_new_corners(feats)
+        else:
+            self._drop_corner_job()
         self._ref = feats
         return feats
 
+    def _drop_corner_job(self) -> None:
+        # Waited for, never left running: it would take a core from the next frame's tracking.
+        if getattr(self, "_corner_job", None) is not None:
+            self._corner_job[1].result()
+            self._corner_job = None
+
     def _with_new_corners(self, feats: Features) -> Features:
-        cfg: KltConfig = self.config
-        new = detect_corners_bucketed(feats.gray, feats.pts, cfg.max_corners, cfg.grid_cols, cfg.grid_rows,
-                                      cfg.corner_quality, cfg.min_corner_distance_px)
+        job, self._corner_job = self._corner_job, None
+        if job is not None and job[0] is feats:
+            new = job[1].result()
+        else:
+            if job is not None:
+                job[1].result()  # another frame's: waited for, not used
+            new = self._new_corners(feats)
         ids = np.arange(self._next_id, self._next_id + len(new), dtype=np.int64)
         self._next_id += len(new)
         return Features(np.concatenate([feats.ids, ids]), np.concatenate([feats.pts, new]).astype(np.float32),

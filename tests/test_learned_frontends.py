@@ -439,6 +439,19 @@ def test_hybrid_runs_again_the_same_after_a_keyframe_depth_left_running(drive, r
     assert front._keyframe_job is None
 
 
+def test_hybrid_corners_found_in_a_second_thread_are_the_sequential_run(drive, random_runner):
+    """``overlap_corners`` (klt's corner thread, which hybrid inherits): the same poses and track counts."""
+    frames = drive[0][:8]
+    runs = []
+    for overlap in (False, True):
+        random_runner.reset()
+        front = HybridFrontEnd(provider=random_runner, overlap_corners=overlap, keyframe_parallax_px=20.0)
+        runs.append(front.run(frames))
+        assert front._corner_job is None
+    np.testing.assert_array_equal(runs[0].poses, runs[1].poses)
+    assert [s.diagnostics["n_features"] for s in runs[0].steps] == [s.diagnostics["n_features"] for s in runs[1].steps]
+
+
 def test_forward_flow_alone_is_flow_pairs_first_and_hybrid_decodes_only_it(drive, random_runner, monkeypatch):
     """``flow(a, b)`` decodes one direction: flow_pair's forward flow (to float rounding: a batch of 1, not
     2). With a backward seed other than the network's, hybrid never asks for the backward flow."""

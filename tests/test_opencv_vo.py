@@ -335,3 +335,23 @@ def test_orb_level_to_image_matches_a_centre_aligned_resize(kitti00):
             assert len(d) > 300
             residual[name] = np.abs(d.mean(0)).max()
         assert residual["mapped"] < 0.05 < residual["raw"], (level, residual)
+
+
+def test_klt_corners_found_in_a_second_thread_are_the_sequential_run(kitti00, with_black_and_repeated_frame):
+    """``overlap_corners``: the same tracks, corners and poses as detecting them in the step, through lost
+    frames (black, repeated) and a blackout that re-anchors; no detection outlives its step."""
+    black = [dataclasses.replace(kitti00[5], image=np.zeros_like(kitti00[5].image))] * 8
+    blackout = [dataclasses.replace(f, index=k) for k, f in enumerate(kitti00[:6] + black + kitti00[6:14])]
+    for frames in (with_black_and_repeated_frame, blackout):
+        runs = {}
+        for overlap in (False, True):
+            front = KltFrontEnd(overlap_corners=overlap, max_lost_frames=3)
+            runs[overlap] = front.run(frames)
+            assert front._corner_job is None
+        np.testing.assert_array_equal(runs[False].poses, runs[True].poses)
+        assert runs[False].tracking_lost_frames == runs[True].tracking_lost_frames != []
+        for a, b in zip(runs[False].steps, runs[True].steps):
+            assert a.diagnostics["n_features"] == b.diagnostics["n_features"]
+            if a.observations is not None:
+                np.testing.assert_array_equal(a.observations.track_ids, b.observations.track_ids)
+                np.testing.assert_array_equal(a.observations.pixels_uv, b.observations.pixels_uv)

@@ -31,6 +31,7 @@ options:
   # --- Shi-Tomasi corners that are tracked ---
   max_corners: 1500
   redetect_below: 1000            # re-detect in the empty grid cells below this many tracks (and at keyframes)
+  overlap_corners: true           # re-detect in a second thread beside the frame's geometry (same poses)
   grid_cols: 8
   grid_rows: 4
   corner_quality: 0.01

@@ -319,7 +319,7 @@ class HybridFrontEnd(KltFrontEnd):
             return super()._features(frame)
         gray = frame.gray  # a conversion for colour frames: once per frame
         pts, ok = self._track(frame, gray)
-        return Features(self._ref.ids[ok], pts[ok].astype(np.float32), gray=gray)
+        return self._tracked(Features(self._ref.ids[ok], pts[ok].astype(np.float32), gray=gray))
 
     def _track(self, frame: Frame, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The reference frame's tracks in ``frame`` (``gray``): ``(N×2 pixels, (N,) kept)``."""
