@@ -410,7 +410,7 @@ def test_hybrid_overlap_depth_is_the_sequential_run(drive, random_runner, monkey
         asked.clear()
         # Keyframes further apart than the drive's frames (every frame would be one at 3 px).
         front = HybridFrontEnd(provider=random_runner, overlap_depth=overlap, overlap_depth_on=on,
-                               keyframe_parallax_px=20.0)
+                               keyframe_parallax_px=20.0, depth_on_demand=False)
         runs.append((front.run(frames), front, sorted(set(asked))))
     np.testing.assert_array_equal(runs[0][0].poses, runs[1][0].poses)
     for key in ("scale_ratio", "scale_depth"):
@@ -426,11 +426,73 @@ def test_hybrid_overlap_depth_is_the_sequential_run(drive, random_runner, monkey
     assert runs[0][2] == keyframes  # the sequential run computes the keyframes' depth alone
 
 
+def _depth_calls(provider, monkeypatch) -> list[int]:
+    """The frame indices the provider's DepthNet is asked for, in order (appended as they come)."""
+    asked: list[int] = []
+    depth_of = type(provider).depth
+
+    def counted(frame):
+        asked.append(frame.index)
+        return depth_of(provider, frame)
+
+    monkeypatch.setattr(provider, "depth", counted)
+    return asked
+
+
+def test_hybrid_depth_on_demand_runs_depthnet_only_where_its_depth_is_read(drive, random_runner, monkeypatch):
+    """``depth_on_demand``: DepthNet on the first keyframe alone (the first pair's scale) where nothing
+    falls back, against every keyframe without it, and the same poses."""
+    frames = drive[0][:8]
+    asked = _depth_calls(random_runner, monkeypatch)
+    runs = {}
+    for on_demand in (False, True):
+        random_runner.reset()
+        asked.clear()
+        front = HybridFrontEnd(provider=random_runner, depth_on_demand=on_demand)
+        result = front.run(frames)
+        front.reset()  # waits for the last keyframe's DepthNet, which may still run
+        runs[on_demand] = (result, sorted(set(asked)))
+    np.testing.assert_array_equal(runs[False][0].poses, runs[True][0].poses)
+    eager, lazy = runs[False][1], runs[True][1]
+    keyframes = sorted({0} | {s.index for s in runs[False][0].steps if s.diagnostics.get("keyframe")})
+    assert runs[False][0].notes["fallbacks"] == {"pnp": 0, "posenet": 0}
+    assert eager == keyframes and len(keyframes) > 3
+    assert lazy == [0]
+    # What reads the depth every step turns it off.
+    random_runner.reset()
+    asked.clear()
+    front = HybridFrontEnd(provider=random_runner, depth_anchor=0.1)
+    anchored = front.run(frames)
+    front.reset()  # waits for the last keyframe's DepthNet
+    assert sorted(set(asked)) == sorted({0} | {s.index for s in anchored.steps if s.diagnostics.get("keyframe")})
+
+
+@pytest.mark.parametrize("pnp_min_inliers", [40, 10 ** 6])
+def test_hybrid_depth_on_demand_gives_the_fallbacks_their_depth(drive, monkeypatch, pnp_min_inliers):
+    """A stopped camera posed by PnP on DepthNet's points (or by PoseNet, whose translation the depth
+    factor scales): on demand, DepthNet runs for the keyframes those fallbacks pose from, and the
+    poses are those of DepthNet on every keyframe."""
+    stopped = _stopped_drive(drive[0])
+    runs = {}
+    for on_demand in (False, True):
+        provider = WrongPoseOracle() if pnp_min_inliers == 40 else OracleProvider()
+        asked = _depth_calls(provider, monkeypatch)
+        front = HybridFrontEnd(provider=provider, depth_on_demand=on_demand, pnp_min_inliers=pnp_min_inliers)
+        result = front.run(stopped)
+        front.reset()
+        runs[on_demand] = (result, sorted(set(asked)))
+    np.testing.assert_array_equal(runs[False][0].poses, runs[True][0].poses)
+    assert sum(runs[True][0].notes["fallbacks"].values()) == 3
+    fallback_from = sorted({s.measurements[0].i for s in runs[True][0].steps
+                            if s.diagnostics.get("pose_source") in ("pnp", "posenet")})
+    assert runs[True][1] == sorted({0, *fallback_from}) and len(runs[True][1]) < len(runs[False][1])
+
+
 def test_hybrid_runs_again_the_same_after_a_keyframe_depth_left_running(drive, random_runner):
     """The last keyframe's DepthNet may still run when ``run`` returns; the next run waits for it before it
     resets the provider, and poses the same frames the same."""
     frames = drive[0][:6]
-    front = HybridFrontEnd(provider=random_runner, keyframe_parallax_px=20.0)
+    front = HybridFrontEnd(provider=random_runner, keyframe_parallax_px=20.0, depth_on_demand=False)
     first = front.run(frames)
     assert front._keyframe_job is not None
     second = front.run(frames)

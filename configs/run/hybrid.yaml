@@ -11,6 +11,7 @@ options:
   torch_threads: 0                # 0: keep the process setting (vo-run/vo-eval --threads, default half the cores)
   overlap_depth: true             # DepthNet of the new frame in a second thread beside FlowNet and the geometry (same poses)
   overlap_depth_on: keyframes     # keyframes: DepthNet of each new keyframe, read when needed; frames: of every new frame (same poses)
+  depth_on_demand: true           # DepthNet of a keyframe only when its depth is read (first pair, PnP/PoseNet fallbacks)
   overlap_flow: true              # FlowNet of the next consecutive pair in the read-ahead thread, a frame ahead (same poses)
   # --- correspondences: FlowNet's flow as the initial guess, Lucas-Kanade refinement ---
   flow_level: 2                   # finest FlowNet level decoded: 2 the whole network; 3 / 4 coarser, cheaper LK seeds

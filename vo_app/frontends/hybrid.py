@@ -129,6 +129,12 @@ class HybridConfig(KltConfig, NetworkOptions):
     #: bench_real_clips, one thread, frames -> keyframes: synth25 26.9 -> 29.7 fps, dash25 23.1 -> 23.7,
     #: KITTI 03 23.1 -> 23.2 (at 10 fps nearly every frame is a keyframe); bench_frontends KITTI 00 22.5 -> 25.6.
     overlap_depth_on: Literal["frames", "keyframes"] = "keyframes"
+    #: Run DepthNet of a keyframe only when its depth is read: the first pair's scale, the PnP and PoseNet
+    #: fallbacks (hybrid's other use of it, ``depth_anchor`` or ``ground_reference: depth``, reads it every step,
+    #: and so turns this off), instead of on every keyframe. ``scale_depth`` is then reported only where it can
+    #: be used (no chain yet), and a keyframe whose own points give no depth factor takes the last factor
+    #: computed rather than its predecessor's (the same where every keyframe's is computed).
+    depth_on_demand: bool = True
     #: Run FlowNet of each consecutive pair in the read-ahead thread (``FrontEnd.prepare``), a frame ahead of
     #: the tracking that uses it; a pair whose first frame is not the tracking's reference (a lost frame
     #: between) is computed in the step as before. The same poses (tested); KITTI 00, two OpenCV threads:
@@ -161,7 +167,7 @@ class _KeyframeDepth:
     """DepthNet's view of a keyframe, made from its depth map when first read (which may still be
     running in the DepthNet thread)."""
 
-    def __init__(self, depth: np.ndarray | Future, factor_of: Callable[[np.ndarray], float]):
+    def __init__(self, depth: np.ndarray | Future | Callable[[], np.ndarray], factor_of: Callable[[np.ndarray], float]):
         self._depth, self._factor_of, self._factor = depth, factor_of, None
 
     @property
@@ -169,7 +175,10 @@ class _KeyframeDepth:
         """h×w network depth (working resolution of the provider), network units."""
         if isinstance(self._depth, Future):
             self._depth = self._depth.result()
+        elif callable(self._depth):  # depth_on_demand: DepthNet runs now, on first read
+            self._depth = self._depth()
         return self._depth
+
 
     @property
     def factor(self) -> float:
@@ -257,6 +266,8 @@ class HybridFrontEnd(KltFrontEnd):
         self._road_rays: tuple | None = None
         #: the frame prepare() saw last (read-ahead thread only)
         self._ahead_prev: Frame | None = None
+        #: the last keyframe depth factor made (the fallback of a keyframe without one of its own)
+        self._last_factor = 1.0
 
     @property
     def prepares(self) -> bool:
@@ -294,6 +305,14 @@ class HybridFrontEnd(KltFrontEnd):
             wait([job])  # never leave DepthNet running into the next frame (a frame that was no keyframe)
 
     @property
+    def _depth_on_demand(self) -> bool:
+        """DepthNet of a keyframe only when its depth is read (``depth_on_demand``, where nothing reads it every step)."""
+        cfg: HybridConfig = self.config
+        every_frame = cfg.overlap_depth and cfg.overlap_depth_on == "frames"
+        return (cfg.depth_on_demand and cfg.depth_anchor == 0 and cfg.ground_reference == "chain"
+                and not every_frame)
+
+    @property
     def _depth_on_keyframes(self) -> bool:
         """DepthNet of each new keyframe in the second thread (``overlap_depth_on: keyframes``)."""
         return self.config.overlap_depth and self.config.overlap_depth_on == "keyframes"
@@ -303,11 +322,14 @@ class HybridFrontEnd(KltFrontEnd):
             self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="depthnet")
         return self._worker
 
-    def _keyframe_depth(self, frame: Frame) -> np.ndarray | Future:
+    def _keyframe_depth(self, frame: Frame) -> np.ndarray | Future | Callable[[], np.ndarray]:
         """DepthNet of the new keyframe ``frame``: the overlapped run's result when there is one (computed
-        once either way), or with ``overlap_depth_on: keyframes`` its run, started now."""
+        once either way), with ``depth_on_demand`` a call made when it is first read, or with
+        ``overlap_depth_on: keyframes`` its run, started now."""
         if self._depth_job is not None and self._depth_job[0] == frame.index:
             return self._depth_job[1].result()
+        if self._depth_on_demand:
+            return lambda: self.provider.depth(frame)
         if self._depth_on_keyframes:
             self._keyframe_job = self._depth_worker().submit(self.provider.depth, frame)
             return self._keyframe_job
@@ -386,15 +408,22 @@ class HybridFrontEnd(KltFrontEnd):
         kf = self._kf
         # Without a factor of its own (no structure yet: the first keyframe) a keyframe keeps the last
         # one's, network units at the start. Read now, so that no chain of unread keyframes builds up;
-        # its depth was made a keyframe ago.
+        # its depth was made a keyframe ago. With depth_on_demand nothing is made that is not read: the
+        # fallback is then the last factor made.
         previous = self._kf_depth.get(self._kf_prev.index) if self._kf_prev is not None else None
-        fallback = previous.factor if previous is not None else 1.0
+        if previous is None:
+            fallback = 1.0
+        elif self._depth_on_demand:
+            fallback = self._last_factor
+        else:
+            fallback = previous.factor
         struct_pts, struct_depth, min_points = kf.struct_pts, kf.struct_depth, self.config.min_depth_points
 
         def factor_of(depth: np.ndarray) -> float:
             factor, _ = depth_scale_ratio(struct_depth, self._net_depth_at(depth, struct_pts, frame),
                                           min_points=min_points)
-            return fallback if factor is None else factor
+            self._last_factor = fallback if factor is None else factor
+            return self._last_factor
 
         # DepthNet's depth is used on keyframes only.
         self._kf_depth[kf.index] = _KeyframeDepth(self._keyframe_depth(frame), factor_of)
@@ -424,7 +453,7 @@ class HybridFrontEnd(KltFrontEnd):
         pts, d_unit = kf.features.pts[b].astype(np.float64), depth_unit[a]
         s_depth, n_depth = None, 0
         net = self._kf_depth.get(kf.index)
-        if net is not None:
+        if net is not None and (kf.struct_ids.size == 0 or not self._depth_on_demand):  # where _combine can use it
             d_net = self._net_depth_at(net.depth, pts, frame, cfg.depth_top_crop)
             # In trajectory units the network's depth is d_net × 1: the first pair set the unit.
             s_depth, n_depth = depth_scale_ratio(d_net, d_unit, min_points=cfg.min_depth_points)
