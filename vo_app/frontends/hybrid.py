@@ -291,7 +291,7 @@ class HybridFrontEnd(KltFrontEnd):
         return self.provider.flow_pair(a, b)
 
     def step(self, frame: Frame):
-        if not self.config.overlap_depth:
+        if not self.config.overlap_depth or self._depth_on_demand:  # no DepthNet in the worker
             return super().step(frame)
         self.provider.prepare(frame)  # the frame's input is made here, so the threads only read it
         if self._depth_on_keyframes:
