@@ -212,8 +212,9 @@ class KltConfig(MonoVOConfig):
     #: soon as its tracks are known; the result is used when the frame is committed with new corners (a
     #: keyframe, or tracks below ``redetect_below``) and dropped otherwise. The same corners, so the same
     #: poses (tested). It hides the detection (~4 ms a frame at 1241×376) behind the geometry, so it gains
-    #: where there is geometry to hide behind (bench_frontends KITTI 00, one run: klt with a back end's skip
-    #: measurements 61.1 -> 66.8 fps, 1.94 -> 2.12x the floor; without them 55.7 -> 56.9; hybrid 20.5 -> 21.2).
+    #: where there is geometry to hide behind: KITTI 00, klt with a back end's skip measurements 61.1 -> 66.8 fps
+    #: (bench_frontends), 51.0 -> 63.5 (best of 8 alternating passes); without them, as vo-run drives it with no
+    #: back end, 55.7 -> 56.9, 57.7 -> 57.6, 53.0 -> 48.7, 57.9 -> 57.5 (bench_frontends) and 51.6 -> 55.7: noise.
     overlap_corners: bool = True
 
     def __post_init__(self):
