@@ -33,11 +33,12 @@ here every geometric step happens on the input frames with their full K:
   pose is held, no motion invented.
 
 Networks' share: FlowNet's flow (initial guess and outlier check of every track), DepthNet's depth
-(the first scale, the PnP points, an optional anchor), PoseNet (last resort). Geometry's share:
+(the first scale, the PnP points, an optional anchor; run only where one of them reads it,
+``depth_on_demand``), PoseNet (last resort). Geometry's share:
 rotation and translation direction (E), triangulation, the scale chain, the road plane, PnP.
 Diagnostics per frame: ``pose_source`` (``essential``/``pnp``/``posenet``), ``scale_chain``,
-``scale_ground``, ``scale_depth`` and the ``scale_ratio`` used; ``notes["fallbacks"]`` counts PnP
-and PoseNet frames.
+``scale_ground``, ``scale_depth`` (where DepthNet's scale can be used) and the ``scale_ratio`` used;
+``notes["fallbacks"]`` counts PnP and PoseNet frames.
 """
 
 from __future__ import annotations
@@ -178,7 +179,6 @@ class _KeyframeDepth:
         elif callable(self._depth):  # depth_on_demand: DepthNet runs now, on first read
             self._depth = self._depth()
         return self._depth
-
 
     @property
     def factor(self) -> float:
