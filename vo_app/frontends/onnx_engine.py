@@ -180,11 +180,7 @@ class OnnxNetworks:
         self._ort = ort
         self.input_size = (int(input_size[0]), int(input_size[1]))
         self.threads = int(threads or torch.get_num_threads())
-        W, H = self.input_size
-        # Distinct example tensors: traced with one tensor passed twice, the exporter merged the two
-        # inputs into one, and PoseNet's graph then saw (a, a) for every pair (measured 4 % off).
-        generator = torch.Generator().manual_seed(0)
-        images = [torch.rand(1, 3, H, W, generator=generator) for _ in range(3)]
+        images = example_images(self.input_size, 3)
         self.int8_ranges = int8_ranges
         self.depth = None if depth_net is None else self._session(_Depth(depth_net), images[:1], key, "depth",
                                                                   int8=int8_ranges)
@@ -211,7 +207,7 @@ class OnnxNetworks:
         return self._flow_decoder
 
     def _session(self, module, inputs: list, key, net: str, int8: dict | None = None):
-        path, source = self._graph(module, inputs, key, net)
+        path, source = fp32_graph(module, inputs, key, net, self.input_size)
         if int8 is not None:
             path, source = self._int8_graph(path, source, key, net, int8)
         options = self._ort.SessionOptions()
@@ -226,16 +222,13 @@ class OnnxNetworks:
         names = [i.name for i in session.get_inputs()]
         return lambda *arrays: session.run(None, dict(zip(names, arrays)))
 
-    def _graph(self, module, inputs: list, key, net: str) -> tuple[Path, str | bytes]:
-        return fp32_graph(module, inputs, key, net, self.input_size)
-
     def _int8_graph(self, path: Path, source, key, net: str, int8: dict) -> tuple[Path, str | bytes]:
         """The int8 graph made from the fp32 one and the ranges, cached beside it."""
         from .onnx_int8 import quantized_depth_bytes, quantized_flow_decoder_bytes, ranges_digest
 
         graph, quantize = {"depth": ("depth", quantized_depth_bytes),
                            "flowdec": ("flow_decoder", quantized_flow_decoder_bytes)}[net]
-        fp32 = source if isinstance(source, bytes) else Path(source).read_bytes()
+        fp32 = graph_bytes(source)
         if key is None:
             return path, quantize(fp32, int8)
         out = path.with_name(path.name.replace(f"-{net}-", f"-{net}-int8-{ranges_digest(int8, graph)}-"))
@@ -244,12 +237,25 @@ class OnnxNetworks:
         return out, str(out)
 
 
+def example_images(input_size: tuple[int, int], n: int) -> list[torch.Tensor]:
+    """``n`` distinct ``1×3×H×W`` example images to trace the graphs at (the same ones every time).
+
+    Distinct: traced with one tensor passed twice, the exporter merged the two inputs into one, and
+    PoseNet's graph then saw (a, a) for every pair (measured 4 % off)."""
+    W, H = input_size
+    generator = torch.Generator().manual_seed(0)
+    return [torch.rand(1, 3, H, W, generator=generator) for _ in range(n)]
+
+
+def graph_bytes(source: str | bytes) -> bytes:
+    """The bytes of a graph :func:`fp32_graph` gave: its cache file's, or the in-memory export itself."""
+    return source if isinstance(source, bytes) else Path(source).read_bytes()
+
+
 def depth_graph(depth_net, input_size: tuple[int, int], key: str | None) -> bytes:
     """DepthNet's fp32 graph at ``input_size`` as the engine runs it (from the cache where ``key``)."""
-    W, H = input_size
-    image = torch.rand(1, 3, H, W, generator=torch.Generator().manual_seed(0))
-    _, source = fp32_graph(_Depth(depth_net), [image], key, "depth", input_size)
-    return source if isinstance(source, bytes) else Path(source).read_bytes()
+    _, source = fp32_graph(_Depth(depth_net), example_images(input_size, 1), key, "depth", input_size)
+    return graph_bytes(source)
 
 
 def flow_decoder_graph(flow_net, input_size: tuple[int, int], key: str | None) -> bytes:
@@ -257,7 +263,7 @@ def flow_decoder_graph(flow_net, input_size: tuple[int, int], key: str | None) -
     W, H = input_size
     _, source = fp32_graph(_FlowDecoder(flow_net, (H, W)), flow_decoder_inputs(flow_net, input_size), key, "flowdec",
                            input_size)
-    return source if isinstance(source, bytes) else Path(source).read_bytes()
+    return graph_bytes(source)
 
 
 def fp32_graph(module, inputs: list, key, net: str, input_size: tuple[int, int]) -> tuple[Path, str | bytes]:
