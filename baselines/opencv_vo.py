@@ -864,14 +864,14 @@ class KltFrontEnd(MonoVOFrontEnd):
 
     #: the thread of ``overlap_corners``, made on first use
     _corner_worker: ThreadPoolExecutor | None = None
+    #: (the tracked features, their new corners being detected in the corner thread) during a step
+    _corner_job: tuple[Features, Future] | None = None
 
     def reset(self) -> None:
         super().reset()
         self._ref: Features | None = None
         self._next_id = 0
         self._drop_corner_job()
-        #: (the tracked features, their new corners being detected in the corner thread)
-        self._corner_job: tuple[Features, Future] | None = None
 
     def _features(self, frame: Frame) -> Features:
         cfg: KltConfig = self.config
@@ -909,14 +909,12 @@ class KltFrontEnd(MonoVOFrontEnd):
         cfg: KltConfig = self.config
         if keyframe or len(feats) < cfg.redetect_below:
             feats = self._with_new_corners(feats)
-        else:
-            self._drop_corner_job()
         self._ref = feats
         return feats
 
     def _drop_corner_job(self) -> None:
         # Waited for, never left running: it would take a core from the next frame's tracking.
-        if getattr(self, "_corner_job", None) is not None:
+        if self._corner_job is not None:
             self._corner_job[1].result()
             self._corner_job = None
 
