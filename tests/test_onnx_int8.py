@@ -122,6 +122,17 @@ def test_int8_flow_is_fp32_flow_on_unseen_real_pairs(kitti01_frames, v1_runners)
     assert len(list(cache_dir().glob("*flowdec-int8-*.onnx"))) == 1  # v1's, made on first use
 
 
+def test_int8_forward_flow_is_the_pairs_forward_half(kitti01_frames, v1_runners):
+    """``flow(a, b)`` (hybrid's backward seeds other than the network's) runs the int8 decoder traced at a
+    batch of one, from the same ranges: the forward half of ``flow_pair``'s batch of two, to float rounding."""
+    _, int8 = v1_runners
+    for a, b in zip(kitti01_frames[:4:2], kitti01_frames[1:5:2]):
+        forward, pair = int8.flow(a, b), int8.flow_pair(a, b)[0]
+        assert forward.shape == pair.shape == (64, 208, 2)
+        np.testing.assert_allclose(forward, pair, atol=1e-4 * np.abs(pair).max())
+    assert len(list(cache_dir().glob("*flowdec1-int8-*.onnx"))) == 1
+
+
 def test_hybrid_trajectory_int8_follows_fp32(kitti01_frames, v1_runners):
     fp32, int8 = v1_runners
     t32 = HybridFrontEnd(provider=fp32).run(kitti01_frames).poses[:, :3, 3]

@@ -326,8 +326,12 @@ class NetworkRunner(GeometryProvider):
 
     @torch.inference_mode()
     def flow(self, a: Frame, b: Frame) -> np.ndarray:
+        pyr_a, pyr_b = self._pyramid(a), self._pyramid(b)
+        if self._onnx is not None and self._onnx.forward_flow_decoder is not None and self.flow_level == 2:
+            return np.ascontiguousarray(self._onnx.forward_flow_decoder(*flow_decoder_feed(pyr_a, pyr_b, both=False))[0][0]
+                                        .transpose(1, 2, 0))
         with self._autocast():
-            return self._decode(self._pyramid(a), self._pyramid(b))[0]
+            return self._decode(pyr_a, pyr_b)[0]
 
     def _pyramid(self, frame: Frame) -> list[torch.Tensor]:
         """FlowNet's feature pyramid of ``frame``, computed once and reused by the next pair."""

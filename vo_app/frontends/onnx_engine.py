@@ -27,6 +27,7 @@ import sys
 import threading
 import warnings
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -72,8 +73,9 @@ class _Depth(torch.nn.Module):
 
 
 class _FlowDecoder(torch.nn.Module):
-    """FlowNet's decoder of a batch of 2 (both directions of a pair): the two pyramids' levels 2-6 (5
-    tensors each, ``2×C_l×h_l×w_l``; level 1 is not read) → the refined flow ``2×2×H×W`` at ``output_size``."""
+    """FlowNet's decoder of a batch of B (2: both directions of a pair, 1: the forward one), each graph
+    traced at one B: the two pyramids' levels 2-6 (5 tensors each, ``B×C_l×h_l×w_l``; level 1 is not
+    read) → the refined flow ``B×2×H×W`` at ``output_size``."""
 
     def __init__(self, net, output_size: tuple[int, int]):
         super().__init__()
@@ -90,20 +92,24 @@ def input_array(tensor: torch.Tensor) -> np.ndarray:
     return np.ascontiguousarray(tensor.float().cpu().numpy())
 
 
-def flow_decoder_feed(pyramid_a: list[torch.Tensor], pyramid_b: list[torch.Tensor]) -> list[np.ndarray]:
-    """:class:`_FlowDecoder`'s inputs for both directions of the pair (a, b), from the two frames' pyramids
-    (``FlowNet.features``, one image each): levels 2-6 of ``[a, b]``, then of ``[b, a]``."""
+def flow_decoder_feed(pyramid_a: list[torch.Tensor], pyramid_b: list[torch.Tensor], both: bool = True) -> list[np.ndarray]:
+    """:class:`_FlowDecoder`'s inputs for the pair (a, b), from the two frames' pyramids (``FlowNet.features``,
+    one image each): ``both`` directions, levels 2-6 of ``[a, b]`` then of ``[b, a]``; else the forward one,
+    levels 2-6 of ``a`` then of ``b``."""
     levels = list(zip(pyramid_a[1:], pyramid_b[1:]))
+    if not both:
+        return [input_array(pa) for pa, _ in levels] + [input_array(pb) for _, pb in levels]
     return ([input_array(torch.cat([pa, pb])) for pa, pb in levels]
             + [input_array(torch.cat([pb, pa])) for pa, pb in levels])
 
 
-def flow_decoder_inputs(flow_net, input_size: tuple[int, int]) -> list[torch.Tensor]:
-    """Example inputs of :class:`_FlowDecoder` (the pyramids of two random images)."""
+def flow_decoder_inputs(flow_net, input_size: tuple[int, int], both: bool = True) -> list[torch.Tensor]:
+    """Example inputs of :class:`_FlowDecoder` (the pyramids of two random images), for both directions
+    (batch 2) or the forward one (batch 1)."""
     W, H = input_size
     with torch.no_grad():  # not inference_mode: the TorchScript exporter traces through autograd
         pyramid = flow_net.features(torch.rand(2, 3, H, W, generator=torch.Generator().manual_seed(0)))
-    return [torch.from_numpy(a) for a in flow_decoder_feed([p[:1] for p in pyramid], [p[1:] for p in pyramid])]
+    return [torch.from_numpy(a) for a in flow_decoder_feed([p[:1] for p in pyramid], [p[1:] for p in pyramid], both)]
 
 
 class _PosePair(torch.nn.Module):
@@ -190,21 +196,30 @@ class OnnxNetworks:
         # FlowNet's decoder is made on first use: learned never asks for flow.
         self._key = key
         self._flow_net = flow_net if int8_ranges is not None and "flow_decoder" in int8_ranges["graphs"] else None
-        self._flow_decoder = None
+        self._flow_decoders: dict[str, Callable] = {}
         self._flow_lock = threading.Lock()
 
     @property
     def flow_decoder(self):
-        """FlowNet's int8 decoder (``(*levels) → [2×2×H×W]``), or None where it runs in torch."""
+        """FlowNet's int8 decoder of both directions (``(*levels) → [2×2×H×W]``), or None where it runs in torch."""
+        return self._decoder("flowdec")
+
+    @property
+    def forward_flow_decoder(self):
+        """FlowNet's int8 decoder of the forward direction alone (``(*levels) → [1×2×H×W]``,
+        ``flow_decoder_feed(..., both=False)``), or None where it runs in torch."""
+        return self._decoder("flowdec1")
+
+    def _decoder(self, net: str):
         if self._flow_net is None:
             return None
         with self._flow_lock:  # the read-ahead thread and the step may both ask first
-            if self._flow_decoder is None:
+            if net not in self._flow_decoders:
                 W, H = self.input_size
-                self._flow_decoder = self._session(_FlowDecoder(self._flow_net, (H, W)),
-                                                   flow_decoder_inputs(self._flow_net, (W, H)), self._key, "flowdec",
-                                                   int8=self.int8_ranges)
-        return self._flow_decoder
+                inputs = flow_decoder_inputs(self._flow_net, (W, H), both=net == "flowdec")
+                self._flow_decoders[net] = self._session(_FlowDecoder(self._flow_net, (H, W)), inputs, self._key, net,
+                                                         int8=self.int8_ranges)
+        return self._flow_decoders[net]
 
     def _session(self, module, inputs: list, key, net: str, int8: dict | None = None):
         path, source = fp32_graph(module, inputs, key, net, self.input_size)
@@ -227,7 +242,8 @@ class OnnxNetworks:
         from .onnx_int8 import quantized_depth_bytes, quantized_flow_decoder_bytes, ranges_digest
 
         graph, quantize = {"depth": ("depth", quantized_depth_bytes),
-                           "flowdec": ("flow_decoder", quantized_flow_decoder_bytes)}[net]
+                           "flowdec": ("flow_decoder", quantized_flow_decoder_bytes),
+                           "flowdec1": ("flow_decoder", quantized_flow_decoder_bytes)}[net]
         fp32 = graph_bytes(source)
         if key is None:
             return path, quantize(fp32, int8)
@@ -273,7 +289,7 @@ def fp32_graph(module, inputs: list, key, net: str, input_size: tuple[int, int])
     cost-volume products, TorchScript 5 s, the same outputs (to 2e-6); the others need dynamo (PoseNet's
     adaptive pooling), and DepthNet's int8 recipe reads the module scopes only dynamo records."""
     W, H = input_size
-    dynamo = net != "flowdec"
+    dynamo = not net.startswith("flowdec")
     if key is None:
         return Path("<memory>"), export_bytes(module, tuple(inputs), dynamo)
     path = cache_dir() / f"{key[:16]}-{W}x{H}-{net}-opset{OPSET}-torch{torch.__version__}-v3.onnx"
