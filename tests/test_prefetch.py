@@ -122,13 +122,15 @@ def test_hybrid_flow_runs_a_frame_ahead_with_the_same_poses(drive):
 
     ahead = build_frontend("hybrid")
     flow_threads = []
-    flow_pair = ahead.provider.flow_pair
 
-    def spy(a, b):
-        flow_threads.append(threading.current_thread().name)
-        return flow_pair(a, b)
+    def spy(method):
+        def spied(a, b):
+            flow_threads.append(threading.current_thread().name)
+            return method(a, b)
+        return spied
 
-    ahead.provider.flow_pair = spy
+    # the forward flow alone (the default backward seed) or both directions (backward_seed: network)
+    ahead.provider.flow, ahead.provider.flow_pair = spy(ahead.provider.flow), spy(ahead.provider.flow_pair)
     prepared = ahead.run(drive[:15])
     assert flow_threads.count("monovo-prefetch") == 14 and "MainThread" not in flow_threads, flow_threads
 

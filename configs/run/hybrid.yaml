@@ -25,10 +25,20 @@ options:
   lk_iterations: 30
   fb_threshold_px: 1.0            # refined forward-backward consistency
   flow_fb_threshold_px: 3.0       # unrefined network flow's forward-backward consistency
-  backward_seed: network          # backward LK seeded by FlowNet's backward flow; reference (the track's start) or forward
-                                  # (the forward flow at its end, negated) decode one direction, 52 vs 97 ms at 416x128, but
-                                  # lose accuracy on KITTI 03: forward 0.294/0.060/0.858/0.222/0.171 m, reference
-                                  # 0.311/0.355/0.837/0.220/0.126 against 0.314/0.143/0.730/0.277/0.115 (KITTI 00/01/03/synth25/dash25)
+  backward_seed: reference        # backward LK seeded at the track's start; network (FlowNet's backward flow: FlowNet decodes both
+                                  # directions) or forward (the forward flow at its end, negated). bench_real_clips, int8, one
+                                  # thread, ATE KITTI 00 / 01 / 03 701-800 / 03 video (t_err) / synth25 / dash25 [m]:
+                                  #   network                    0.277 / 0.184 / 0.146 / 0.702 (1.29 %) / 0.261 / 0.126
+                                  #   network, lk_back_levels 0  0.246 / 0.204 / 0.125 / 0.661 (1.26 %) / 0.265 / 0.098
+                                  #   reference                  0.298 / 0.197 / 0.136 / 1.090 (1.62 %) / 0.283 / 0.111
+                                  #   reference, lk_back_levels 0 0.267 / 0.250 / 0.143 / 0.611 (1.25 %) / 0.258 / 0.105 (these)
+                                  #   forward                    0.312 / 0.074 / 0.122 / 0.886 (1.44 %) / 0.275 / 0.123
+                                  #   forward, lk_back_levels 0  0.307 / 0.082 / 0.134 / 0.796 (1.41 %) / 0.287 / 0.159
+                                  # (float rounding alone moves these by as much: the int8 note in the README). CPU per frame,
+                                  # KITTI 00 1241x376, two passes each: network 78-88 ms, network + lk_back_levels 0 70-87, these 62-63
+  lk_back_levels: 0               # the backward pass on the finest level first; tracks it does not bring back within
+                                  # fb_threshold_px are checked again on lk_levels (-1: one pass on lk_levels). Seeded at the
+                                  # start, a consistent track needs no pyramid; LK costs about the same on every level
   # --- Shi-Tomasi corners that are tracked ---
   max_corners: 1500
   redetect_below: 1000            # re-detect in the empty grid cells below this many tracks (and at keyframes)

@@ -8,10 +8,10 @@ here every geometric step happens on the input frames with their full K:
 * **Correspondences (FlowNet + sub-pixel refinement).** Corners are tracked from the last good
   frame to the new one. FlowNet's forward flow, upsampled to the frame, is each track's initial
   guess; Lucas-Kanade over ``lk_levels`` pyramid levels refines it, and the track is kept when
-  the refined backward track (seeded by FlowNet's backward flow; ``backward_seed`` has cheaper
-  seeds) returns within ``fb_threshold_px`` of where it started (``refine: false`` keeps the
-  network flow as it is, with its own forward-backward check ``flow_fb_threshold_px`` in
-  full-resolution pixels).
+  the refined backward track (seeded at the track's start, or by FlowNet's backward flow:
+  ``backward_seed``; on the finest level first, ``lk_back_levels``) returns within
+  ``fb_threshold_px`` of where it started (``refine: false`` keeps the network flow as it is, with
+  its own forward-backward check ``flow_fb_threshold_px`` in full-resolution pixels).
 * **Keyframes by parallax.** Each frame is measured against the last keyframe, as in ``klt``
   (:class:`baselines.opencv_vo.MonoVOFrontEnd`): 5-point E, triangulation, the structure check. A
   frame becomes the next keyframe once the median parallax left after removing E's rotation
@@ -81,12 +81,19 @@ class HybridConfig(KltConfig, NetworkOptions):
     refine: bool = True
     #: Forward-backward limit of unrefined network flow, input pixels.
     flow_fb_threshold_px: float = 3.0
-    #: Where the refined backward track starts: ``network`` (FlowNet's backward flow, an independent
-    #: guess; FlowNet decodes both directions) or ``reference`` (the track's own start, which a consistent
-    #: forward track returns to) or ``forward`` (the forward flow where the track ended, negated); with
-    #: either of the last two FlowNet decodes the forward flow alone, half its decoder's cost.
-    #: ``refine: false`` needs the network's backward flow for its check and ignores this.
-    backward_seed: Literal["network", "reference", "forward"] = "network"
+    #: Where the refined backward track starts: ``reference`` (the track's own start, which a consistent
+    #: forward track returns to), ``network`` (FlowNet's backward flow, an independent guess; FlowNet then
+    #: decodes both directions) or ``forward`` (the forward flow where the track ended, negated); with
+    #: either of ``reference`` and ``forward`` FlowNet decodes the forward flow alone. ``reference`` with
+    #: ``lk_back_levels: 0`` is the default: 22 % less CPU a frame than ``network`` on its whole pyramid, at
+    #: the same accuracy (configs/run/hybrid.yaml has the figures). ``refine: false`` needs the network's
+    #: backward flow for its check and ignores this.
+    backward_seed: Literal["network", "reference", "forward"] = "reference"
+    #: Pyramid levels of a first, cheaper backward (checking) Lucas-Kanade pass (-1 or >= ``lk_levels``:
+    #: one pass on ``lk_levels``); the tracks it does not bring back are checked again on ``lk_levels``.
+    #: LK's cost is about the same at every level (each point's window), and a consistent track's seed
+    #: is close enough for the finest level alone.
+    lk_back_levels: int = 0
     #: Median derotated parallax (px) to the keyframe that makes a new keyframe ...
     keyframe_parallax_px: float = 3.0
     #: ... or when fewer than this fraction of the keyframe's tracks reach the frame.
@@ -160,6 +167,7 @@ class HybridConfig(KltConfig, NetworkOptions):
         non_negative(self, "camera_height_m", "min_parallax_px")
         at_least(self, 3, "ground_min_points")
         at_least(self, 1, "ground_calibration")
+        at_least(self, -1, "lk_back_levels")
         at_least(self, 1.0, "depth_margin")
         one_of(self, "ground_reference")
 
@@ -366,11 +374,7 @@ class HybridFrontEnd(KltFrontEnd):
                 back_guess = q + sample_flow(flow_ba, q, size)
             else:
                 back_guess = p if cfg.backward_seed == "reference" else q - sample_flow(flow_ab, q, size)
-            pb, st2, _ = cv2.calcOpticalFlowPyrLK(gray, ref.gray, q.astype(np.float32).reshape(-1, 1, 2),
-                                                  back_guess.astype(np.float32).reshape(-1, 1, 2), **lk)
-            ok = st1.ravel().astype(bool) & st2.ravel().astype(bool)
-            fb = np.linalg.norm(pb.reshape(-1, 2) - p, axis=1)
-            ok &= fb < cfg.fb_threshold_px
+            ok = st1.ravel().astype(bool) & self._returns(gray, ref.gray, q, back_guess, p, lk)
         else:
             q = guess
             fb = np.linalg.norm(q + sample_flow(flow_ba, q, size) - p, axis=1)
@@ -378,6 +382,29 @@ class HybridFrontEnd(KltFrontEnd):
         W, H = size
         ok &= np.isfinite(q).all(axis=1) & (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
         return q, ok
+
+    def _returns(self, gray: np.ndarray, ref_gray: np.ndarray, q: np.ndarray, seed: np.ndarray, p: np.ndarray,
+                 lk: dict) -> np.ndarray:
+        """(N,) whether each track ``p`` → ``q`` (N×2) tracked back from ``seed`` lands within
+        ``fb_threshold_px`` of ``p``. With ``lk_back_levels`` below ``lk_levels`` the backward pass runs on
+        that shorter pyramid first and only the tracks it does not bring back are checked again on the whole
+        one, so the check is the same where the short pass suffices (most tracks: LK costs the same per level)."""
+        cfg: HybridConfig = self.config
+
+        def back(rows: np.ndarray, levels: int) -> np.ndarray:
+            pb, st, _ = cv2.calcOpticalFlowPyrLK(gray, ref_gray, q[rows].astype(np.float32).reshape(-1, 1, 2),
+                                                 seed[rows].astype(np.float32).reshape(-1, 1, 2),
+                                                 **dict(lk, maxLevel=levels))
+            return st.ravel().astype(bool) & (np.linalg.norm(pb.reshape(-1, 2) - p[rows], axis=1) < cfg.fb_threshold_px)
+
+        every = np.arange(len(q))
+        if not 0 <= cfg.lk_back_levels < cfg.lk_levels:
+            return back(every, cfg.lk_levels)
+        ok = back(every, cfg.lk_back_levels)
+        again = np.flatnonzero(~ok)
+        if len(again):
+            ok[again] = back(again, cfg.lk_levels)
+        return ok
 
     def _commit(self, frame: Frame, feats: Features, keyframe: bool) -> Features:
         feats = super()._commit(frame, feats, keyframe)
