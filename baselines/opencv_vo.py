@@ -50,7 +50,7 @@ from __future__ import annotations
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
@@ -207,6 +207,14 @@ class KltConfig(MonoVOConfig):
     lk_levels: int = 3
     lk_iterations: int = 30
     fb_threshold_px: float = 1.0
+    #: Where the backward (checking) track starts: ``end`` (where the forward track ended: no motion
+    #: assumed, an independent check) or ``reference`` (the track's start, which a consistent track
+    #: returns to) ...
+    backward_seed: str = "end"
+    BACKWARD_SEEDS: ClassVar[tuple[str, ...]] = ("end", "reference")
+    #: ... and on how many pyramid levels it runs first (-1 or >= lk_levels: one pass on lk_levels); the
+    #: tracks it does not bring back are checked again on lk_levels (:func:`tracks_return`).
+    lk_back_levels: int = -1
     keyframe_min_matches: int = 400
     #: Re-detect corners in a second thread while the frame's geometry (E, triangulation, scale) runs, as
     #: soon as its tracks are known; the result is used when the frame is committed with new corners (a
@@ -225,6 +233,8 @@ class KltConfig(MonoVOConfig):
         at_least(self, 5, "lk_window_px")
         non_negative(self, "lk_levels")
         positive(self, "fb_threshold_px")
+        at_least(self, -1, "lk_back_levels")
+        one_of(self, "backward_seed", choices=type(self).BACKWARD_SEEDS)
 
 
 def load_config(cls: type, config: Any = None, *, preset_for: str | None = None, **overrides):
@@ -422,8 +432,11 @@ def detect_corners_bucketed(gray: np.ndarray, existing: np.ndarray, max_corners:
 
 
 def track_klt(gray_ref: np.ndarray, gray_cur: np.ndarray, pts_ref: np.ndarray, *, window_px: int,
-              levels: int, iterations: int, fb_threshold_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """Pyramidal Lucas-Kanade from ``gray_ref`` to ``gray_cur`` with a forward-backward check.
+              levels: int, iterations: int, fb_threshold_px: float, back_seed: str = "end",
+              back_levels: int = -1) -> tuple[np.ndarray, np.ndarray]:
+    """Pyramidal Lucas-Kanade from ``gray_ref`` to ``gray_cur`` with a forward-backward check
+    (:func:`tracks_return`; ``back_seed``: where the backward track starts, ``end`` (no motion) or
+    ``reference`` (the track's start), ``back_levels`` its shorter first pass).
 
     Returns:
         ``(pts_cur N×2 float32, ok (N,) bool)``: ok when both directions converged, the backward
@@ -436,13 +449,41 @@ def track_klt(gray_ref: np.ndarray, gray_cur: np.ndarray, pts_ref: np.ndarray, *
     lk = dict(winSize=(window_px, window_px), maxLevel=levels,
               criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, 0.01))
     p1, st1, _ = cv2.calcOpticalFlowPyrLK(gray_ref, gray_cur, p0, None, **lk)
-    p0r, st2, _ = cv2.calcOpticalFlowPyrLK(gray_cur, gray_ref, p1, None, **lk)
     p1 = p1.reshape(-1, 2)
-    fb = np.linalg.norm(p0r.reshape(-1, 2) - p0.reshape(-1, 2), axis=1)
+    seed = p0.reshape(-1, 2) if back_seed == "reference" else p1
+    back = tracks_return(gray_cur, gray_ref, p1, seed, p0.reshape(-1, 2), lk, back_levels, fb_threshold_px)
     h, w = gray_cur.shape[:2]
     inside = (p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0) & (p1[:, 1] <= h - 1)
-    ok = st1.ravel().astype(bool) & st2.ravel().astype(bool) & (fb < fb_threshold_px) & inside
+    ok = st1.ravel().astype(bool) & back & inside
     return p1.astype(np.float32), ok
+
+
+def tracks_return(gray_cur: np.ndarray, gray_ref: np.ndarray, pts_cur: np.ndarray, seed: np.ndarray,
+                  pts_ref: np.ndarray, lk: dict, back_levels: int, fb_threshold_px: float) -> np.ndarray:
+    """(N,) whether each track ``pts_ref`` → ``pts_cur`` (N×2), tracked back by Lucas-Kanade (``lk``, the
+    forward pass's parameters) from ``seed``, converges within ``fb_threshold_px`` of ``pts_ref``.
+
+    With ``0 <= back_levels < lk["maxLevel"]`` the backward pass runs on that shorter pyramid first and only
+    the tracks it does not bring back are checked again on the whole one: LK costs about the same on every
+    level (each point's window), and a track seeded near its answer (at its start) needs no coarse level,
+    so the check costs little more than one level where most tracks are consistent."""
+    levels = lk["maxLevel"]
+    flags = lk.get("flags", 0) | cv2.OPTFLOW_USE_INITIAL_FLOW
+
+    def back(rows: np.ndarray, max_level: int) -> np.ndarray:
+        pb, st, _ = cv2.calcOpticalFlowPyrLK(gray_cur, gray_ref, np.ascontiguousarray(pts_cur[rows], np.float32).reshape(-1, 1, 2),
+                                             np.ascontiguousarray(seed[rows], np.float32).reshape(-1, 1, 2),
+                                             **dict(lk, maxLevel=max_level, flags=flags))
+        return st.ravel().astype(bool) & (np.linalg.norm(pb.reshape(-1, 2) - pts_ref[rows], axis=1) < fb_threshold_px)
+
+    every = np.arange(len(pts_cur))
+    if not 0 <= back_levels < levels:
+        return back(every, levels)
+    ok = back(every, back_levels)
+    again = np.flatnonzero(~ok)
+    if len(again):
+        ok[again] = back(again, levels)
+    return ok
 
 
 def keyframe_observations(feats: Features, K: np.ndarray, struct_ids: np.ndarray,
@@ -879,7 +920,8 @@ class KltFrontEnd(MonoVOFrontEnd):
         if self._ref is None or self._ref.gray.shape != gray.shape:
             return self._with_new_corners(Features(np.zeros(0, np.int64), np.zeros((0, 2), np.float32), gray=gray))
         pts, ok = track_klt(self._ref.gray, gray, self._ref.pts, window_px=cfg.lk_window_px, levels=cfg.lk_levels,
-                            iterations=cfg.lk_iterations, fb_threshold_px=cfg.fb_threshold_px)
+                            iterations=cfg.lk_iterations, fb_threshold_px=cfg.fb_threshold_px,
+                            back_seed=cfg.backward_seed, back_levels=cfg.lk_back_levels)
         return self._tracked(Features(self._ref.ids[ok], pts[ok], gray=gray))
 
     def step(self, frame: Frame) -> StepResult:

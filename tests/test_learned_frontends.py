@@ -7,7 +7,6 @@ the pose composition, the E/recoverPose path with the depth scale, the scale cha
 
 from dataclasses import asdict
 
-import cv2
 import numpy as np
 import pytest
 import torch
@@ -513,32 +512,6 @@ def test_hybrid_corners_found_in_a_second_thread_are_the_sequential_run(drive, r
         assert front._corner_job is None
     np.testing.assert_array_equal(runs[0].poses, runs[1].poses)
     assert [s.diagnostics["n_features"] for s in runs[0].steps] == [s.diagnostics["n_features"] for s in runs[1].steps]
-
-
-def test_backward_check_on_the_finest_level_first_rechecks_what_it_does_not_bring_back():
-    """``lk_back_levels: 0``: the backward pass runs on the finest level first. A consistent track seeded 10 px
-    off (mostly beyond a 15 px window's reach without the pyramid) fails there and passes when checked again on
-    ``lk_levels``; tracks that end 4 px from the truth fail both, as they fail the one full pass."""
-    rng = np.random.default_rng(0)
-    ref = cv2.normalize(cv2.GaussianBlur((rng.random((240, 320)) * 255).astype(np.uint8), (0, 0), 2.0), None, 0, 255,
-                        cv2.NORM_MINMAX)
-    shift = np.array([3.0, 2.0])
-    cur = cv2.warpAffine(ref, np.float32([[1, 0, shift[0]], [0, 1, shift[1]]]), (320, 240), flags=cv2.INTER_LINEAR)
-    p = np.stack(np.meshgrid(np.linspace(60, 260, 6), np.linspace(60, 180, 4)), -1).reshape(-1, 2)
-    q = p + shift
-    q[::4] += [4.0, 0.0]  # wrong ends
-    far_seed = p + [10.0, 0.0]
-    lk = dict(winSize=(15, 15), maxLevel=2, criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01),
-              flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
-    consistent = np.ones(len(p), bool)
-    consistent[::4] = False
-    results = {}
-    for levels in (-1, 0):
-        front = HybridFrontEnd(provider=WrongPoseOracle(), lk_back_levels=levels)
-        results[levels] = front._returns(cur, ref, q, far_seed, p, lk)
-        np.testing.assert_array_equal(results[levels], consistent)
-    finest_alone = HybridFrontEnd(provider=WrongPoseOracle(), lk_levels=0)
-    assert finest_alone._returns(cur, ref, q, far_seed, p, dict(lk, maxLevel=0))[consistent].mean() < 0.5
 
 
 def test_forward_flow_alone_is_flow_pairs_first_and_hybrid_decodes_only_it(drive, random_runner, monkeypatch):

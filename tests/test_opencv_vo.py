@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 
+import cv2
 import numpy as np
 import pytest
 import yaml
 
-from baselines.opencv_vo import KltConfig, KltFrontEnd, OrbConfig, OrbFrontEnd, load_config
+from baselines.opencv_vo import KltConfig, KltFrontEnd, OrbConfig, OrbFrontEnd, load_config, tracks_return
 from vo_core.errors import InputError
 from vo_core.frontend import FrontEnd
 from vo_core.pose import relative_pose, rotation_angle_deg
@@ -355,3 +356,27 @@ def test_klt_corners_found_in_a_second_thread_are_the_sequential_run(kitti00, wi
             if a.observations is not None:
                 np.testing.assert_array_equal(a.observations.track_ids, b.observations.track_ids)
                 np.testing.assert_array_equal(a.observations.pixels_uv, b.observations.pixels_uv)
+
+
+def test_backward_check_on_the_finest_level_first_rechecks_what_it_does_not_bring_back():
+    """``back_levels`` 0 (klt's and hybrid's ``lk_back_levels``): the backward pass runs on the finest level
+    first. A consistent track seeded 10 px off (mostly beyond a 15 px window's reach without the pyramid)
+    fails there and passes when checked again on the whole pyramid; tracks that end 4 px from the truth fail
+    both, as they fail the one full pass."""
+    rng = np.random.default_rng(0)
+    ref = cv2.normalize(cv2.GaussianBlur((rng.random((240, 320)) * 255).astype(np.uint8), (0, 0), 2.0), None, 0, 255,
+                        cv2.NORM_MINMAX)
+    shift = np.array([3.0, 2.0])
+    cur = cv2.warpAffine(ref, np.float32([[1, 0, shift[0]], [0, 1, shift[1]]]), (320, 240), flags=cv2.INTER_LINEAR)
+    p = np.stack(np.meshgrid(np.linspace(60, 260, 6), np.linspace(60, 180, 4)), -1).reshape(-1, 2)
+    q = p + shift
+    q[::4] += [4.0, 0.0]  # wrong ends
+    far_seed = p + [10.0, 0.0]
+    lk = dict(winSize=(15, 15), maxLevel=2, criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01),
+              flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+    consistent = np.ones(len(p), bool)
+    consistent[::4] = False
+    for back_levels in (-1, 0):
+        np.testing.assert_array_equal(tracks_return(cur, ref, q, far_seed, p, lk, back_levels, 1.0), consistent)
+    finest_alone = tracks_return(cur, ref, q, far_seed, p, dict(lk, maxLevel=0), -1, 1.0)
+    assert finest_alone[consistent].mean() < 0.5

@@ -53,3 +53,11 @@ options:
   lk_levels: 3
   lk_iterations: 30
   fb_threshold_px: 1.0            # forward-backward consistency
+  backward_seed: end              # the backward track starts where the forward one ended (no motion); reference: at its start
+  lk_back_levels: -1              # >= 0: the backward pass on this many levels first, what it does not bring back again on
+                                  # lk_levels (hybrid's default, with reference seeds). bench_real_clips, ATE KITTI 00 / 01 /
+                                  # 03 701-800 / 03 video (t_err) / synth25 / dash25 [m]: these 0.441 / 0.191 / 0.098 / 0.787
+                                  # (1.31 %) / 0.123 / 0.221; reference, 0: 0.469 / 0.213 / 0.093 / 1.317 (1.78 %) / 0.162 /
+                                  # 0.157 for 22-23 ms CPU a frame against 24-25 (KITTI 00: window 11 is OpenCV's cheap path);
+                                  # end, 0: 0.450 / 0.195 / 0.094 / 0.507 (1.15 %) / 0.122 / 0.183 for 26-27 ms (most
+                                  # tracks move beyond a level's reach and are checked twice): both off

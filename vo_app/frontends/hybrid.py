@@ -45,12 +45,12 @@ from __future__ import annotations
 
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
-from typing import Any, Callable, Literal
+from typing import Any, Callable, ClassVar, Literal
 
 import cv2
 import numpy as np
 
-from baselines.opencv_vo import Features, KltConfig, KltFrontEnd, _Keyframe, _PairEstimate, load_config
+from baselines.opencv_vo import Features, KltConfig, KltFrontEnd, _Keyframe, _PairEstimate, load_config, tracks_return
 from baselines.two_view import depth_scale_ratio, fit_ground_plane
 from vo_core.frame import Frame
 from vo_core.pose import invert
@@ -89,10 +89,8 @@ class HybridConfig(KltConfig, NetworkOptions):
     #: the same accuracy (configs/run/hybrid.yaml has the figures). ``refine: false`` needs the network's
     #: backward flow for its check and ignores this.
     backward_seed: Literal["network", "reference", "forward"] = "reference"
-    #: Pyramid levels of a first, cheaper backward (checking) Lucas-Kanade pass (-1 or >= ``lk_levels``:
-    #: one pass on ``lk_levels``); the tracks it does not bring back are checked again on ``lk_levels``.
-    #: LK's cost is about the same at every level (each point's window), and a consistent track's seed
-    #: is close enough for the finest level alone.
+    BACKWARD_SEEDS: ClassVar[tuple[str, ...]] = ("network", "reference", "forward")
+    #: The backward pass on the finest level first (``tracks_return``; -1: on lk_levels at once).
     lk_back_levels: int = 0
     #: Median derotated parallax (px) to the keyframe that makes a new keyframe ...
     keyframe_parallax_px: float = 3.0
@@ -160,7 +158,7 @@ class HybridConfig(KltConfig, NetworkOptions):
         in_range(self, 0.0, 1.0, "depth_anchor", "ground_anchor")
         in_range(self, 0.0, 1.0, "depth_top_crop", bounds="[)")
         one_of(self, "flow_level", choices=(2, 3, 4))
-        one_of(self, "backward_seed", "overlap_depth_on")
+        one_of(self, "overlap_depth_on")
         in_range(self, 0.0, 0.5, "road_half_width", bounds="(]")
         require(self.depth_anchor + self.ground_anchor <= 1.0,
                 f"hybrid: depth_anchor + ground_anchor must be <= 1, got {self.depth_anchor!r} + {self.ground_anchor!r}")
@@ -374,7 +372,8 @@ class HybridFrontEnd(KltFrontEnd):
                 back_guess = q + sample_flow(flow_ba, q, size)
             else:
                 back_guess = p if cfg.backward_seed == "reference" else q - sample_flow(flow_ab, q, size)
-            ok = st1.ravel().astype(bool) & self._returns(gray, ref.gray, q, back_guess, p, lk)
+            ok = st1.ravel().astype(bool) & tracks_return(gray, ref.gray, q, back_guess, p, lk, cfg.lk_back_levels,
+                                                          cfg.fb_threshold_px)
         else:
             q = guess
             fb = np.linalg.norm(q + sample_flow(flow_ba, q, size) - p, axis=1)
@@ -382,29 +381,6 @@ class HybridFrontEnd(KltFrontEnd):
         W, H = size
         ok &= np.isfinite(q).all(axis=1) & (q[:, 0] >= 0) & (q[:, 0] <= W - 1) & (q[:, 1] >= 0) & (q[:, 1] <= H - 1)
         return q, ok
-
-    def _returns(self, gray: np.ndarray, ref_gray: np.ndarray, q: np.ndarray, seed: np.ndarray, p: np.ndarray,
-                 lk: dict) -> np.ndarray:
-        """(N,) whether each track ``p`` → ``q`` (N×2) tracked back from ``seed`` lands within
-        ``fb_threshold_px`` of ``p``. With ``lk_back_levels`` below ``lk_levels`` the backward pass runs on
-        that shorter pyramid first and only the tracks it does not bring back are checked again on the whole
-        one, so the check is the same where the short pass suffices (most tracks: LK costs the same per level)."""
-        cfg: HybridConfig = self.config
-
-        def back(rows: np.ndarray, levels: int) -> np.ndarray:
-            pb, st, _ = cv2.calcOpticalFlowPyrLK(gray, ref_gray, q[rows].astype(np.float32).reshape(-1, 1, 2),
-                                                 seed[rows].astype(np.float32).reshape(-1, 1, 2),
-                                                 **dict(lk, maxLevel=levels))
-            return st.ravel().astype(bool) & (np.linalg.norm(pb.reshape(-1, 2) - p[rows], axis=1) < cfg.fb_threshold_px)
-
-        every = np.arange(len(q))
-        if not 0 <= cfg.lk_back_levels < cfg.lk_levels:
-            return back(every, cfg.lk_levels)
-        ok = back(every, cfg.lk_back_levels)
-        again = np.flatnonzero(~ok)
-        if len(again):
-            ok[again] = back(again, cfg.lk_levels)
-        return ok
 
     def _commit(self, frame: Frame, feats: Features, keyframe: bool) -> Features:
         feats = super()._commit(frame, feats, keyframe)
