@@ -12,7 +12,9 @@ In the same process, on the same frames:
   what a shared machine keeps stable;
 * each front end (registry name with optional ``key=value`` overrides after a colon): fps as the best
   of ``--repeats`` passes (other processes only ever make a pass slower; the median beside it; the
-  passes of all rows and of the floor interleaved round by round), then one more pass under
+  passes of all rows and of the floor interleaved round by round), and the least CPU time a pass took
+  per frame (every thread of the process: the work, which a competing load changes far less than the
+  frame rate), then one more pass under
   :class:`stage_profiler.StageProfiler` for the milliseconds per frame of each stage (resize, features, matching, tracking, flownet, depthnet, posenet, ransac, triangulation,
   scale, and the Python bookkeeping that remains; work in a front end's other threads, such as ORB
   detection or FlowNet in the read-ahead thread, counts in full, so where it overlaps the stages add up
@@ -33,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import sys
 import time
@@ -85,12 +88,27 @@ def ate_m(result, frames: list) -> float:
     return float(np.sqrt(np.mean(np.sum((aligned - p_gt) ** 2, axis=1))))
 
 
-def floor_pass(frames: list) -> float:
-    """Seconds of one pass of the naive floor."""
+def cpu_seconds() -> float:
+    """CPU time of this process so far, every thread's (user + system)."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+@contextmanager
+def timed(out: list):
+    """Appends ``(wall seconds, CPU seconds)`` of the block to ``out``."""
+    wall, cpu = time.perf_counter(), cpu_seconds()
+    yield
+    out.append((time.perf_counter() - wall, cpu_seconds() - cpu))
+
+
+def floor_pass(frames: list) -> tuple[float, float]:
+    """Wall and CPU seconds of one pass of the naive floor."""
     grays = [f.gray for f in frames]
-    start = time.perf_counter()
-    naive_orb_odometry(grays, frames[0].camera.K)
-    return time.perf_counter() - start
+    took = []
+    with timed(took):
+        naive_orb_odometry(grays, frames[0].camera.K)
+    return took[0]
 
 
 @contextmanager
@@ -141,13 +159,14 @@ def build_row_frontend(name: str, opts: dict):
     return frontend
 
 
-def frontend_pass(name: str, options: dict, frames: list) -> float:
-    """Seconds of one pass of a front end over ``frames`` (built before the clock starts)."""
+def frontend_pass(name: str, options: dict, frames: list) -> tuple[float, float]:
+    """Wall and CPU seconds of one pass of a front end over ``frames`` (built before the clock starts)."""
     with row_threads(dict(options)) as opts:
         frontend = build_row_frontend(name, opts)
-        start = time.perf_counter()
-        frontend.run(frames)
-        return time.perf_counter() - start
+        took = []
+        with timed(took):
+            frontend.run(frames)
+        return took[0]
 
 
 def profiled_pass(name: str, options: dict, frames: list) -> dict:
@@ -206,18 +225,26 @@ def main(argv=None) -> int:
         seconds["floor"].append(floor_pass(frames))
         for spec, (name, options) in rows.items():
             seconds[spec].append(frontend_pass(name, options, frames))
-    floor_fps = len(frames) / min(seconds["floor"])
-    print(f"  {'floor (naive ORB, f2f)':30s} {floor_fps:6.1f} fps ({len(frames) / statistics.median(seconds['floor']):5.1f})"
-          f"  1.00x floor", flush=True)
+    n = len(frames)
+
+    def cpu_ms(spec: str) -> float:  # the least CPU a pass took, per frame: what a competing load changes least
+        return 1000 * min(cpu for _, cpu in seconds[spec]) / n
+
+    def wall(spec: str) -> list[float]:
+        return [w for w, _ in seconds[spec]]
+
+    floor_fps = n / min(wall("floor"))
+    print(f"  {'floor (naive ORB, f2f)':30s} {floor_fps:6.1f} fps ({n / statistics.median(wall('floor')):5.1f})"
+          f"  1.00x floor  CPU {cpu_ms('floor'):.1f} ms/frame", flush=True)
     reference_ate = {}  # front-end name -> (its first row, that row's ATE)
     for spec, (name, options) in rows.items():
         row = profiled_pass(name, options, frames)
-        fps, fps_median = len(frames) / min(seconds[spec]), len(frames) / statistics.median(seconds[spec])
+        fps, fps_median = n / min(wall(spec)), n / statistics.median(wall(spec))
         stages = "  ".join(f"{s} {v:.1f}" for s, v in row["stages"].items())
         ref_spec, ref_ate = reference_ate.setdefault(name, (spec, row["ate"]))
         versus = "" if ref_spec == spec else f" ({100 * (row['ate'] / ref_ate - 1):+.1f} % vs {ref_spec})"
         print(f"  {spec:30s} {fps:6.1f} fps ({fps_median:5.1f})  {fps / floor_fps:4.2f}x floor"
-              f"  ATE {row['ate']:.3f}{versus}  lost {row['lost']}")
+              f"  CPU {cpu_ms(spec):.1f} ms/frame  ATE {row['ate']:.3f}{versus}  lost {row['lost']}")
         print(f"  {'':30s} ms/frame: {stages}", flush=True)
     return 0
 
