@@ -13,8 +13,8 @@ In the same process, on the same frames:
 * each front end (registry name with optional ``key=value`` overrides after a colon): fps as the best
   of ``--repeats`` passes (other processes only ever make a pass slower; the median beside it; the
   passes of all rows and of the floor interleaved round by round), and the least CPU time a pass took
-  per frame (every thread of the process: the work, which a competing load changes far less than the
-  frame rate), then one more pass under
+  per frame (every thread of the process: the work; it moves with the shared machine too, hybrid 62 ms
+  a frame in one hour and 89 in a slower one, so compare it within a run as well), then one more pass under
   :class:`stage_profiler.StageProfiler` for the milliseconds per frame of each stage (resize, features, matching, tracking, flownet, depthnet, posenet, ransac, triangulation,
   scale, and the Python bookkeeping that remains; work in a front end's other threads, such as ORB
   detection or FlowNet in the read-ahead thread, counts in full, so where it overlaps the stages add up
