@@ -22,7 +22,9 @@ options:
   lk_levels: 2                    # pyramid levels of the refinement around the network's guess
                                   # (3: KITTI 00 / 01 / 03 ATE 0.254 / 0.138 / 0.741 m against 0.314 / 0.143 / 0.730 m,
                                   # 21.4 against 22.1 fps: better on the short clips, not on the 358 m video)
-  lk_iterations: 30
+  lk_iterations: 30               # 10 / 15 (LK's cost falls ~18 % at 10): ATE KITTI 00 / 01 / 03 701-800 / 03 video / synth25 /
+                                  # dash25 0.275 / 0.157 / 0.132 / 0.891 / 0.350 / 0.115 and 0.250 / 0.231 / 0.134 / 0.869 /
+                                  # 0.325 / 0.126 against 0.267 / 0.250 / 0.143 / 0.611 / 0.258 / 0.105 m: the video loses
   fb_threshold_px: 1.0            # refined forward-backward consistency
   flow_fb_threshold_px: 3.0       # unrefined network flow's forward-backward consistency
   backward_seed: reference        # backward LK seeded at the track's start; network (FlowNet's backward flow: FlowNet decodes both
