@@ -471,8 +471,9 @@ def tracks_return(gray_cur: np.ndarray, gray_ref: np.ndarray, pts_cur: np.ndarra
     flags = lk.get("flags", 0) | cv2.OPTFLOW_USE_INITIAL_FLOW
 
     def back(rows: np.ndarray, max_level: int) -> np.ndarray:
-        pb, st, _ = cv2.calcOpticalFlowPyrLK(gray_cur, gray_ref, np.ascontiguousarray(pts_cur[rows], np.float32).reshape(-1, 1, 2),
-                                             np.ascontiguousarray(seed[rows], np.float32).reshape(-1, 1, 2),
+        start = np.ascontiguousarray(pts_cur[rows], np.float32).reshape(-1, 1, 2)
+        guess = np.ascontiguousarray(seed[rows], np.float32).reshape(-1, 1, 2)
+        pb, st, _ = cv2.calcOpticalFlowPyrLK(gray_cur, gray_ref, start, guess,
                                              **dict(lk, maxLevel=max_level, flags=flags))
         return st.ravel().astype(bool) & (np.linalg.norm(pb.reshape(-1, 2) - pts_ref[rows], axis=1) < fb_threshold_px)
 

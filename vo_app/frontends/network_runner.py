@@ -328,8 +328,8 @@ class NetworkRunner(GeometryProvider):
     def flow(self, a: Frame, b: Frame) -> np.ndarray:
         pyr_a, pyr_b = self._pyramid(a), self._pyramid(b)
         if self._onnx is not None and self._onnx.forward_flow_decoder is not None and self.flow_level == 2:
-            return np.ascontiguousarray(self._onnx.forward_flow_decoder(*flow_decoder_feed(pyr_a, pyr_b, both=False))[0][0]
-                                        .transpose(1, 2, 0))
+            forward = self._onnx.forward_flow_decoder(*flow_decoder_feed(pyr_a, pyr_b, both=False))[0]  # 1×2×H×W
+            return np.ascontiguousarray(forward[0].transpose(1, 2, 0))
         with self._autocast():
             return self._decode(pyr_a, pyr_b)[0]
 
