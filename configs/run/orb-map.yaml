@@ -172,7 +172,11 @@ options:
                                   # the map's unit) as they are made, the path is -1.4 % (speed ratio 1.00 for 250 frames),
                                   # against -31 % with its own points: the shrinking is in the points the map makes (local
                                   # BA takes -31 % to -9 %), not in the tracking. No angle cut does not cure it
-                                  # (new_point_min_angle_deg 0.3: seed 1 -9.7 %, with pose_min_angle_deg 1.0 -7.8 %). What
+                                  # (new_point_min_angle_deg 0.3: seed 1 -9.7 %, with pose_min_angle_deg 1.0 -7.8 %; 0.5 / 0.25:
+                                  # seeds 1 / 7 -9.7 / -5.5 % and -7.2 / -2.0 %). Seed 1's new points by depth over their
+                                  # pair's baseline, depth / truth: 0-5 1.016, 5-10 1.000, 10-20 0.993, 20-40 0.942 (a
+                                  # twentieth of them); by 50-frame bin 0.996-0.998 in every bin, so its faster fall after
+                                  # frame 100 is not in the points made there (2026-12-25). What
                                   # is biased: a new point's keypoint in the older keyframe sits 0.03-0.06 px (median)
                                   # closer to the principal point than the true projection of the newer one's, so radial
                                   # flows read long and new points come out near (subpixel off / a 4 px window: -11.3 /
