@@ -7,13 +7,19 @@ torch's OpenMP pool spin-waits, and on a loaded machine ``hybrid`` was once 13×
 gains (``klt`` 14.2 → 17.8 fps, its Lucas-Kanade 46.6 → 28.7 ms), and its pthreads pool sleeps
 between calls, so it does not fight the network pool that runs between them. Hence the default:
 the networks get half the cores (1 here), OpenCV all of them (2 here), both at most 4.
+
+NumPy's and SciPy's OpenBLAS get one thread, always. The geometry's matrices are small (a local bundle
+adjustment's normal equations, PnP, E), where OpenBLAS's threads spin beside OpenCV's and its threaded
+kernels round differently: on KITTI 00 with OpenBLAS's default two threads orb-map took 139.6 ms of CPU a
+frame against 78.1 (13.6 against 20.1 fps), and its ATE changed with the thread count (0.226 against
+0.223 m; the KITTI 03 video 0.733 against 0.473), so a run's poses depended on its environment.
 """
 
 from __future__ import annotations
 
 import os
 
-__all__ = ["default_threads", "default_opencv_threads", "configure_threads"]
+__all__ = ["default_threads", "default_opencv_threads", "configure_threads", "single_threaded_blas"]
 
 
 def available_cores() -> int:
@@ -57,4 +63,13 @@ def configure_threads(threads: int | None = None, opencv_threads: int | None = N
 
     torch.set_num_threads(n)
     cv2.setNumThreads(n_cv)
+    single_threaded_blas()
     return n
+
+
+def single_threaded_blas() -> None:
+    """One thread for every OpenBLAS loaded (NumPy's, SciPy's; not torch's own pools), and for one loaded later."""
+    from threadpoolctl import ThreadpoolController
+
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"  # read by an OpenBLAS when it loads (SciPy's, on first use)
+    ThreadpoolController().select(internal_api="openblas").limit(limits=1)
