@@ -45,7 +45,8 @@ def default_opencv_threads() -> int:
 
 
 def configure_threads(threads: int | None = None, opencv_threads: int | None = None) -> int:
-    """Set torch's intra-op threads (which ONNX Runtime sessions follow) and OpenCV's.
+    """Set torch's intra-op threads (which ONNX Runtime sessions follow) and OpenCV's, and pin OpenBLAS to one
+    (:func:`single_threaded_blas`).
 
     ``threads`` None or 0 applies the policy (:func:`default_threads` for the networks,
     :func:`default_opencv_threads` for OpenCV); an explicit ``threads`` is used for both unless
