@@ -25,17 +25,6 @@ def peer09(shared_data):
     return shared_data / "kitti_odom_gt" / "peer_results" / "kitti-odom-eval_example_1" / "09.txt"
 
 
-@pytest.fixture
-def keep_threads():
-    import cv2
-    import torch
-
-    before = torch.get_num_threads(), cv2.getNumThreads()
-    yield
-    torch.set_num_threads(before[0])
-    cv2.setNumThreads(before[1])
-
-
 def _one_error_line(capsys, *phrases):
     cap = capsys.readouterr()
     lines = [ln for ln in cap.err.splitlines() if ln.strip()]

@@ -6,20 +6,11 @@ import os
 
 import cv2
 import numpy as np
-import pytest
 import scipy.linalg  # noqa: F401  (SciPy's own OpenBLAS, loaded before the policy is applied)
 import torch
 from threadpoolctl import threadpool_info
 
 from vo_core.threads import configure_threads
-
-
-@pytest.fixture
-def keep_threads():
-    before = torch.get_num_threads(), cv2.getNumThreads()
-    yield
-    torch.set_num_threads(before[0])
-    cv2.setNumThreads(before[1])
 
 
 def test_openblas_runs_one_thread_whatever_the_networks_and_opencv_get(keep_threads):
