@@ -316,10 +316,8 @@ class NetworkRunner(GeometryProvider):
     def _flow_pair(self, a: Frame, b: Frame) -> tuple[np.ndarray, np.ndarray]:
         # Both directions decode in one batch of 2.
         pyr_a, pyr_b = self._pyramid(a), self._pyramid(b)
-        if self._onnx is not None and self._onnx.flow_decoder is not None and self.flow_level == 2:
-            both = self._onnx.flow_decoder(*flow_decoder_feed(pyr_a, pyr_b))[0]  # 2×2×H×W
-            flow = np.ascontiguousarray(both.transpose(0, 2, 3, 1))
-        else:
+        flow = self._int8_flows(pyr_a, pyr_b, both=True)
+        if flow is None:
             flow = self._decode([torch.cat([pa, pb]) for pa, pb in zip(pyr_a, pyr_b)],
                                 [torch.cat([pb, pa]) for pa, pb in zip(pyr_a, pyr_b)])
         return flow[0], flow[1]
@@ -327,11 +325,21 @@ class NetworkRunner(GeometryProvider):
     @torch.inference_mode()
     def flow(self, a: Frame, b: Frame) -> np.ndarray:
         pyr_a, pyr_b = self._pyramid(a), self._pyramid(b)
-        if self._onnx is not None and self._onnx.forward_flow_decoder is not None and self.flow_level == 2:
-            forward = self._onnx.forward_flow_decoder(*flow_decoder_feed(pyr_a, pyr_b, both=False))[0]  # 1×2×H×W
-            return np.ascontiguousarray(forward[0].transpose(1, 2, 0))
-        with self._autocast():
-            return self._decode(pyr_a, pyr_b)[0]
+        flow = self._int8_flows(pyr_a, pyr_b, both=False)
+        if flow is None:
+            with self._autocast():
+                flow = self._decode(pyr_a, pyr_b)
+        return flow[0]
+
+    def _int8_flows(self, pyr_a: list[torch.Tensor], pyr_b: list[torch.Tensor], both: bool) -> np.ndarray | None:
+        """B×H×W×2 flows from FlowNet's int8 decoder (B = 2: a→b then b→a; 1: a→b), or None where it runs in
+        torch (no int8 ranges, or decoded to a coarser level than the graph's)."""
+        if self._onnx is None or self.flow_level != 2:
+            return None
+        decoder = self._onnx.flow_decoder if both else self._onnx.forward_flow_decoder
+        if decoder is None:
+            return None
+        return np.ascontiguousarray(decoder(*flow_decoder_feed(pyr_a, pyr_b, both))[0].transpose(0, 2, 3, 1))
 
     def _pyramid(self, frame: Frame) -> list[torch.Tensor]:
         """FlowNet's feature pyramid of ``frame``, computed once and reused by the next pair."""
