@@ -94,21 +94,17 @@ def cpu_seconds() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-@contextmanager
-def timed(out: list):
-    """Appends ``(wall seconds, CPU seconds)`` of the block to ``out``."""
+def timed(work) -> tuple[float, float]:
+    """Wall and CPU seconds of calling ``work()``."""
     wall, cpu = time.perf_counter(), cpu_seconds()
-    yield
-    out.append((time.perf_counter() - wall, cpu_seconds() - cpu))
+    work()
+    return time.perf_counter() - wall, cpu_seconds() - cpu
 
 
 def floor_pass(frames: list) -> tuple[float, float]:
     """Wall and CPU seconds of one pass of the naive floor."""
     grays = [f.gray for f in frames]
-    took = []
-    with timed(took):
-        naive_orb_odometry(grays, frames[0].camera.K)
-    return took[0]
+    return timed(lambda: naive_orb_odometry(grays, frames[0].camera.K))
 
 
 @contextmanager
@@ -163,10 +159,7 @@ def frontend_pass(name: str, options: dict, frames: list) -> tuple[float, float]
     """Wall and CPU seconds of one pass of a front end over ``frames`` (built before the clock starts)."""
     with row_threads(dict(options)) as opts:
         frontend = build_row_frontend(name, opts)
-        took = []
-        with timed(took):
-            frontend.run(frames)
-        return took[0]
+        return timed(lambda: frontend.run(frames))
 
 
 def profiled_pass(name: str, options: dict, frames: list) -> dict:
@@ -227,7 +220,7 @@ def main(argv=None) -> int:
             seconds[spec].append(frontend_pass(name, options, frames))
     n = len(frames)
 
-    def cpu_ms(spec: str) -> float:  # the least CPU a pass took, per frame: what a competing load changes least
+    def cpu_ms(spec: str) -> float:  # the least CPU a pass took, per frame
         return 1000 * min(cpu for _, cpu in seconds[spec]) / n
 
     def wall(spec: str) -> list[float]:
