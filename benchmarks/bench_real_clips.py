@@ -19,6 +19,14 @@ Umeyama alignment of the whole run; **rot** mean relative rotation error of cons
 **fallback** frames whose pose did not come from the front end's main geometry (hybrid: PnP or
 PoseNet; classical: tracking loss); **fps** frames over the front end's wall time, with the torch/OpenCV
 thread count printed in the header (ratios between rows of one run are what a shared machine keeps).
+
+``--replays N``: each clip is also run N − 1 more times with its frames perturbed below sensor noise (replay
+``r``: each pixel one gray level up or down with probability 0.5 % each, seeded by ``r`` and the frame's
+index), and each row prints the median over the N runs (``ATE[m]``, ``t_err``) with the ATE's range. Why: the
+front ends are chaotic at that level. hybrid's flow changed by 1e-6 px (the cost volume's two exact forms,
+``benchmarks/bench_cost_volume.py``) moved its KITTI 03 ATE from 0.60 to 0.89 m and the synthetic 25 fps
+drive's from 0.53 to 0.45 m, so one run cannot say whether a change cost accuracy; the median and range of a
+few replays can.
 """
 
 from __future__ import annotations
@@ -28,6 +36,9 @@ import os
 import sys
 import time
 from pathlib import Path
+
+import dataclasses
+import statistics
 
 import numpy as np
 
@@ -102,6 +113,54 @@ def open_clip(name: str, data: Path, max_frames: int | None) -> _Preloaded:
     return _Preloaded(open_source(**spec), max_frames, gt_file)
 
 
+#: Replays' perturbation: the probability of a pixel going one gray level up (and as much, down).
+REPLAY_FLIP = 0.005
+
+
+class _Replay:
+    """``clip``'s frames with replay ``r``'s perturbation (:data:`REPLAY_FLIP`); r = 0: as recorded."""
+
+    def __init__(self, clip: _Preloaded, r: int):
+        self.clip, self.r = clip, r
+        self.indices, self.name, self.source = clip.indices, clip.name, clip.source
+
+    def ground_truth(self):
+        return self.clip.ground_truth()
+
+    def __len__(self):
+        return len(self.clip)
+
+    def __iter__(self):
+        if self.r == 0:
+            return iter(self.clip.frames)
+        return (self._perturbed(frame) for frame in self.clip.frames)
+
+    def _perturbed(self, frame):
+        rng = np.random.default_rng([self.r, int(frame.index)])
+        u = rng.random(frame.image.shape)
+        step = (u < REPLAY_FLIP).astype(np.int16) - (u > 1.0 - REPLAY_FLIP).astype(np.int16)
+        image = np.clip(frame.image.astype(np.int16) + step, 0, 255).astype(np.uint8)
+        return dataclasses.replace(frame, image=image)
+
+
+def run_replays(clip: _Preloaded, replays: int, method: str, name: str, opts: dict,
+                metrics: TrajectoryMetricsConfig) -> dict:
+    """:func:`run_one` over ``replays`` replays: medians of ATE, t_err, rot and fps, the ATE's range,
+    the most fallbacks of any replay."""
+    rows = [run_one(_Replay(clip, r), method, name, opts, metrics) for r in range(replays)]
+    if replays == 1:
+        return rows[0]
+
+    def median(key):
+        values = [row[key] for row in rows if row[key] is not None]
+        return statistics.median(values) if values else None
+
+    ates = [row["ate"] for row in rows if row["ate"] is not None]
+    return {**rows[0], "ate": median("ate"), "rot": median("rot"), "t_err": median("t_err"),
+            "r_err": median("r_err"), "fps": median("fps"), "fallback": max(row["fallback"] for row in rows),
+            "ate_range": (min(ates), max(ates)) if ates else None, "replay_ates": [row["ate"] for row in rows]}
+
+
 def parse_method(text: str) -> tuple[str, str, dict]:
     name, opts = parse_spec(text)
     return text, name, opts
@@ -140,22 +199,31 @@ def main(argv=None) -> int:
     p.add_argument("--max-frames", type=int, default=None)
     p.add_argument("--threads", type=int, default=0, help="torch/OpenCV threads (0: vo_core.threads default)")
     p.add_argument("--data", type=Path, default=default_data_dir())
+    p.add_argument("--replays", type=int, default=1,
+                   help="runs per clip and method, all but the first on frames perturbed below sensor noise; rows "
+                        "give medians (module docstring)")
     p.add_argument("--verbose", action="store_true", help="print each run's counts")
     args = p.parse_args(argv)
+    if args.replays < 1:
+        p.error(f"--replays {args.replays}: give 1 (the clip as recorded) or more")
     threads = configure_threads(args.threads)
     metrics = TrajectoryMetricsConfig()
     print(f"threads {threads}; protocol: ATE after Sim(3) Umeyama; rot = mean consecutive relative rotation "
-          f"error; t_err/r_err KITTI devkit 100-800 m")
+          f"error; t_err/r_err KITTI devkit 100-800 m"
+          + (f"; medians over {args.replays} replays, ATE range in brackets" if args.replays > 1 else ""))
     print(f"{'clip':8s} {'method':28s} {'ATE[m]':>8s} {'rot[deg]':>9s} {'t_err[%]':>9s} {'r_err':>7s} "
           f"{'fallback':>9s} {'fps':>6s}")
     for clip_name in args.clips:
         clip = open_clip(clip_name, args.data, args.max_frames)
         for method in args.methods:
             label, name, opts = parse_method(method)
-            row = run_one(clip, label, name, opts, metrics)
+            row = run_replays(clip, args.replays, label, name, opts, metrics)
+            spread = "" if row.get("ate_range") is None else " [{:.3f}-{:.3f}]".format(*row["ate_range"])
             print(f"{clip_name:8s} {label:28s} {_fmt(row['ate'], '8.3f')} {_fmt(row['rot'], '9.3f')} "
                   f"{_fmt(row['t_err'], '9.2f')} {_fmt(row['r_err'], '7.2f')} "
-                  f"{row['fallback']:4d}/{row['frames']:<4d} {row['fps']:6.1f}", flush=True)
+                  f"{row['fallback']:4d}/{row['frames']:<4d} {row['fps']:6.1f}{spread}", flush=True)
+            if args.verbose and "replay_ates" in row:
+                print("    ATE per replay:", " ".join(_fmt(a, ".3f") for a in row["replay_ates"]), flush=True)
             if args.verbose:
                 notes = {k: v for k, v in row["notes"].items() if k not in ("config", "provider")}
                 print("   ", notes, flush=True)
