@@ -3,6 +3,8 @@ and the config factory. (No trained weights exist, so behaviour is checked struc
 independent computations, not against accuracy.)"""
 
 import dataclasses
+import io
+import warnings
 
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ import jointgeo
 from jointgeo import factory
 from jointgeo.geometry import pose_mat_to_vec, pose_vec_to_mat, resize_flow
 from jointgeo.nets import DepthNetConfig, FlowNetConfig, PoseNetConfig, disp_to_depth
-from jointgeo.nets.correlation import cost_volume
+from jointgeo.nets.correlation import cost_volume, cost_volume_blocked, cost_volume_per_displacement
 from jointgeo.nets.resnet_encoder import BasicBlock
 from vo_core.errors import InputError
 
@@ -190,12 +192,18 @@ def _norm(x):
     return jointgeo.nets.normalize_image(x)
 
 
-def test_cost_volume_matches_a_direct_loop():
+@pytest.mark.parametrize("form", ["per_displacement", "blocked_4", "blocked_16", "blocked_1"])
+def test_cost_volume_matches_a_direct_loop(form):
+    """Both forms, the blocked one with blocks that split the 9 columns (4: two and a remainder), hold them
+    all (16) and are narrower than the window's reach (1, widened to 2r)."""
     g = torch.Generator().manual_seed(5)
     f1 = torch.randn(2, 5, 7, 9, generator=g, dtype=torch.float64)
     f2 = torch.randn(2, 5, 7, 9, generator=g, dtype=torch.float64)
     r = 2
-    cv = cost_volume(f1, f2, r)
+    if form == "per_displacement":
+        cv = cost_volume_per_displacement(f1, f2, r)
+    else:
+        cv = cost_volume_blocked(f1, f2, r, block=int(form.split("_")[1]))
     assert cv.shape == (2, 25, 7, 9)
     for dy in range(-r, r + 1):
         for dx in range(-r, r + 1):
@@ -206,6 +214,37 @@ def test_cost_volume_matches_a_direct_loop():
                         expected[:, y, x] = (f1[:, :, y, x] * f2[:, :, y + dy, x + dx]).mean(1)
             np.testing.assert_allclose(cv[:, (dy + r) * (2 * r + 1) + dx + r].numpy(), expected.numpy(),
                                        atol=1e-12)
+
+
+def test_cost_volume_gradients_agree_between_forms():
+    g = torch.Generator().manual_seed(6)
+    f1 = torch.randn(1, 8, 6, 21, generator=g, dtype=torch.float64)
+    f2 = torch.randn(1, 8, 6, 21, generator=g, dtype=torch.float64)
+    weight = torch.randn(1, 81, 6, 21, generator=g, dtype=torch.float64)
+    grads = []
+    for form in (cost_volume_per_displacement, cost_volume):
+        a, b = f1.clone().requires_grad_(), f2.clone().requires_grad_()
+        (form(a, b) * weight).sum().backward()
+        grads.append((a.grad, b.grad))
+    (ga, gb), (ha, hb) = grads
+    torch.testing.assert_close(ga, ha, rtol=0, atol=1e-12)
+    torch.testing.assert_close(gb, hb, rtol=0, atol=1e-12)
+
+
+def test_the_onnx_export_builds_the_blocked_cost_volume():
+    onnx = pytest.importorskip("onnx")
+
+    class Volume(torch.nn.Module):
+        def forward(self, a, b):
+            return cost_volume(a, b)
+
+    f1, f2 = torch.randn(1, 4, 5, 20), torch.randn(1, 4, 5, 20)
+    buffer = io.BytesIO()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(Volume(), (f1, f2), buffer, dynamo=False, opset_version=18)
+    ops = [node.op_type for node in onnx.load_from_string(buffer.getvalue()).graph.node]
+    assert ops.count("MatMul") == 9 and "ReduceMean" not in ops  # one product per row offset, no 81 means
 
 
 def test_bidirectional_flow_equals_two_calls_of_the_same_network(nets):

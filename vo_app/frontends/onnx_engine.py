@@ -292,7 +292,7 @@ def fp32_graph(module, inputs: list, key, net: str, input_size: tuple[int, int])
     dynamo = not net.startswith("flowdec")
     if key is None:
         return Path("<memory>"), export_bytes(module, tuple(inputs), dynamo)
-    path = cache_dir() / f"{key[:16]}-{W}x{H}-{net}-opset{OPSET}-torch{torch.__version__}-v3.onnx"
+    path = cache_dir() / f"{key[:16]}-{W}x{H}-{net}-opset{OPSET}-torch{torch.__version__}-v4.onnx"
     if not path.is_file():
         # Library code, but a silent 10-20 s pause on a first run would look like a hang.
         print(f"monovo: exporting {net} to ONNX once for these weights (cached in {path.parent})",

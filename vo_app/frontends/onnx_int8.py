@@ -186,7 +186,7 @@ def _quantized(model, ranges: dict, keep: list[str], what: str) -> bytes:
                for t in (n.input[0], n.output[0]) if t not in ranges]
     if missing:
         raise InputError(f"the int8 ranges do not cover this {what} graph ({len(missing)} convolution tensors unknown, "
-                         "the graph was exported by another torch?)",
+                         "the graph was exported by another torch or monovo version?)",
                          "make them again with python -m vo_app.cli.calibrate_int8, or use engine: onnx")
     tensors = TensorsData(CalibrationMethod.MinMax, {k: (np.asarray(lo, np.float32), np.asarray(hi, np.float32))
                                                      for k, (lo, hi) in ranges.items()})
