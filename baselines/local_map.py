@@ -142,6 +142,22 @@ class Observations:
         self.kp = np.concatenate([self.kp, np.asarray(kp_rows, np.int64)])
         self.uv = np.concatenate([self.uv, np.asarray(uv, np.float64).reshape(-1, 2)])
 
+    def rows_per_point(self, pids: np.ndarray, exclude_kf: int, among: np.ndarray | None = None,
+                       latest: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """For each map point of ``pids`` (unique) observed by a keyframe other than ``exclude_kf`` (and one
+        of the counters ``among``, where given): the row of its earliest such observation (``latest``: its
+        newest; rows are appended in keyframe order), and the point's position in ``pids``."""
+        mask = np.isin(self.pid, pids) & (self.kf != exclude_kf)
+        if among is not None:
+            mask &= np.isin(self.kf, among)
+        cand = np.flatnonzero(mask)
+        if latest:
+            cand = cand[::-1]
+        _, first = np.unique(self.pid[cand], return_index=True)
+        rows = cand[first]
+        order = np.argsort(pids)
+        return rows, order[np.searchsorted(pids, self.pid[rows], sorter=order)]
+
     def keep(self, mask: np.ndarray) -> None:
         for name in ("pid", "kf", "kp", "uv"):
             setattr(self, name, getattr(self, name)[mask])

@@ -72,6 +72,7 @@ from .local_ba import local_bundle_adjustment, project_with_jacobian, refine_pos
 from .local_map import (MapKeyframe, MapPoints, Observations, best_per_query, knn2, project, search_by_projection,
                         search_epipolar)
 from .opencv_vo import OrbDetectionConfig, detect_orb_bucketed, load_config, make_orb
+from .patch_align import PatchImage, affine_from_depth, align_patches
 from .two_view import TwoViewConfig, derotated_parallax, estimate_relative_pose, measurement_sigmas, triangulate
 
 __all__ = ["OrbMapConfig", "OrbMapFrontEnd", "LOSS_REASONS"]
@@ -168,6 +169,18 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     #: within obs_lk_fb_px of where it came from (0: no check)
     obs_lk_levels: int = 0
     obs_lk_fb_px: float = 0.0
+    #: > 0: each keyframe observation of a map point is aligned (baselines.patch_align, SVO's feature
+    #: alignment) against the point's first kept observation: that keyframe's patch of 2 x this half size,
+    #: warped by the affine map its pose, the new keyframe's and the point's depth predict, searched from the
+    #: detected keypoint; kept where it moves at most obs_align_max_shift_px with an RMS residual under
+    #: obs_align_max_residual gray levels. The same surface point in every view, where a re-detected keypoint
+    #: slides as the image expands. 0: detected positions.
+    obs_align_half_px: int = 0
+    obs_align_max_shift_px: float = 1.0
+    obs_align_max_residual: float = 12.0
+    #: keyframes whose images stay as alignment references (a point older than them starts from the
+    #: oldest kept observation, itself aligned)
+    obs_align_keyframes: int = 30
     thin_map_points: int = 300
     # Local bundle adjustment at every keyframe.
     local_ba: bool = True
@@ -220,7 +233,8 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
                  "subpixel_max_shift_px")
         at_least(self, 0.0, "ba_rel_tol", "pose_min_angle_deg", "pose_depth_sigma_deg", "focal_sigma")
         at_least(self, 0, "focal_calibration_keyframes", "obs_lk_window_px", "obs_lk_levels", "obs_lk_fb_px",
-                 "new_point_max_octave")
+                 "new_point_max_octave", "obs_align_half_px")
+        positive(self, "obs_align_max_shift_px", "obs_align_max_residual", "obs_align_keyframes")
         positive(self, "focal_calibration_sigma")
         in_range(self, 0.0, 1.0, "focal_max_change", bounds="[)")
         in_range(self, 0.0, 1.0, "init_max_homography_ratio", bounds="(]")
@@ -333,6 +347,9 @@ class OrbMapFrontEnd(FrontEnd):
         #: The map's first keyframe counter and first baseline length (its unit), set at initialisation.
         self._map_first_counter = 0
         self._map_unit = 1.0
+        #: Keyframes whose images are alignment references (obs_align_half_px), by counter, oldest first,
+        #: with their images as the alignment reads them.
+        self._align_refs: dict[int, tuple[MapKeyframe, PatchImage]] = {}
 
     def _camera_K(self, frame: Frame) -> np.ndarray:
         """The intrinsics this front end works with: the frame's, at the focal length's estimate."""
@@ -773,9 +790,14 @@ class OrbMapFrontEnd(FrontEnd):
         m.widen_angles(map_rows, T[:3, 3])
         m.desc[map_rows] = desc[kp_rows]  # the newest look of a point matches the next frames best
         kf = MapKeyframe(frame.index, counter, T.copy(), pts, desc, np.full(len(pts), -1, np.int64),
-                         self._octaves.copy(), frame.gray if cfg.obs_lk_window_px > 0 else None)
+                         self._octaves.copy(),
+                         frame.gray if cfg.obs_lk_window_px > 0 or cfg.obs_align_half_px > 0 else None)
         kf.point_ids[kp_rows] = m.ids[map_rows]
-        self._obs.add(m.ids[map_rows], counter, kp_rows, self._relocalised(kf, m.ids[map_rows], pts[kp_rows]))
+        if cfg.obs_align_half_px > 0:
+            self._align_refs[counter] = (kf, PatchImage(kf.gray))
+            while len(self._align_refs) > cfg.obs_align_keyframes:
+                del self._align_refs[next(iter(self._align_refs))]
+        self._obs.add(m.ids[map_rows], counter, kp_rows, self._observed_uv(kf, m.ids[map_rows], pts[kp_rows], K))
         # Oldest first: the widest baseline triangulates a keypoint when several could.
         partners = self._keyframes[-cfg.triangulation_keyframes:] if triangulate_new else []
         keep = max(cfg.relocalise_keyframes, cfg.triangulation_keyframes, cfg.ba_keyframes)
@@ -837,7 +859,10 @@ class OrbMapFrontEnd(FrontEnd):
         # A thin map (a sharp turn, points leaving the view) takes what it can get: low-angle points
         # are noisier (and, cut at a threshold, biased near) but better than losing track.
         thin = int((kf.point_ids >= 0).sum()) < cfg.thin_map_points
-        tri = triangulate(prev.pts[a], kf.pts[b], K, T_a_b, max_reprojection_px=cfg.max_reprojection_px,
+        uv_b = kf.pts[b].astype(np.float64)
+        if cfg.obs_align_half_px > 0 and prev.gray is not None and kf.gray is not None:
+            uv_b = self._aligned_pair(prev, kf, prev.pts[a], uv_b, T_a_b, K)
+        tri = triangulate(prev.pts[a], uv_b, K, T_a_b, max_reprojection_px=cfg.max_reprojection_px,
                           min_angle_deg=cfg.min_triangulation_angle_deg if thin else cfg.new_point_min_angle_deg)
         v = tri.valid
         if not v.any():
@@ -848,8 +873,71 @@ class OrbMapFrontEnd(FrontEnd):
         prev.point_ids[a[v]] = ids
         kf.point_ids[b[v]] = ids
         self._obs.add(ids, prev.counter, a[v], prev.pts[a[v]])
-        self._obs.add(ids, kf.counter, b[v], self._relocalised(kf, ids, kf.pts[b[v]]))
+        self._obs.add(ids, kf.counter, b[v], uv_b[v] if cfg.obs_align_half_px > 0 else self._relocalised(kf, ids, uv_b[v]))
         return len(ids)
+
+    def _aligned_pair(self, prev: MapKeyframe, kf: MapKeyframe, uv_a: np.ndarray, uv_b: np.ndarray, T_a_b: np.ndarray,
+                      K: np.ndarray) -> np.ndarray:
+        """``kf``'s keypoints ``uv_b`` (N×2) of new matches aligned against ``prev``'s patches at ``uv_a``,
+        warped at the depth the detected pair triangulates to: a new point's second view is the same surface
+        point as its first (see obs_align_half_px); unchanged where that fails."""
+        cfg = self.config
+        first = triangulate(uv_a, uv_b, K, T_a_b, max_reprojection_px=np.inf)
+        ahead = np.isfinite(first.X_i).all(axis=1) & (first.X_i[:, 2] > 0)
+        out = uv_b.copy()
+        if not ahead.any():
+            return out
+        A = affine_from_depth(np.asarray(uv_a, np.float64)[ahead], first.X_i[ahead, 2], invert(T_a_b), K)
+        res = align_patches(self._patch_image(prev), uv_a[ahead], A, self._patch_image(kf), uv_b[ahead],
+                            half=int(cfg.obs_align_half_px),
+                            max_shift_px=cfg.obs_align_max_shift_px, max_residual=cfg.obs_align_max_residual)
+        rows = np.flatnonzero(ahead)[res.ok]
+        out[rows] = res.uv[res.ok]
+        return out
+
+    def _observed_uv(self, kf: MapKeyframe, pids: np.ndarray, uv: np.ndarray, K: np.ndarray) -> np.ndarray:
+        """The pixels (N×2) recorded as ``kf``'s observations of map points ``pids`` detected at ``uv``:
+        aligned (obs_align_half_px), moved by Lucas-Kanade (obs_lk_window_px) or as detected."""
+        if self.config.obs_align_half_px > 0:
+            return self._aligned(kf, pids, uv, K)
+        return self._relocalised(kf, pids, uv)
+
+    def _patch_image(self, kf: MapKeyframe) -> PatchImage:
+        """``kf``'s image as the alignment reads it (kept with the references)."""
+        held = self._align_refs.get(kf.counter)
+        return held[1] if held is not None and held[0] is kf else PatchImage(kf.gray)
+
+    def _aligned(self, kf: MapKeyframe, pids: np.ndarray, uv: np.ndarray, K: np.ndarray) -> np.ndarray:
+        """``uv`` (N×2) of ``kf``'s observations of map points ``pids`` (unique), each aligned against the
+        point's earliest observation in a reference keyframe (``obs_align_half_px``); unchanged where there is
+        none or the alignment fails."""
+        cfg = self.config
+        out = np.asarray(uv, np.float64).reshape(-1, 2).copy()
+        refs = self._align_refs
+        if kf.gray is None or len(pids) == 0 or not refs:
+            return out
+        obs = self._obs
+        ref_obs, rows = obs.rows_per_point(pids, kf.counter, among=np.fromiter(refs, np.int64))
+        if len(ref_obs) == 0:
+            return out
+        map_rows, present = self._map.rows(obs.pid[ref_obs])
+        cur = self._patch_image(kf)
+        for counter in np.unique(obs.kf[ref_obs]):
+            ref, ref_image = refs[int(counter)]
+            if ref.gray.shape != kf.gray.shape:
+                continue
+            sel = np.flatnonzero((obs.kf[ref_obs] == counter) & present)
+            _, depth = project(self._map.X[map_rows[sel]], ref.T_world_cam, K)
+            ahead = np.isfinite(depth) & (depth > 0)
+            sel, depth = sel[ahead], depth[ahead]
+            if not len(sel):
+                continue
+            uv_ref = obs.uv[ref_obs[sel]]
+            A = affine_from_depth(uv_ref, depth, relative_pose(kf.T_world_cam, ref.T_world_cam), K)
+            res = align_patches(ref_image, uv_ref, A, cur, out[rows[sel]], half=int(cfg.obs_align_half_px),
+                                max_shift_px=cfg.obs_align_max_shift_px, max_residual=cfg.obs_align_max_residual)
+            out[rows[sel[res.ok]]] = res.uv[res.ok]
+        return out
 
     def _relocalised(self, kf: MapKeyframe, pids: np.ndarray, uv: np.ndarray) -> np.ndarray:
         """``uv`` (N×2) of ``kf``'s observations of map points ``pids`` (unique), each moved by Lucas-Kanade from
@@ -861,13 +949,9 @@ class OrbMapFrontEnd(FrontEnd):
         if w <= 0 or kf.gray is None or len(pids) == 0:
             return out
         obs = self._obs
-        earlier = np.flatnonzero(np.isin(obs.pid, pids) & (obs.kf != kf.counter))[::-1]  # newest first
-        if len(earlier) == 0:
+        latest, rows = obs.rows_per_point(pids, kf.counter, latest=True)
+        if len(latest) == 0:
             return out
-        _, first = np.unique(obs.pid[earlier], return_index=True)
-        latest = earlier[first]
-        order = np.argsort(pids)
-        rows = order[np.searchsorted(pids, obs.pid[latest], sorter=order)]
         grays = {k.counter: k.gray for k in self._keyframes if k.gray is not None}
         for counter in np.unique(obs.kf[latest]):
             gray = grays.get(int(counter))

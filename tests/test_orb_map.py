@@ -488,3 +488,48 @@ def test_relocalised_observations_follow_the_true_flow_closer_than_detections():
     assert len(errors["detected"]) > 500
     assert np.median(errors["relocalised"]) < 0.8 * np.median(errors["detected"]), \
         (np.median(errors["relocalised"]), np.median(errors["detected"]))
+
+
+def test_aligned_observations_are_the_same_surface_point_as_the_first_view():
+    """obs_align_half_px: a keyframe's observations of map points are aligned against each point's first kept
+    observation, its patch warped by the affine map of the poses and the point's depth
+    (baselines.patch_align). On the synthetic drive (exact depth and poses) they sit nearer the true projection
+    of that first observation than the re-detected keypoints do, which slide as the image expands. Measured
+    when written: median 0.79 px detected, 0.57 px aligned (3532 observations; the warp comes from the map's
+    own poses and depths, and a failed alignment keeps the detection)."""
+    synthetic = pytest.importorskip("vo_core.sources.synthetic")
+    from vo_core.synthetic import SyntheticConfig
+
+    frames = list(synthetic.SyntheticSource(SyntheticConfig(num_frames=40, seed=1), with_flow=False))
+    front = OrbMapFrontEnd(obs_align_half_px=4)
+    errors = {"detected": [], "aligned": []}
+    aligned = front._aligned
+
+    def spy(kf, pids, uv, K):
+        out = aligned(kf, pids, uv, K)
+        obs = front._obs
+        for pid, u_det, u_al in zip(pids, np.asarray(uv, np.float64).reshape(-1, 2), out):
+            rows = np.flatnonzero((obs.pid == pid) & (obs.kf != kf.counter) & np.isin(obs.kf, list(front._align_refs)))
+            if not len(rows):
+                continue
+            ref = front._align_refs[int(obs.kf[rows[0]])][0]
+            d = frames[ref.index].extras["depth"]
+            p = obs.uv[rows[0]]
+            x, y = int(round(p[0])), int(round(p[1]))
+            if not (0 <= x < d.shape[1] and 0 <= y < d.shape[0]):
+                continue
+            Kc = frames[ref.index].camera.K
+            X = np.linalg.inv(Kc) @ np.r_[p, 1.0] * d[y, x]
+            T = np.linalg.inv(frames[kf.index].T_world_cam) @ frames[ref.index].T_world_cam
+            q = Kc @ (T[:3, :3] @ X + T[:3, 3])
+            truth = q[:2] / q[2]
+            if np.linalg.norm(u_det - truth) < 2.0:
+                errors["detected"].append(np.linalg.norm(u_det - truth))
+                errors["aligned"].append(np.linalg.norm(u_al - truth))
+        return out
+
+    front._aligned = spy
+    front.run(frames)
+    assert len(errors["detected"]) > 500
+    assert np.median(errors["aligned"]) < 0.8 * np.median(errors["detected"]), \
+        (np.median(errors["aligned"]), np.median(errors["detected"]))

@@ -137,6 +137,25 @@ options:
   obs_lk_fb_px: 0.0               # ... kept where tracked back within this. 7 px, 0.2: seeds -7.3 / +1.1 / -4.2 %, KITTI 03
                                   # 0.427 m; with 2 levels too: seeds -9.1 / -0.9 / -2.3 %, ATE 0.231 / 0.161 / 0.513 (1.49 %) /
                                   # 0.160 / 0.113 m
+  obs_align_half_px: 0            # > 0: each keyframe observation of a map point, and the second view of each new point, aligned
+                                  # (baselines.patch_align, SVO's feature alignment; 4: an 8x8 patch) against the point's first kept
+                                  # observation, its patch warped by the affine map of the two poses and the point's depth: the
+                                  # same surface point in every view, where re-detected ORB keypoints read the flow long (seed 1,
+                                  # median radial error +0.041 px detected, +0.007 aligned with true depth and poses). The 300-frame
+                                  # synthetic path, medians of 4 replays (bench_real_clips' perturbation), seeds 7 / 0 / 1: off
+                                  # -4.7 / -2.9 / -11.3 %, 4: +0.2 / +3.1 / -8.6 % (the common shrinking is gone; what is left is
+                                  # each world's own walk, and seed 1's moving cars: without them its off run ends at 0.94 instead
+                                  # of 0.87 of its speed). Real clips, medians of 3 replays, ATE KITTI 00 / 01 / 03 / synth25 /
+                                  # dash25: off 0.220 / 0.156 / 0.602 (t_err 1.75 %) / 0.196 / 0.052 m, 4: 0.241 / 0.150 / 0.834
+                                  # (1.70 %) / 0.225 / 0.095 (these with its first, forward-additive form; the inverse-compositional
+                                  # one: KITTI 00 / dash25 0.225 / 0.098, seed 7 unperturbed -1.2 % against -0.3), and it costs
+                                  # frame rate (KITTI 00: 21.9 -> 13.4 fps in one run before that form and the cached reference
+                                  # gradients; the alignment is still 2.3 of the run's 13 s): off
+  obs_align_max_shift_px: 1.0     # ... kept where it moves at most this far from the detection. 0.5: ATE 0.223 / 0.139 / 1.008
+                                  # (1.83 %) / 0.205 / 0.047 m; seeds 7 / 0 / 1 -2.3 / -2.8 / -10.0 % (3 replays; one of seed 0's
+                                  # re-initialises, off or on, and its path is -70 %)
+  obs_align_max_residual: 12.0    # ... and its RMS difference (patch means removed) stays under this many gray levels
+  obs_align_keyframes: 30         # keyframe images kept as references (older points start from their oldest kept view)
   thin_map_points: 300            # a keyframe observing fewer points than this accepts min_triangulation_angle_deg
                                   # (sharp turns: KITTI 03 lost 12 frames and re-initialised without it)
   # --- local bundle adjustment (Levenberg-Marquardt, Schur complement, Huber) at every keyframe ---
