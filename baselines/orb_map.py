@@ -873,7 +873,8 @@ class OrbMapFrontEnd(FrontEnd):
         prev.point_ids[a[v]] = ids
         kf.point_ids[b[v]] = ids
         self._obs.add(ids, prev.counter, a[v], prev.pts[a[v]])
-        self._obs.add(ids, kf.counter, b[v], uv_b[v] if cfg.obs_align_half_px > 0 else self._relocalised(kf, ids, uv_b[v]))
+        aligned = cfg.obs_align_half_px > 0  # the second views are aligned already
+        self._obs.add(ids, kf.counter, b[v], uv_b[v] if aligned else self._relocalised(kf, ids, uv_b[v]))
         return len(ids)
 
     def _aligned_pair(self, prev: MapKeyframe, kf: MapKeyframe, uv_a: np.ndarray, uv_b: np.ndarray, T_a_b: np.ndarray,
