@@ -3,12 +3,16 @@
 ``python benchmarks/bench_map_scale.py [--seeds 7 0 1] [--frames 300] [--size 832 256] [--methods orb-map orb-map:focal_sigma=0 klt]``
 ``python benchmarks/bench_map_scale.py --seeds 1 --gt-points``  (where the scale goes: tracking or map)
 ``python benchmarks/bench_map_scale.py --new-points``  (are the new points near from the poses or the keypoints)
+``python benchmarks/bench_map_scale.py --replays 4``  (each run also on 3 replays, bench_real_clips' perturbation)
 
 Protocol (issue 18's test, ``tests/test_orb_map.py``, over several worlds): the embedded synthetic drive
 (416×128, 10 fps, 1 m a frame, exact ground truth) of each seed; the unit is the first posed motion's
 (the map's first baseline), no alignment. **path**: estimated path length in that unit / GT path − 1.
 **drift**: median estimate/GT step ratio over the last 100 frames / over the first 100 − 1. **bins**: that
 ratio (in the first baseline's unit) per 50 frames, where the scale goes. Deterministic with one thread.
+``--replays N``: the run also on N − 1 replays (each pixel one gray level up or down with probability 0.5 %
+each, ``bench_real_clips.perturbed``), the figures printed for the first and the path of each replay with their
+median: the map is chaotic at that level (seed 7's path spans -7.3 to -4.2 % over four replays).
 
 ``--gt-points``: a diagnosis of orb-map, with its local BA off (so points stay where they are put), once with
 its own points and once with every new point moved, as it is made, to its ground-truth position in the map's
@@ -28,6 +32,7 @@ import sys
 
 import cv2
 import numpy as np
+from bench_real_clips import perturbed
 from method_spec import parse_spec
 
 from baselines.orb_map import OrbMapFrontEnd
@@ -161,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--size", type=int, nargs=2, default=[416, 128], metavar=("W", "H"),
                    help="render the drives at this size (the same 82° field of view; KITTI is 1241×376)")
+    p.add_argument("--replays", type=int, default=1, help="also run N - 1 perturbed replays (median path)")
     p.add_argument("--gt-points", action="store_true",
                    help="orb-map without local BA: its own points against ground-truth-placed ones (diagnosis)")
     p.add_argument("--new-points", action="store_true",
@@ -188,6 +194,13 @@ def main(argv: list[str] | None = None) -> int:
             fig = scale_figures(result.poses, result.posed_indices, gt)  # synthetic frame index = row of gt
             bins = " ".join(f"{b:.3f}" for b in fig["bins"])
             print(f"{seed:>4}  {spec:28s} {100 * fig['path']:+6.1f}% {100 * fig['drift']:+6.1f}%  {bins}", flush=True)
+            if args.replays > 1:
+                paths = [fig["path"]]
+                for r in range(1, args.replays):
+                    replay = make().run([perturbed(f, r) for f in frames])
+                    paths.append(scale_figures(replay.poses, replay.posed_indices, gt)["path"])
+                print(f"      path over {args.replays} replays: " + " ".join(f"{100 * x:+.1f}" for x in paths)
+                      + f"  median {100 * np.median(paths):+.1f}%", flush=True)
             if isinstance(front, NewPointsProbe):
                 r = np.concatenate(front.ratios)
                 print(f"      new points' depth / truth (median, in their pair's baseline unit), {len(r)} points: "

@@ -136,11 +136,18 @@ class _Replay:
         return (self._perturbed(frame) for frame in self.clip.frames)
 
     def _perturbed(self, frame):
-        rng = np.random.default_rng([self.r, int(frame.index)])
-        u = rng.random(frame.image.shape)
-        step = (u < REPLAY_FLIP).astype(np.int16) - (u > 1.0 - REPLAY_FLIP).astype(np.int16)
-        image = np.clip(frame.image.astype(np.int16) + step, 0, 255).astype(np.uint8)
-        return dataclasses.replace(frame, image=image)
+        return perturbed(frame, self.r)
+
+
+def perturbed(frame, r: int):
+    """``frame`` as replay ``r`` sees it (:data:`REPLAY_FLIP`, seeded by ``r`` and the frame's index); r = 0: as is."""
+    if r == 0:
+        return frame
+    rng = np.random.default_rng([r, int(frame.index)])
+    u = rng.random(frame.image.shape)
+    step = (u < REPLAY_FLIP).astype(np.int16) - (u > 1.0 - REPLAY_FLIP).astype(np.int16)
+    image = np.clip(frame.image.astype(np.int16) + step, 0, 255).astype(np.uint8)
+    return dataclasses.replace(frame, image=image)
 
 
 def run_replays(clip: _Preloaded, replays: int, method: str, name: str, opts: dict,
