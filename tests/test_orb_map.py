@@ -440,6 +440,20 @@ def test_self_calibration_moves_a_wrong_focal_length_towards_the_truth():
     assert ate_sim3_m(refined.poses, gt) < 0.85 * ate_sim3_m(held.poses, gt)
 
 
+def _true_projection(frames, index: int, uv: np.ndarray, target: int) -> np.ndarray | None:
+    """The synthetic frame ``index``'s pixel ``uv`` on its true depth, projected into frame ``target``'s true
+    camera (None off the image)."""
+    d = frames[index].extras["depth"]
+    x, y = int(round(uv[0])), int(round(uv[1]))
+    if not (0 <= x < d.shape[1] and 0 <= y < d.shape[0]):
+        return None
+    K = frames[index].camera.K
+    X = np.linalg.inv(K) @ np.r_[uv, 1.0] * d[y, x]
+    T = np.linalg.inv(frames[target].T_world_cam) @ frames[index].T_world_cam
+    q = K @ (T[:3, :3] @ X + T[:3, 3])
+    return q[:2] / q[2]
+
+
 def test_relocalised_observations_follow_the_true_flow_closer_than_detections():
     """obs_lk_window_px: a keyframe's observations of map points are moved by Lucas-Kanade (≤ 1 px) from each
     point's previous observation. On the synthetic drive (exact depth and poses) the moved observations sit
@@ -465,18 +479,8 @@ def test_relocalised_observations_follow_the_true_flow_closer_than_detections():
             prev = next((k for k in front._keyframes if k.counter == obs.kf[rows[-1]]), None)
             if prev is None:
                 continue
-            # The previous observation's ray at its true depth, projected into this keyframe's true camera.
-            d = frames[prev.index].extras["depth"]
-            p = obs.uv[rows[-1]]
-            x, y = int(round(p[0])), int(round(p[1]))
-            if not (0 <= x < d.shape[1] and 0 <= y < d.shape[0]):
-                continue
-            Kc = frames[prev.index].camera.K
-            X = np.linalg.inv(Kc) @ np.r_[p, 1.0] * d[y, x]
-            T = np.linalg.inv(frames[kf.index].T_world_cam) @ frames[prev.index].T_world_cam
-            q = Kc @ (T[:3, :3] @ X + T[:3, 3])
-            truth = q[:2] / q[2]
-            if np.linalg.norm(u_det - truth) < 2.0:
+            truth = _true_projection(frames, prev.index, obs.uv[rows[-1]], kf.index)
+            if truth is not None and np.linalg.norm(u_det - truth) < 2.0:
                 errors["detected"].append(np.linalg.norm(u_det - truth))
                 errors["relocalised"].append(np.linalg.norm(u_lk - truth))
         return out
@@ -513,17 +517,8 @@ def test_aligned_observations_are_the_same_surface_point_as_the_first_view():
             if not len(rows):
                 continue
             ref = front._align_refs[int(obs.kf[rows[0]])][0]
-            d = frames[ref.index].extras["depth"]
-            p = obs.uv[rows[0]]
-            x, y = int(round(p[0])), int(round(p[1]))
-            if not (0 <= x < d.shape[1] and 0 <= y < d.shape[0]):
-                continue
-            Kc = frames[ref.index].camera.K
-            X = np.linalg.inv(Kc) @ np.r_[p, 1.0] * d[y, x]
-            T = np.linalg.inv(frames[kf.index].T_world_cam) @ frames[ref.index].T_world_cam
-            q = Kc @ (T[:3, :3] @ X + T[:3, 3])
-            truth = q[:2] / q[2]
-            if np.linalg.norm(u_det - truth) < 2.0:
+            truth = _true_projection(frames, ref.index, obs.uv[rows[0]], kf.index)
+            if truth is not None and np.linalg.norm(u_det - truth) < 2.0:
                 errors["detected"].append(np.linalg.norm(u_det - truth))
                 errors["aligned"].append(np.linalg.norm(u_al - truth))
         return out
