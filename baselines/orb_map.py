@@ -73,7 +73,8 @@ from .local_map import (MapKeyframe, MapPoints, Observations, best_per_query, kn
                         search_epipolar)
 from .opencv_vo import OrbDetectionConfig, detect_orb_bucketed, load_config, make_orb
 from .patch_align import PatchImage, affine_from_depth, align_patches
-from .two_view import TwoViewConfig, derotated_parallax, estimate_relative_pose, measurement_sigmas, triangulate
+from .two_view import (TwoViewConfig, derotated_parallax, estimate_relative_pose, initial_parallax,
+                       measurement_sigmas, triangulate)
 
 __all__ = ["OrbMapConfig", "OrbMapFrontEnd", "LOSS_REASONS"]
 
@@ -108,6 +109,7 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     init_ratio_test: float = 0.8
     init_max_hamming: int = 80
     init_min_inliers: int = 80
+    #: the first map waits for this median parallax (two_view.initial_parallax: derotated, bounded by the raw flow)
     init_min_parallax_px: float = 3.0
     init_min_points: int = 60
     #: ORB-SLAM's model selection, as a gate: while a homography (RANSAC, the same threshold) explains more
@@ -530,12 +532,15 @@ class OrbMapFrontEnd(FrontEnd):
                                   f"a homography explains {h_ratio:.2f} of the essential matrix's inliers > "
                                   f"{cfg.init_max_homography_ratio} (reference {ref_index})", diag, t0,
                                   keep_reference=True)
-        parallax = float(np.median(derotated_parallax(ref_pts[q][inl], pts[t][inl], K, two.T_i_j)))
-        diag["derotated_parallax_px"] = parallax
+        # The essential matrix's own rotation can be wrong at low parallax and inflate the derotated parallax (the
+        # synthetic drive, seed 0, one replay: 10.1 px derotated against 1.6 px raw from a 1 m step, a map that fits
+        # to 0.26 px and then pulls the focal length to its -20 % bound: path -70 %); two_view.initial_parallax.
+        parallax, derotated, raw = initial_parallax(ref_pts[q][inl], pts[t][inl], K, two.T_i_j)
+        diag.update(derotated_parallax_px=derotated, raw_parallax_px=raw)
         if parallax < cfg.init_min_parallax_px:
             return self._lost(frame, None, "low_parallax",
-                              f"median derotated parallax {parallax:.2f} px < {cfg.init_min_parallax_px} px to "
-                              f"reference {ref_index}", diag, t0, keep_reference=True)
+                              f"median parallax {parallax:.2f} px (derotated {derotated:.2f}, raw {raw:.2f}) < "
+                              f"{cfg.init_min_parallax_px} px to reference {ref_index}", diag, t0, keep_reference=True)
         tri = triangulate(ref_pts[q][inl], pts[t][inl], K, two.T_i_j, max_reprojection_px=cfg.max_reprojection_px,
                           min_angle_deg=cfg.min_triangulation_angle_deg)
         if tri.n_valid < cfg.init_min_points:

@@ -29,7 +29,8 @@ CHEIRALITY_TESTS = ("opencv", "linear")
 __all__ = [
     "RANSAC_METHODS", "CHEIRALITY_TESTS", "TwoViewConfig", "measurement_sigmas",
     "TwoViewPose", "Triangulation", "opencv_to_T_i_j", "median_flow_px", "estimate_relative_pose",
-    "triangulate", "depth_scale_ratio", "back_project", "transfer_px", "derotated_parallax", "GroundPlane", "fit_ground_plane",
+    "triangulate", "depth_scale_ratio", "back_project", "transfer_px", "derotated_parallax", "initial_parallax",
+    "GroundPlane", "fit_ground_plane",
 ]
 
 
@@ -367,6 +368,21 @@ def derotated_parallax(pts_a: np.ndarray, pts_b: np.ndarray, K: np.ndarray, T_a_
     with np.errstate(divide="ignore", invalid="ignore"):
         rotated = h[:, :2] / h[:, 2:3]
     return np.linalg.norm(pts_b - rotated, axis=1)
+
+
+def initial_parallax(pts_a: np.ndarray, pts_b: np.ndarray, K: np.ndarray, T_a_b: np.ndarray) -> tuple[float, float, float]:
+    """Median parallax (px) of a ↔ b matches for deciding whether a two-view pose can start a map:
+    ``(parallax, derotated, raw)``, parallax the smaller of the median derotated (:func:`derotated_parallax`
+    with the pose's own rotation) and the median raw displacement.
+
+    At low parallax a wrong rotation fits the matches about as well as the right one and leaves more
+    derotated parallax, not less; the raw displacement bounds the translation's share wherever the true
+    rotation is small (a straight road, where low parallax happens), and in a turn the derotated one is
+    the smaller.
+    """
+    derotated = float(np.median(derotated_parallax(pts_a, pts_b, K, T_a_b)))
+    raw = float(np.median(np.linalg.norm(np.asarray(pts_b) - np.asarray(pts_a), axis=1)))
+    return min(derotated, raw), derotated, raw
 
 
 @dataclass

@@ -195,3 +195,33 @@ def test_derotated_parallax_is_zero_for_pure_rotation_and_grows_with_translation
     assert par.min() > 1.0 and par.max() < 8.5
     # The raw flow is not the parallax: the rotation alone moves points by ~0.03 · 80 = 2.4 px.
     assert np.max(np.abs(np.linalg.norm(view(T) - pts_a, axis=1) - par)) > 1.0
+
+
+def test_initial_parallax_is_not_inflated_by_a_wrong_rotation_and_is_derotated_in_a_turn():
+    from baselines.two_view import derotated_parallax, initial_parallax
+    from vo_core.pose import make_pose, so3_exp
+
+    K = np.array([[240.0, 0.0, 207.5], [0.0, 240.0, 63.5], [0.0, 0.0, 1.0]])
+    rng = np.random.default_rng(3)
+    pts_a = rng.uniform([0, 0], [416, 128], size=(300, 2))
+    depth = rng.uniform(15, 80, size=300)
+    X_a = np.hstack([pts_a, np.ones((300, 1))]) @ np.linalg.inv(K).T * depth[:, None]
+
+    def view(T_a_b):
+        T_b_a = np.linalg.inv(T_a_b)
+        h = (X_a @ T_b_a[:3, :3].T + T_b_a[:3, 3]) @ K.T
+        return h[:, :2] / h[:, 2:3]
+
+    # A 1 m step straight ahead: a couple of pixels of parallax. Posed with a rotation 2° off (what an essential
+    # matrix can return at such parallax), the derotated parallax is the wrong rotation's ~8 px flow.
+    straight = make_pose(np.eye(3), [0, 0, 1.0])
+    pts_b = view(straight)
+    wrong = make_pose(so3_exp([0.0, np.deg2rad(2.0), 0.0]), [0, 0, 1.0])
+    parallax, derotated, raw = initial_parallax(pts_a, pts_b, K, wrong)
+    true_parallax = float(np.median(derotated_parallax(pts_a, pts_b, K, straight)))
+    assert derotated > 3 * true_parallax and parallax == raw
+    assert abs(parallax - true_parallax) < 1e-9  # no rotation: raw displacement = the translation's parallax
+    # In a turn (3° of yaw, 0.3 m) with the right pose, the rotation's flow is not parallax: the derotated one counts.
+    turn = make_pose(so3_exp([0.0, np.deg2rad(3.0), 0.0]), [0.0, 0.0, 0.3])
+    parallax, derotated, raw = initial_parallax(pts_a, view(turn), K, turn)
+    assert parallax == derotated and raw > 5 * derotated

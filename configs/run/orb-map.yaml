@@ -40,7 +40,10 @@ options:
   ransac_confidence: 0.999
   ransac_max_iters: 1000
   init_min_inliers: 80            # fewer matches than this: the reference is replaced by the current frame
-  init_min_parallax_px: 3.0       # median derotated parallax below this: low_parallax, wait for more motion
+  init_min_parallax_px: 3.0       # median parallax below this: low_parallax, wait for more motion. The smaller of the
+                                  # derotated (with E's own rotation) and the raw displacement: a wrong rotation inflates
+                                  # the first (seed 0, replay 1 of bench_map_scale: 10.1 px against 1.6 px raw, a map
+                                  # that then pulled the focal length to its bound, path -69.7 %; with the rule -7.2 %)
   init_min_points: 60             # triangulated points the first map needs
   init_max_homography_ratio: 0.7  # wait while a homography explains more than this fraction of E's inliers (ORB-SLAM's
                                   # H-or-F choice as a gate; 1: off): the 25 fps 416x128 synthetic drive's first pair
