@@ -90,8 +90,10 @@ def test_map_holds_the_scale_where_the_frame_to_frame_chain_does_not(synthetic_3
 def test_initialisation_waits_while_a_homography_explains_the_motion():
     """The embedded drive as a 25 fps camera sees it (416×128, 0.4 m a frame): the first pair's matches fit a
     homography nearly as well as an essential matrix (ratio 0.80), whose translation is then far off.
-    With the gate the map waits 3 frames (low_parallax, the ratio in the reason) and the per-frame
-    rotation error stays at 0.07 deg; initialised at once it was 0.61 deg (measured when written)."""
+    With the gate the map waits 3 frames (low_parallax, the ratio in the reason; 4 since the parallax rule) and
+    the per-frame rotation error stays at 0.07 deg; initialised at once it was 0.61 deg (measured when written).
+    The parallax gate alone (two_view.initial_parallax: the raw displacement bounds the derotated parallax) waits
+    too, 4 frames (raw 1.04 px at frame 1), 0.068 deg."""
     synthetic = pytest.importorskip("vo_core.sources.synthetic")
     from vo_core.synthetic import SyntheticConfig
     from vo_accuracy import mean_rotation_error_deg
@@ -100,12 +102,14 @@ def test_initialisation_waits_while_a_homography_explains_the_motion():
     frames = [f for _, f in zip(range(40), source)]
     gt = np.stack([f.T_world_cam for f in frames])
     gated = OrbMapFrontEnd().run(frames)
-    at_once = OrbMapFrontEnd(init_max_homography_ratio=1.0).run(frames)
+    parallax_only = OrbMapFrontEnd(init_max_homography_ratio=1.0).run(frames)
+    at_once = OrbMapFrontEnd(init_max_homography_ratio=1.0, init_min_parallax_px=1e-6).run(frames)
     first = gated.steps[1].diagnostics
     assert first["reason"] == "low_parallax" and "homography" in first["reason_detail"]
     assert first["homography_ratio"] > 0.7
     assert 1 <= len(gated.tracking_lost_frames) <= 4 and not at_once.tracking_lost_frames
     assert mean_rotation_error_deg(gated.poses, gt) < 0.15 < 0.4 < mean_rotation_error_deg(at_once.poses, gt)
+    assert parallax_only.tracking_lost_frames and mean_rotation_error_deg(parallax_only.poses, gt) < 0.15
 
 
 def test_map_points_keep_their_widest_triangulation_angle():
