@@ -418,8 +418,13 @@ class OrbMapFrontEnd(FrontEnd):
         result = super().run(frames, progress)
         self._join_mapping()
         result.notes.update(self._counts)
-        if self.config.focal_sigma > 0:
+        cfg = self.config
+        if cfg.focal_sigma > 0:
             result.notes["focal_scale"] = self._focal_scale  # the self-calibrated fx / the given fx
+            # An estimate held at its bound is not a calibration: the motion did not determine the focal length (a
+            # wrong first map pulls it there too), or the given one is farther off than the bound allows.
+            result.notes["focal_at_bound"] = bool(abs(self._focal_scale - 1.0) >= cfg.focal_max_change * (1 - 1e-9))
+            result.notes["focal_max_change"] = cfg.focal_max_change
         return result
 
     # --- the mapping thread ------------------------------------------------------------------

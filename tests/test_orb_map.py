@@ -439,6 +439,7 @@ def test_self_calibration_moves_a_wrong_focal_length_towards_the_truth():
     refined = OrbMapFrontEnd().run(frames)
     held = OrbMapFrontEnd(focal_sigma=0.0).run(frames)
     assert 0.91 < 0.9 * refined.notes["focal_scale"] < 1.0, refined.notes["focal_scale"]
+    assert not refined.notes["focal_at_bound"]  # moved, within its +-20 %
     assert "focal_scale" not in held.notes
     assert not refined.tracking_lost_frames
     assert ate_sim3_m(refined.poses, gt) < 0.85 * ate_sim3_m(held.poses, gt)

@@ -75,3 +75,24 @@ def test_a_wrong_field_of_view_guess_is_recovered(shared_data, tmp_path, capsys)
     assert selfcal["camera"]["K"][0][0] == pytest.approx(est["fx_used"])  # the run used it, and says so
     assert selfcal["ate_rmse_m"] < 0.5 * guess["ate_rmse_m"]
     assert "self_calibration" not in guess
+
+
+def test_an_estimate_held_at_its_bound_is_refused_and_a_run_there_warns(shared_data, tmp_path, capsys):
+    """KITTI 00 with ``--fov 75`` (fx 12.5 % above the calibration file's), 100 frames, and the estimate allowed
+    to move 2 % only: it ends at the bound (x0.980; with the preset's 20 % x0.995 at 60 frames, x0.848 at 151),
+    which is no calibration. Self-calibration refuses to hand it on (one error
+    line), and an orb-map run that ends there says so in its warnings and notes."""
+    from vo_core.sources.factory import open_source
+
+    source = open_source(images=shared_data / KITTI, fov=75, max_frames=100)
+    with pytest.raises(InputError, match="ended at its bound"):
+        estimate_focal_scale(source, 100, focal_max_change=0.02)
+    config = tmp_path / "orb-map.yaml"
+    config.write_text("frontend: orb-map\noptions:\n  focal_max_change: 0.02\n")
+    out = tmp_path / "run"
+    assert main(["--images", str(shared_data / KITTI), "--fov", "75", "--max-frames", "100", "--frontend", "orb-map",
+                 "--config", str(config), "--threads", "1", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["notes"]["focal_at_bound"] and summary["notes"]["focal_scale"] == pytest.approx(0.98)
+    assert any("ended at its bound" in w for w in summary["warnings"])
+    assert "ended at its bound" in capsys.readouterr().err

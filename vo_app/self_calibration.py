@@ -39,11 +39,12 @@ class FocalEstimate:
                 "fx_used": self.fx_given * self.scale}
 
 
-def estimate_focal_scale(source, max_frames: int = 300, progress=None) -> FocalEstimate:
-    """Run orb-map (its self-calibrating preset) over the first ``max_frames`` frames of ``source``
-    (``progress(step)`` after each).
+def estimate_focal_scale(source, max_frames: int = 300, progress=None, **options) -> FocalEstimate:
+    """Run orb-map (its self-calibrating preset, ``options`` overriding it) over the first ``max_frames``
+    frames of ``source`` (``progress(step)`` after each).
 
-    Raises InputError when it could not build a map there (no estimate: too little texture or motion).
+    Raises InputError when it could not build a map there (no estimate: too little texture or motion), or
+    when the estimate ended at its bound (``focal_max_change``): that is no calibration to hand on.
     """
     if max_frames < 20:
         raise InputError(f"self-calibration needs at least 20 frames, got {max_frames}",
@@ -53,7 +54,7 @@ def estimate_focal_scale(source, max_frames: int = 300, progress=None) -> FocalE
         frames.append(frame)
         if len(frames) >= max_frames:
             break
-    frontend = OrbMapFrontEnd()
+    frontend = OrbMapFrontEnd(**options)
     if frontend.config.focal_sigma <= 0:
         raise InputError("the orb-map preset holds the focal length (focal_sigma: 0)",
                          "set focal_sigma > 0 in configs/run/orb-map.yaml, or drop --self-calibrate")
@@ -63,6 +64,11 @@ def estimate_focal_scale(source, max_frames: int = 300, progress=None) -> FocalE
     if scale is None or keyframes < 3:
         raise InputError(f"self-calibration found no focal length: orb-map built no map on the first {len(frames)} "
                          "frames", "use more frames (--self-calibrate-frames), or drop --self-calibrate")
+    if result.notes.get("focal_at_bound"):
+        bound = result.notes["focal_max_change"]
+        raise InputError(f"self-calibration ended at its bound (fx x{scale:.3f} of the given, +-{100 * bound:.0f} % "
+                         f"allowed): the first {len(frames)} frames do not determine the focal length, or the given "
+                         "one is farther off", "pass a closer --fov or a --calib file, or drop --self-calibrate")
     return FocalEstimate(float(scale), len(frames), keyframes, float(frames[0].camera.fx))
 
 

@@ -264,6 +264,11 @@ def run(args) -> int:
         warnings.append(f"{len(flags['jumps'])} step(s) longer than 5x the median step (frames "
                         f"{', '.join(str(result.posed_indices[k]) for k in flags['jumps'][:5])}"
                         f"{', ...' if len(flags['jumps']) > 5 else ''}): a scale jump or a re-anchor")
+    notes = result.notes or {}
+    if notes.get("focal_at_bound"):
+        warnings.append(f"the self-calibrated focal length ended at its bound (fx x{notes['focal_scale']:.3f} of the "
+                        f"given, +-{100 * notes['focal_max_change']:.0f} % allowed): not a calibration; the given K is "
+                        "farther off, or the motion did not determine it (check --fov / --calib)")
     if flags["static_frames"] > 0.2 * len(result.steps):
         warnings.append(f"{flags['static_frames']} of {len(result.steps)} frames barely move (a stopped camera, or "
                         "frames whose motion could not be measured)")
