@@ -1,6 +1,6 @@
 """How much scale a clip's tracks carry from one baseline to the next when the poses are exact.
 
-``python benchmarks/bench_gt_triangulation.py [--clips kitti00 kitti01 synth25] [--gap 4]``
+``python benchmarks/bench_gt_triangulation.py [--clips kitti00 kitti01 synth25] [--gap 4] [--focal-scale 0.977]``
 
 Protocol, per start frame i of the clip (the clips of ``bench_real_clips.py``): Shi-Tomasi corners of
 frame i are followed by pyramidal Lucas-Kanade (21 px window, 4 levels, forward-backward 0.5 px)
@@ -10,7 +10,9 @@ i + 2·gap is posed from them by PnP-RANSAC (1 px) started at frame i + gap; its
 is compared with the ground truth's. A ratio of 1 means the tracks and the ground truth agree on the
 scale; every map-based estimator (orb-map, the bundle-adjustment back end) chains exactly this step,
 so a clip whose median ratio sits above 1 inflates their scale whatever the estimator. The rotation
-error of the PnP pose against ground truth is printed beside it.
+error of the PnP pose against ground truth is printed beside it. ``--focal-scale S`` triangulates and
+poses with the clip's fx and fy × S (COLMAP's self-calibration puts KITTI 00 / 01 at 0.972 / 0.977 of the
+published fx): a ratio that comes to 1 there was the focal length's, not the tracks'.
 Nothing is asserted here.
 """
 
@@ -24,6 +26,7 @@ import cv2
 import numpy as np
 
 from bench_real_clips import CLIPS, SYNTHETIC_CLIPS, default_data_dir, open_clip
+from baselines.local_ba import scale_focal
 from baselines.local_map import project
 from baselines.opencv_vo import track_klt
 from vo_core.pose import invert, make_pose, rotation_angle_deg
@@ -75,9 +78,11 @@ def main(argv=None) -> int:
     p.add_argument("--gap", type=int, default=4, help="frames between the triangulating views and to the posed one")
     p.add_argument("--max-frames", type=int, default=80, help="start frames come from the clip's first N frames")
     p.add_argument("--data", type=Path, default=default_data_dir())
+    p.add_argument("--focal-scale", type=float, default=1.0, help="fx and fy of the clip's K x this")
     args = p.parse_args(argv)
     cv2.setNumThreads(1)
-    print(f"gap {args.gap}: PnP step / ground-truth step from points triangulated on ground-truth poses")
+    print(f"gap {args.gap}: PnP step / ground-truth step from points triangulated on ground-truth poses; "
+          f"K's focal x{args.focal_scale}")
     print(f"{'clip':8s} {'n':>4s} {'median':>8s} {'mean':>8s} {'p10':>7s} {'p90':>7s} {'rot err [deg]':>14s}")
     for name in args.clips:
         clip = open_clip(name, args.data, args.max_frames)
@@ -85,7 +90,8 @@ def main(argv=None) -> int:
         if gt is None:
             print(f"{name:8s} no ground truth")
             continue
-        ratios, rot = step_ratios(clip.frames, np.asarray(gt), clip.frames[0].camera.K, args.gap)
+        K = scale_focal(clip.frames[0].camera.K, args.focal_scale)
+        ratios, rot = step_ratios(clip.frames, np.asarray(gt), K, args.gap)
         if len(ratios) == 0:
             print(f"{name:8s} no usable start frame")
             continue

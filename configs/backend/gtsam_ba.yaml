@@ -131,6 +131,15 @@ options:
   depth_init: true
   # A KLT track's pixel error (forward-backward check at 1 px) and the robust kernel on the whitened
   # error: Huber keeps inliers at full weight up to 1.5 sigma and limits an outlier's pull.
+  # KITTI 01 is not the focal length's: given COLMAP's fx (bench_backend_ba --focal-scale 0.977) klt alone
+  # scores 0.076 m and this preset 0.438 m; there outliers decide (cauchy 0.111, outlier_px 2 0.153,
+  # cauchy + outlier_px 2 0.093, track_drift_px 0 0.110; min_parallax_deg 2 0.378, window_keyframes 16
+  # 0.252, odometry_sigma_trans_rel 0.02 0.250), none under klt's own. At the file's fx cauchy is worse
+  # (0.424, with outlier_px 2 0.424, with track_drift_px 0 0.463). KITTI 00 at x0.972: klt 0.230, this
+  # preset 0.221. The synthetic world's KLT (1241x376, 2.5 m a frame) has no lag along the flow (-0.000 px
+  # median against the truth, bench_klt_lag.py): the lag measured on KITTI 01 is the real images' or
+  # their calibration's (bench_gt_triangulation --focal-scale 0.977: PnP on points triangulated from GT
+  # poses, rotation error 0.198 -> 0.114 deg, step ratio 1.010 -> 0.988).
   pixel_sigma: 1.0
   kernel: huber
   kernel_param: 1.5
