@@ -139,7 +139,10 @@ options:
   # preset 0.221. The synthetic world's KLT (1241x376, 2.5 m a frame) has no lag along the flow (-0.000 px
   # median against the truth, bench_klt_lag.py): the lag measured on KITTI 01 is the real images' or
   # their calibration's (bench_gt_triangulation --focal-scale 0.977: PnP on points triangulated from GT
-  # poses, rotation error 0.198 -> 0.114 deg, step ratio 1.010 -> 0.988).
+  # poses, rotation error 0.198 -> 0.114 deg, step ratio 1.010 -> 0.988). Nor are the movers the front
+  # end's RANSAC outliers: leaving out the tracks its essential matrix rejected at the keyframe, KITTI 00 /
+  # 01 / 03 0.368 / 0.396 / 0.524 m (every track it ever rejected: 0.392 / 0.431 / 0.432) against 0.374 /
+  # 0.251 / 0.469.
   pixel_sigma: 1.0
   kernel: huber
   kernel_param: 1.5
