@@ -445,6 +445,22 @@ def test_self_calibration_moves_a_wrong_focal_length_towards_the_truth():
     assert ate_sim3_m(refined.poses, gt) < 0.85 * ate_sim3_m(held.poses, gt)
 
 
+def _score(errors: dict, key: str, frames, ref_index: int, ref_uv, target: int, u_det, u_new) -> None:
+    """Both errors against the true projection of frame ``ref_index``'s ``ref_uv`` into ``target``: the detected
+    keypoint's under "detected", the new one's under ``key``; only where the detection is within 2 px of it
+    (not a mismatch)."""
+    truth = _true_projection(frames, ref_index, ref_uv, target)
+    if truth is not None and np.linalg.norm(u_det - truth) < 2.0:
+        errors["detected"].append(np.linalg.norm(u_det - truth))
+        errors[key].append(np.linalg.norm(u_new - truth))
+
+
+def _assert_closer_than_detected(errors: dict, key: str) -> None:
+    assert len(errors["detected"]) > 500
+    assert np.median(errors[key]) < 0.8 * np.median(errors["detected"]), \
+        (np.median(errors[key]), np.median(errors["detected"]))
+
+
 def _true_projection(frames, index: int, uv: np.ndarray, target: int) -> np.ndarray | None:
     """The synthetic frame ``index``'s pixel ``uv`` on its true depth, projected into frame ``target``'s true
     camera (None off the image)."""
@@ -484,19 +500,14 @@ def test_relocalised_observations_follow_the_true_flow_closer_than_detections():
             prev = next((k for k in front._keyframes if k.counter == obs.kf[rows[-1]]), None)
             if prev is None:
                 continue
-            truth = _true_projection(frames, prev.index, obs.uv[rows[-1]], kf.index)
-            if truth is not None and np.linalg.norm(u_det - truth) < 2.0:
-                errors["detected"].append(np.linalg.norm(u_det - truth))
-                errors["relocalised"].append(np.linalg.norm(u_lk - truth))
+            _score(errors, "relocalised", frames, prev.index, obs.uv[rows[-1]], kf.index, u_det, u_lk)
         return out
 
     front._relocalised = spy
     front.run(frames)
     moved = np.concatenate(moved)
     assert moved.max() <= 1.0 + 1e-6 and (moved > 0.01).mean() > 0.3
-    assert len(errors["detected"]) > 500
-    assert np.median(errors["relocalised"]) < 0.8 * np.median(errors["detected"]), \
-        (np.median(errors["relocalised"]), np.median(errors["detected"]))
+    _assert_closer_than_detected(errors, "relocalised")
 
 
 def test_aligned_observations_are_the_same_surface_point_as_the_first_view():
@@ -522,14 +533,9 @@ def test_aligned_observations_are_the_same_surface_point_as_the_first_view():
             if not len(rows):
                 continue
             ref = front._align_refs[int(obs.kf[rows[0]])][0]
-            truth = _true_projection(frames, ref.index, obs.uv[rows[0]], kf.index)
-            if truth is not None and np.linalg.norm(u_det - truth) < 2.0:
-                errors["detected"].append(np.linalg.norm(u_det - truth))
-                errors["aligned"].append(np.linalg.norm(u_al - truth))
+            _score(errors, "aligned", frames, ref.index, obs.uv[rows[0]], kf.index, u_det, u_al)
         return out
 
     front._aligned = spy
     front.run(frames)
-    assert len(errors["detected"]) > 500
-    assert np.median(errors["aligned"]) < 0.8 * np.median(errors["detected"]), \
-        (np.median(errors["aligned"]), np.median(errors["detected"]))
+    _assert_closer_than_detected(errors, "aligned")

@@ -171,22 +171,27 @@ def test_ground_plane_fit_recovers_the_road_under_outliers():
     assert fit_ground_plane(road[:5]) is None
 
 
+def _random_scene(K: np.ndarray, size: tuple[int, int], n: int, depth_range: tuple[float, float], seed: int):
+    """``n`` pixels of view a uniform over a ``size`` (W, H) image at depths uniform in ``depth_range``, and
+    ``view(T_a_b)``: where they are in a view b posed at ``T_a_b``."""
+    rng = np.random.default_rng(seed)
+    pts_a = rng.uniform([0, 0], size, size=(n, 2))
+    X_a = np.hstack([pts_a, np.ones((n, 1))]) @ np.linalg.inv(K).T * rng.uniform(*depth_range, size=n)[:, None]
+
+    def view(T_a_b):
+        T_b_a = np.linalg.inv(T_a_b)
+        h = (X_a @ T_b_a[:3, :3].T + T_b_a[:3, 3]) @ K.T
+        return h[:, :2] / h[:, 2:3]
+
+    return pts_a, view
+
+
 def test_derotated_parallax_is_zero_for_pure_rotation_and_grows_with_translation():
     from baselines.two_view import derotated_parallax
     from vo_core.pose import make_pose, so3_exp
 
     K = np.array([[80.0, 0.0, 49.5], [0.0, 80.0, 29.5], [0.0, 0.0, 1.0]])
-    rng = np.random.default_rng(1)
-    pts_a = rng.uniform([0, 0], [100, 60], size=(200, 2))
-    depth = rng.uniform(5, 30, size=200)
-    X_a = np.hstack([pts_a, np.ones((200, 1))]) @ np.linalg.inv(K).T * depth[:, None]
-
-    def view(T_a_b):
-        T_b_a = np.linalg.inv(T_a_b)
-        X_b = X_a @ T_b_a[:3, :3].T + T_b_a[:3, 3]
-        h = X_b @ K.T
-        return h[:, :2] / h[:, 2:3]
-
+    pts_a, view = _random_scene(K, (100, 60), 200, (5, 30), seed=1)
     R = so3_exp([0.01, -0.03, 0.005])
     assert np.max(derotated_parallax(pts_a, view(make_pose(R, [0, 0, 0])), K, make_pose(R, [0, 0, 0]))) < 1e-9
     T = make_pose(R, [0.5, 0.0, 0.0])
@@ -202,16 +207,7 @@ def test_initial_parallax_is_not_inflated_by_a_wrong_rotation_and_is_derotated_i
     from vo_core.pose import make_pose, so3_exp
 
     K = np.array([[240.0, 0.0, 207.5], [0.0, 240.0, 63.5], [0.0, 0.0, 1.0]])
-    rng = np.random.default_rng(3)
-    pts_a = rng.uniform([0, 0], [416, 128], size=(300, 2))
-    depth = rng.uniform(15, 80, size=300)
-    X_a = np.hstack([pts_a, np.ones((300, 1))]) @ np.linalg.inv(K).T * depth[:, None]
-
-    def view(T_a_b):
-        T_b_a = np.linalg.inv(T_a_b)
-        h = (X_a @ T_b_a[:3, :3].T + T_b_a[:3, 3]) @ K.T
-        return h[:, :2] / h[:, 2:3]
-
+    pts_a, view = _random_scene(K, (416, 128), 300, (15, 80), seed=3)
     # A 1 m step straight ahead: a couple of pixels of parallax. Posed with a rotation 2° off (what an essential
     # matrix can return at such parallax), the derotated parallax is the wrong rotation's ~8 px flow.
     straight = make_pose(np.eye(3), [0, 0, 1.0])
