@@ -4,7 +4,8 @@
 # mapping overrides only what it names. Experimental (`orb-map`), ATE against the frame-to-frame `orb`
 # (configs/run/orb.yaml) and klt (benchmarks/bench_real_clips.py): KITTI 00 0.223 m (orb 0.576, klt 0.441), KITTI
 # 01 0.156 m (orb 0.319, klt 0.191), the KITTI 03 video 0.473 m, t_err 1.47 % (orb 3.013 m, 3.84 %; klt 0.787 m,
-# 1.31 %), the 25 fps 416x128 synthetic drive 0.171 m (orb 0.542, klt 0.123), with the focal length
+# 1.31 %), the 25 fps 416x128 synthetic drive 0.171 m (orb 0.542, klt 0.123; 0.195 since the first map waits for
+# the bounded parallax, init_min_parallax_px), with the focal length
 # self-calibrated (focal_sigma below); at about half orb's frame rate (bench_frontends KITTI 00, 2026-12-25: 25.3 against 53.1 fps, 0.95x the naive floor), so it is not vo-run's default (klt is).
 # The measurements in the comments below were taken with the focal length held (before focal_sigma) unless
 # they say otherwise.
