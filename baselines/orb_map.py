@@ -109,8 +109,10 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
     init_ratio_test: float = 0.8
     init_max_hamming: int = 80
     init_min_inliers: int = 80
-    #: the first map waits for this median parallax (two_view.initial_parallax: derotated, bounded by the raw flow)
+    #: the first map waits for this median parallax (two_view.initial_parallax: derotated, capped at
+    #: init_parallax_max_over_raw × the raw displacement, since a wrong rotation from E inflates it)
     init_min_parallax_px: float = 3.0
+    init_parallax_max_over_raw: float = 1.5
     init_min_points: int = 60
     #: ORB-SLAM's model selection, as a gate: while a homography (RANSAC, the same threshold) explains more
     #: than this fraction of the essential matrix's inliers, the motion is too close to a rotation for E
@@ -238,6 +240,7 @@ class OrbMapConfig(TwoViewConfig, OrbDetectionConfig):
                  "new_point_max_octave", "obs_align_half_px")
         positive(self, "obs_align_max_shift_px", "obs_align_max_residual", "obs_align_keyframes")
         positive(self, "focal_calibration_sigma")
+        at_least(self, 1.0, "init_parallax_max_over_raw")
         in_range(self, 0.0, 1.0, "focal_max_change", bounds="[)")
         in_range(self, 0.0, 1.0, "init_max_homography_ratio", bounds="(]")
         in_range(self, 0.0, 1.0, "init_ratio_test", "search_ratio", "new_point_ratio", "reloc_ratio_test",
@@ -540,7 +543,8 @@ class OrbMapFrontEnd(FrontEnd):
         # The essential matrix's own rotation can be wrong at low parallax and inflate the derotated parallax (the
         # synthetic drive, seed 0, one replay: 10.1 px derotated against 1.6 px raw from a 1 m step, a map that fits
         # to 0.26 px and then pulls the focal length to its -20 % bound: path -70 %); two_view.initial_parallax.
-        parallax, derotated, raw = initial_parallax(ref_pts[q][inl], pts[t][inl], K, two.T_i_j)
+        parallax, derotated, raw = initial_parallax(ref_pts[q][inl], pts[t][inl], K, two.T_i_j,
+                                                    max_over_raw=cfg.init_parallax_max_over_raw)
         diag.update(derotated_parallax_px=derotated, raw_parallax_px=raw)
         if parallax < cfg.init_min_parallax_px:
             return self._lost(frame, None, "low_parallax",

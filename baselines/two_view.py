@@ -370,19 +370,21 @@ def derotated_parallax(pts_a: np.ndarray, pts_b: np.ndarray, K: np.ndarray, T_a_
     return np.linalg.norm(pts_b - rotated, axis=1)
 
 
-def initial_parallax(pts_a: np.ndarray, pts_b: np.ndarray, K: np.ndarray, T_a_b: np.ndarray) -> tuple[float, float, float]:
+def initial_parallax(pts_a: np.ndarray, pts_b: np.ndarray, K: np.ndarray, T_a_b: np.ndarray,
+                     max_over_raw: float = 1.5) -> tuple[float, float, float]:
     """Median parallax (px) of a ↔ b matches for deciding whether a two-view pose can start a map:
-    ``(parallax, derotated, raw)``, parallax the smaller of the median derotated (:func:`derotated_parallax`
-    with the pose's own rotation) and the median raw displacement.
+    ``(parallax, derotated, raw)``, the median derotated parallax (:func:`derotated_parallax` with the pose's
+    own rotation) capped at ``max_over_raw`` × the median raw displacement.
 
     At low parallax a wrong rotation fits the matches about as well as the right one and leaves more
-    derotated parallax, not less; the raw displacement bounds the translation's share wherever the true
-    rotation is small (a straight road, where low parallax happens), and in a turn the derotated one is
-    the smaller.
+    derotated parallax, not less. The derotated parallax exceeds the raw displacement only by the share of
+    the true rotation's flow that opposes the translation's, which is small where low parallax happens (a
+    straight road: 3.2 against 2.7 px on the 25 fps synthetic drive); a multiple of it is the wrong rotation's
+    (10.1 against 1.6 px). In a turn the derotated one is the smaller and counts as it is.
     """
     derotated = float(np.median(derotated_parallax(pts_a, pts_b, K, T_a_b)))
     raw = float(np.median(np.linalg.norm(np.asarray(pts_b) - np.asarray(pts_a), axis=1)))
-    return min(derotated, raw), derotated, raw
+    return min(derotated, max_over_raw * raw), derotated, raw
 
 
 @dataclass

@@ -90,10 +90,10 @@ def test_map_holds_the_scale_where_the_frame_to_frame_chain_does_not(synthetic_3
 def test_initialisation_waits_while_a_homography_explains_the_motion():
     """The embedded drive as a 25 fps camera sees it (416×128, 0.4 m a frame): the first pair's matches fit a
     homography nearly as well as an essential matrix (ratio 0.80), whose translation is then far off.
-    With the gate the map waits 3 frames (low_parallax, the ratio in the reason; 4 since the parallax rule) and
-    the per-frame rotation error stays at 0.07 deg; initialised at once it was 0.61 deg (measured when written).
-    The parallax gate alone (two_view.initial_parallax: the raw displacement bounds the derotated parallax) waits
-    too, 4 frames (raw 1.04 px at frame 1), 0.068 deg."""
+    With the gate the map waits 3 frames (low_parallax, the ratio in the reason) and the per-frame rotation
+    error stays at 0.07 deg; initialised at once it was 0.61 deg (measured when written). The parallax gate
+    alone (two_view.initial_parallax: the derotated parallax capped at 1.5 x the raw displacement, 1.04 px at
+    frame 1) waits too."""
     synthetic = pytest.importorskip("vo_core.sources.synthetic")
     from vo_core.synthetic import SyntheticConfig
     from vo_accuracy import mean_rotation_error_deg

@@ -215,8 +215,9 @@ def test_initial_parallax_is_not_inflated_by_a_wrong_rotation_and_is_derotated_i
     wrong = make_pose(so3_exp([0.0, np.deg2rad(2.0), 0.0]), [0, 0, 1.0])
     parallax, derotated, raw = initial_parallax(pts_a, pts_b, K, wrong)
     true_parallax = float(np.median(derotated_parallax(pts_a, pts_b, K, straight)))
-    assert derotated > 3 * true_parallax and parallax == raw
-    assert abs(parallax - true_parallax) < 1e-9  # no rotation: raw displacement = the translation's parallax
+    assert abs(raw - true_parallax) < 1e-9  # no rotation: the raw displacement is the translation's parallax
+    assert derotated > 3 * true_parallax and parallax == pytest.approx(1.5 * raw)  # capped at 1.5 x raw
+    assert initial_parallax(pts_a, pts_b, K, wrong, max_over_raw=1.0)[0] == raw
     # In a turn (3° of yaw, 0.3 m) with the right pose, the rotation's flow is not parallax: the derotated one counts.
     turn = make_pose(so3_exp([0.0, np.deg2rad(3.0), 0.0]), [0.0, 0.0, 0.3])
     parallax, derotated, raw = initial_parallax(pts_a, view(turn), K, turn)

@@ -4,8 +4,7 @@
 # mapping overrides only what it names. Experimental (`orb-map`), ATE against the frame-to-frame `orb`
 # (configs/run/orb.yaml) and klt (benchmarks/bench_real_clips.py): KITTI 00 0.223 m (orb 0.576, klt 0.441), KITTI
 # 01 0.156 m (orb 0.319, klt 0.191), the KITTI 03 video 0.473 m, t_err 1.47 % (orb 3.013 m, 3.84 %; klt 0.787 m,
-# 1.31 %), the 25 fps 416x128 synthetic drive 0.171 m (orb 0.542, klt 0.123; 0.195 since the first map waits for
-# the bounded parallax, init_min_parallax_px), with the focal length
+# 1.31 %), the 25 fps 416x128 synthetic drive 0.171 m (orb 0.542, klt 0.123), with the focal length
 # self-calibrated (focal_sigma below); at about half orb's frame rate (bench_frontends KITTI 00, 2026-12-25: 25.3 against 53.1 fps, 0.95x the naive floor), so it is not vo-run's default (klt is).
 # The measurements in the comments below were taken with the focal length held (before focal_sigma) unless
 # they say otherwise.
@@ -41,10 +40,14 @@ options:
   ransac_confidence: 0.999
   ransac_max_iters: 1000
   init_min_inliers: 80            # fewer matches than this: the reference is replaced by the current frame
-  init_min_parallax_px: 3.0       # median parallax below this: low_parallax, wait for more motion. The smaller of the
-                                  # derotated (with E's own rotation) and the raw displacement: a wrong rotation inflates
-                                  # the first (seed 0, replay 1 of bench_map_scale: 10.1 px against 1.6 px raw, a map
-                                  # that then pulled the focal length to its bound, path -69.7 %; with the rule -7.2 %)
+  init_min_parallax_px: 3.0       # median parallax below this: low_parallax, wait for more motion. The derotated one
+                                  # (with E's own rotation), capped at init_parallax_max_over_raw x the raw displacement:
+                                  # a wrong rotation inflates it (seed 0, replay 1 of bench_map_scale: 10.1 px against
+                                  # 1.6 px raw, a map that then pulled the focal length to its bound, path -69.7 %; capped,
+                                  # -7.2 %)
+  init_parallax_max_over_raw: 1.5 # a true rotation opposing the flow leaves a little more (synth25's first pair: 3.2
+                                  # against 2.7 px); the cap at 1 (the smaller of the two) made it wait a fourth frame
+                                  # (4 of 150 lost, ATE 0.171 -> 0.195 m)
   init_min_points: 60             # triangulated points the first map needs
   init_max_homography_ratio: 0.7  # wait while a homography explains more than this fraction of E's inliers (ORB-SLAM's
                                   # H-or-F choice as a gate; 1: off): the 25 fps 416x128 synthetic drive's first pair
