@@ -896,18 +896,25 @@ class OrbMapFrontEnd(FrontEnd):
         """``kf``'s keypoints ``uv_b`` (N×2) of new matches aligned against ``prev``'s patches at ``uv_a``,
         warped at the depth the detected pair triangulates to: a new point's second view is the same surface
         point as its first (see obs_align_half_px); unchanged where that fails."""
-        cfg = self.config
         first = triangulate(uv_a, uv_b, K, T_a_b, max_reprojection_px=np.inf)
-        ahead = np.isfinite(first.X_i).all(axis=1) & (first.X_i[:, 2] > 0)
-        out = uv_b.copy()
+        return self._align_at_depth(self._patch_image(prev), uv_a, first.X_i[:, 2], invert(T_a_b), K,
+                                    self._patch_image(kf), uv_b)
+
+    def _align_at_depth(self, ref_image: PatchImage, uv_ref: np.ndarray, depth: np.ndarray, T_cur_ref: np.ndarray,
+                        K: np.ndarray, cur_image: PatchImage, uv_start: np.ndarray) -> np.ndarray:
+        """``uv_start`` (N×2) aligned against the reference patches at ``uv_ref`` (N×2), warped for surfaces at
+        ``depth`` (N,) in the reference camera (obs_align_half_px's settings); unchanged where the depth is not
+        ahead of the camera or the alignment fails."""
+        cfg = self.config
+        out = np.asarray(uv_start, np.float64).reshape(-1, 2).copy()
+        ahead = np.isfinite(depth) & (depth > 0)
         if not ahead.any():
             return out
-        A = affine_from_depth(np.asarray(uv_a, np.float64)[ahead], first.X_i[ahead, 2], invert(T_a_b), K)
-        res = align_patches(self._patch_image(prev), uv_a[ahead], A, self._patch_image(kf), uv_b[ahead],
-                            half=int(cfg.obs_align_half_px),
+        uv_ref = np.asarray(uv_ref, np.float64)[ahead]
+        A = affine_from_depth(uv_ref, depth[ahead], T_cur_ref, K)
+        res = align_patches(ref_image, uv_ref, A, cur_image, out[ahead], half=int(cfg.obs_align_half_px),
                             max_shift_px=cfg.obs_align_max_shift_px, max_residual=cfg.obs_align_max_residual)
-        rows = np.flatnonzero(ahead)[res.ok]
-        out[rows] = res.uv[res.ok]
+        out[np.flatnonzero(ahead)[res.ok]] = res.uv[res.ok]
         return out
 
     def _observed_uv(self, kf: MapKeyframe, pids: np.ndarray, uv: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -926,7 +933,6 @@ class OrbMapFrontEnd(FrontEnd):
         """``uv`` (N×2) of ``kf``'s observations of map points ``pids`` (unique), each aligned against the
         point's earliest observation in a reference keyframe (``obs_align_half_px``); unchanged where there is
         none or the alignment fails."""
-        cfg = self.config
         out = np.asarray(uv, np.float64).reshape(-1, 2).copy()
         refs = self._align_refs
         if kf.gray is None or len(pids) == 0 or not refs:
@@ -942,16 +948,12 @@ class OrbMapFrontEnd(FrontEnd):
             if ref.gray.shape != kf.gray.shape:
                 continue
             sel = np.flatnonzero((obs.kf[ref_obs] == counter) & present)
-            _, depth = project(self._map.X[map_rows[sel]], ref.T_world_cam, K)
-            ahead = np.isfinite(depth) & (depth > 0)
-            sel, depth = sel[ahead], depth[ahead]
             if not len(sel):
                 continue
-            uv_ref = obs.uv[ref_obs[sel]]
-            A = affine_from_depth(uv_ref, depth, relative_pose(kf.T_world_cam, ref.T_world_cam), K)
-            res = align_patches(ref_image, uv_ref, A, cur, out[rows[sel]], half=int(cfg.obs_align_half_px),
-                                max_shift_px=cfg.obs_align_max_shift_px, max_residual=cfg.obs_align_max_residual)
-            out[rows[sel[res.ok]]] = res.uv[res.ok]
+            _, depth = project(self._map.X[map_rows[sel]], ref.T_world_cam, K)
+            out[rows[sel]] = self._align_at_depth(ref_image, obs.uv[ref_obs[sel]], depth,
+                                                  relative_pose(kf.T_world_cam, ref.T_world_cam), K, cur,
+                                                  out[rows[sel]])
         return out
 
     def _relocalised(self, kf: MapKeyframe, pids: np.ndarray, uv: np.ndarray) -> np.ndarray:

@@ -111,7 +111,8 @@ def align_patches(ref_gray: np.ndarray | PatchImage, uv_ref: np.ndarray, A: np.n
     ``max_residual`` gray levels.
     """
     uv_ref = np.asarray(uv_ref, np.float64).reshape(-1, 2)
-    uv = np.asarray(uv_start, np.float64).reshape(-1, 2).copy()
+    start = np.asarray(uv_start, np.float64).reshape(-1, 2)
+    uv = start.copy()
     n = len(uv)
     if n == 0:
         return PatchAlignment(uv, np.zeros(0, bool), np.zeros(0))
@@ -147,12 +148,11 @@ def align_patches(ref_gray: np.ndarray | PatchImage, uv_ref: np.ndarray, A: np.n
         uv[idx, 0] -= du
         uv[idx, 1] -= dv
         alive[idx[du * du + dv * dv < 1e-4]] = False  # converged to 0.01 px
-    pos = uv[:, None, :] + grid[None]
-    img = _sample(cur, pos)
+    img = _sample(cur, uv[:, None, :] + grid[None])
     final = np.sqrt(((img - img.mean(axis=1, keepdims=True) - template) ** 2).mean(1))
     h, w = cur.shape[:2]
     inside = ((uv[:, 0] >= half) & (uv[:, 0] <= w - 1 - half) & (uv[:, 1] >= half) & (uv[:, 1] <= h - 1 - half))
-    shift = np.linalg.norm(uv - np.asarray(uv_start, np.float64).reshape(-1, 2), axis=1)
+    shift = np.linalg.norm(uv - start, axis=1)
     ok = textured & np.isfinite(final) & inside & (shift <= max_shift_px) & (final <= max_residual)
-    out = np.where(ok[:, None], uv, np.asarray(uv_start, np.float64).reshape(-1, 2))
+    out = np.where(ok[:, None], uv, start)
     return PatchAlignment(out, ok, final)
