@@ -6,7 +6,7 @@ Protocol: the synthetic drive (seed 3) rendered at ``--size`` (KITTI's by defaul
 view) at ``--speed`` metres a frame (2.5: KITTI 01's highway at 10 fps). Shi-Tomasi corners of each frame
 are tracked into the next by :func:`baselines.opencv_vo.track_klt` with the klt preset's window, levels,
 iterations and forward-backward check, and with the variants below. The truth is each corner's own depth
-(nearest pixel, away from depth edges) through the exact poses. The error is split along the true flow:
+(nearest pixel, where the depth varies < 5 % within 2 px) through the exact poses. The error is split along the true flow:
 < 0 means the track lags (reads the flow short), which a bundle adjustment over such tracks reads as a
 shorter step. Medians and means in pixels; tracks more than 3 px off are left out as lost.
 Nothing is asserted here.
@@ -19,6 +19,7 @@ import sys
 
 import cv2
 import numpy as np
+from bench_map_scale import true_depth_at
 
 from baselines.opencv_vo import KltConfig, load_config, track_klt
 from vo_core.sources.synthetic import SyntheticSource
@@ -27,15 +28,11 @@ from vo_core.threads import configure_threads
 
 
 def true_positions(frames, i: int, j: int, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Where the N×2 pixels ``uv`` of frame i are in frame j by their depth and the exact poses, and which lie
-    on a smooth surface in front of both cameras."""
-    depth = frames[i].extras["depth"]
-    h, w = depth.shape
-    px = np.clip(np.round(uv).astype(int), 0, [w - 1, h - 1])
-    lo, hi = cv2.erode(depth, np.ones((5, 5))), cv2.dilate(depth, np.ones((5, 5)))
-    smooth = hi[px[:, 1], px[:, 0]] < 1.02 * lo[px[:, 1], px[:, 0]]
+    """Where the N×2 pixels ``uv`` of frame i are in frame j by their depth (:func:`bench_map_scale.true_depth_at`)
+    and the exact poses, and which lie on a smooth surface in front of both cameras."""
+    z, smooth = true_depth_at(frames[i], uv)
     K = frames[i].camera.K
-    X = (np.c_[uv, np.ones(len(uv))] @ np.linalg.inv(K).T) * depth[px[:, 1], px[:, 0]][:, None]
+    X = (np.c_[uv, np.ones(len(uv))] @ np.linalg.inv(K).T) * z[:, None]
     T_j_i = np.linalg.inv(frames[j].T_world_cam) @ frames[i].T_world_cam
     Y = X @ T_j_i[:3, :3].T + T_j_i[:3, 3]
     q = Y @ K.T

@@ -32,13 +32,12 @@ few replays can.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
-
-import dataclasses
-import statistics
 
 import numpy as np
 
@@ -131,12 +130,7 @@ class _Replay:
         return len(self.clip)
 
     def __iter__(self):
-        if self.r == 0:
-            return iter(self.clip.frames)
-        return (self._perturbed(frame) for frame in self.clip.frames)
-
-    def _perturbed(self, frame):
-        return perturbed(frame, self.r)
+        return (perturbed(frame, self.r) for frame in self.clip.frames)
 
 
 def perturbed(frame, r: int):

@@ -136,7 +136,7 @@ options:
   # cauchy + outlier_px 2 0.093, track_drift_px 0 0.110; min_parallax_deg 2 0.378, window_keyframes 16
   # 0.252, odometry_sigma_trans_rel 0.02 0.250), none under klt's own. At the file's fx cauchy is worse
   # (0.424, with outlier_px 2 0.424, with track_drift_px 0 0.463). KITTI 00 at x0.972: klt 0.230, this
-  # preset 0.221. The synthetic world's KLT (1241x376, 2.5 m a frame) has no lag along the flow (-0.000 px
+  # preset 0.221. The synthetic world's KLT (1241x376, 2.5 m a frame) has no lag along the flow (+0.000 px
   # median against the truth, bench_klt_lag.py): the lag measured on KITTI 01 is the real images' or
   # their calibration's (bench_gt_triangulation --focal-scale 0.977: PnP on points triangulated from GT
   # poses, rotation error 0.198 -> 0.114 deg, step ratio 1.010 -> 0.988). Nor are the movers the front
