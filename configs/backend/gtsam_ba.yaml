@@ -143,6 +143,20 @@ options:
   # end's RANSAC outliers: leaving out the tracks its essential matrix rejected at the keyframe, KITTI 00 /
   # 01 / 03 0.368 / 0.396 / 0.524 m (every track it ever rejected: 0.392 / 0.431 / 0.432) against 0.374 /
   # 0.251 / 0.469.
+  # Which tracks cost KITTI 01 (2026-12-25, one run each): each klt track triangulated from the GT poses
+  # over all its keyframe views, its worst reprojection error the oracle's verdict. Leaving out the
+  # tracks worse than 1 / 2 / 4 px (41 / 30 / 21 % of the observations) gives 0.213 / 0.260 / 0.218 m
+  # (RPE rot 0.040-0.041 deg against 0.060 with all, klt 0.038): the bad tracks turn the window's
+  # rotations, but even the oracle stays above klt's 0.191. At COLMAP's fx (x0.977, klt alone 0.076)
+  # 0.092 / 0.134 / 0.191 against 0.438. The focal that fits the GT poses best is not COLMAP's: the
+  # median track RMS residual over GT-triangulated points is least at x0.990 on KITTI 01 (0.54 px; 0.66
+  # at x1, 0.62 at x0.977) and still falling at x1.01 on KITTI 00 (1.41 px, whose GT poses are noisier).
+  # Also tried and removed: each observation's sigma widened along its patch's weak gradient direction
+  # (the aperture problem: on KITTI 01 the GT residual's 90th percentile along the flow is 10.4 px where
+  # the window's gradient energy along the flow is under a tenth of its total, 2.3 px where it is over
+  # 0.7), by 1 / sqrt(max(lambda_min / lambda_max, f)): f 0.1 -> KITTI 01 / 00 / 03 0.332 / 0.510 /
+  # 0.337, f 0.03 -> 0.319 / 0.528 / 0.349; dropping those views instead (lambda ratio under 0.1 / 0.2):
+  # 0.334 / 0.431 / 0.726 and 0.401 / 0.469 / 0.626 (this preset 0.251 / 0.374 / 0.469).
   pixel_sigma: 1.0
   kernel: huber
   kernel_param: 1.5
