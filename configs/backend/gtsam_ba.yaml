@@ -195,6 +195,31 @@ options:
   # anchored to the road (today's back end, KITTI 01 / 00 / 03 0.548 / 0.225 / 0.592 without): 0.02 ->
   # 0.349 / 0.243 / 0.690, 0.05 -> 0.495 / 0.209 / 0.667: not the front end's 0.149 on the highway.
   scale_sigma_rel: 0.0
+  # > 0: each keyframe step's length pulled (range factor, this sigma relative to its length) to the
+  # length that puts the road under the keyframe at the reference height: the plane fitted to the
+  # tracks the keyframe sees in the road region (triangulated against their oldest view in the last
+  # ground_span keyframes), its height against the median of the first ground_calibration heights (the
+  # road under a car stays at one height: a scale that cannot drift). A camera on a car: 0 for a
+  # handheld or flying one. bench_backend_ba.py, one run each, ATE KITTI 01 / 00 / 03 [m]:
+  #   0 (before):  klt 0.251 / 0.374 / 0.469, hybrid 0.487 / 0.191 / 0.779, orb-map 0.211 / 0.235 / 0.848
+  #   0.05 (this): klt 0.251 / 0.237 / 0.347, hybrid 0.488 / 0.170 / 0.466, orb-map 0.211 / 0.235 / 0.970
+  #   (klt alone 0.191 / 0.441 / 0.787, hybrid 0.263 / 0.305 / 0.961, orb-map 0.156 / 0.223 / 0.473;
+  #   COLMAP 0.347 / 0.383 / 0.524); klt 0.02 -> 0.251 / 0.255 / 0.402, 0.01 -> 0.251 / 0.432 / 0.716;
+  #   klt with ground_calibration 5 -> 0.250 / 0.227 / 0.466, 3 -> 0.253 / 0.221 / 0.466.
+  # KITTI 01 does not change: its 50-frame highway gives 17 keyframes, 7 with too few road tracks, so at
+  # most 4 steps are held after the reference; orb-map's keyframes see few road points (100 of 128 on
+  # KITTI 03 found no road; its change there is the back end's chaos: 4 steps held). The landmarks of
+  # the solves alone (300, the longest tracks) held 0-40 road points a keyframe on KITTI 01: too few,
+  # hence the separate triangulation. Held to GT step lengths instead (scale_sigma_rel 0.002 on a chain
+  # rescaled to GT), klt+gtsam-ba reaches 0.123 / 0.065 m on KITTI 01 / 00 (klt so rescaled: 0.034 /
+  # 0.088): on the highway the window's rotations, not only its scale, are what it loses.
+  ground_sigma_rel: 0.05
+  ground_calibration: 10
+  ground_span: 3                  # road points triangulated against their oldest view in the last 3 keyframes
+  road_top: 0.6                   # the road region: rows below this fraction of the height (2 cy) ...
+  road_half_width: 0.3            # ... within this fraction of the width (2 cx) of the principal point
+  ground_min_points: 20           # plane inliers needed
+  ground_gate: 0.2                # a road height further than this from the reference (|log|) is not the road
   # The final trajectory's frames between keyframes: the front end's motion from both neighbouring
   # keyframes, scaled to the interval's refined length and blended by the frame's place in it (false:
   # composed onto the frame's own keyframe, as online, which jumps at the next keyframe). ATE

@@ -14,7 +14,7 @@ from typing import Any
 
 from vo_core.configs import config_path
 from vo_core.errors import InputError
-from vo_core.presets import at_least, non_negative, one_of, positive
+from vo_core.presets import at_least, in_range, non_negative, one_of, positive
 
 from .config import load_backend_preset
 
@@ -83,6 +83,20 @@ class GtsamBAConfig:
     #: sigma relative to the length: a prior on the window's scale alone, separate from the
     #: odometry factor's direction and rotation; 0: none.
     scale_sigma_rel: float = 0.0
+    #: > 0: each keyframe step's length is pulled (a range factor, this sigma relative to the length) to
+    #: the length that puts the road under the keyframe at the reference height (the median road height
+    #: of the first ``ground_calibration`` measurements): a scale that cannot drift on a road; 0: off.
+    ground_sigma_rel: float = 0.05
+    ground_calibration: int = 10
+    #: Road points are triangulated between a keyframe and their oldest view in this many keyframes before it.
+    ground_span: int = 3
+    #: The road region: rows below this fraction of the image height (taken as 2 cy), within this
+    #: half-width (fraction of 2 cx) of the principal point; at least this many plane inliers.
+    road_top: float = 0.6
+    road_half_width: float = 0.3
+    ground_min_points: int = 20
+    #: A road height further than this from the reference (|log ratio|) is not the road (a car, a barrier).
+    ground_gate: float = 0.2
     #: > 0: a solve is rejected (the window keeps its previous estimate) when a free keyframe's
     #: step comes out longer or shorter than the front end's by more than this factor, or turned
     #: from its direction by more than guard_step_deg: a collapsed window, not a refinement.
@@ -110,7 +124,11 @@ class GtsamBAConfig:
         at_least(self, self.fixed_keyframes + 1, "window_keyframes")
         at_least(self, 2, "min_observations")
         non_negative(self, "frozen_keyframes", "frozen_views", "scale_ratio_steps", "max_track_keyframes",
-                     "max_track_px", "scale_sigma_rel", "guard_step_ratio", "track_drift_px", "focal_sigma")
+                     "max_track_px", "scale_sigma_rel", "ground_sigma_rel", "guard_step_ratio", "track_drift_px", "focal_sigma")
+        at_least(self, 1, "ground_calibration", "ground_span")
+        at_least(self, 3, "ground_min_points")
+        in_range(self, 0.0, 1.0, "road_top", "road_half_width")
+        positive(self, "ground_gate")
         positive(self, "guard_step_deg", "min_parallax_deg", "pixel_sigma", "kernel_param", "outlier_px",
                  "min_depth_baselines", "odometry_sigma_rot", "odometry_sigma_trans_rel", "focal_max_change")
         if self.focal_max_change >= 1:

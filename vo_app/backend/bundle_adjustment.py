@@ -31,7 +31,13 @@ What a keyframe step (``step.keyframe`` with ``step.observations``, at most one 
    ``guard_step_ratio``, direction beyond ``guard_step_deg``) is rejected: the window keeps its
    previous estimate instead of freezing a collapsed one in for good;
 4. observations reprojecting beyond ``outlier_px`` (or points nearer than ``min_depth_baselines``)
-   are dropped for good.
+   are dropped for good;
+5. the road under the keyframe (``ground_sigma_rel`` > 0): the tracks it sees in the road region,
+   triangulated against their views a few keyframes back, give a plane; its height against the
+   median of the first ``ground_calibration`` heights turns into a length for the keyframe's step (a
+   ``RangeFactorPose3`` in the solves that follow). The road under a car stays at one height, so this
+   scale cannot drift the way the tracks' can (Song & Chandraker, CVPR 2014; hybrid's ``ground_anchor``
+   does it in the front end). It assumes a camera on a car: turn it off for a handheld or flying one.
 
 Every other frame is posed relative to its keyframe: the front end's relative pose (rescaled as in 1)
 composed onto the keyframe's refined pose, so poses come out frame by frame online.
@@ -50,6 +56,7 @@ import numpy as np
 
 from vo_core.errors import InputError
 from vo_core.frontend import RunResult, StepResult
+from vo_core.ground_plane import fit_ground_plane
 from vo_core.pose import invert, make_pose, so3_exp, so3_log
 from .ba_config import GtsamBAConfig, load_ba_config
 from .landmarks import LandmarkTable, project, triangulate_midpoint
@@ -166,6 +173,9 @@ class GtsamBABackend:
         self._counts: Counter = Counter()
         self._noise_px = self._pixel_noise()
         self._noise_by_age: dict = {}
+        #: road heights of the first keyframes (back-end units) and each step's road-scaled length target
+        self._road_heights: list[float] = []
+        self._ground_length: dict[int, float] = {}
 
     def _noise_at(self, age: int):
         """The pixel noise of an observation ``age`` keyframes after its landmark's first view."""
@@ -256,6 +266,8 @@ class GtsamBABackend:
         if pos >= 1:
             t0 = time.perf_counter()
             self._solve(pos)
+            if cfg.ground_sigma_rel > 0:
+                self._measure_road(pos)
             self._solve_ms.append(1e3 * (time.perf_counter() - t0))
         if pos >= 1:
             raw_len = np.linalg.norm((invert(self._kf_raw[pos - 1]) @ raw)[:3, 3])
@@ -346,6 +358,57 @@ class GtsamBABackend:
             self._K[0, 0] = self._K[1, 1] = f
         self._gate(landmarks, first)
 
+    def _measure_road(self, pos: int) -> None:
+        """The road plane under keyframe ``pos``: the tracks it sees in the road region, triangulated
+        (midpoint) between its refined pose and their oldest view in the last ``ground_span``
+        keyframes. The first ``ground_calibration`` heights set the reference, later ones a length
+        target for the step that ends at ``pos`` (its length × reference / height, one unit)."""
+        cfg = self.config
+        seen = self._table.seen.get(pos)
+        if seen is None or pos < 1:
+            return
+        K = self._K
+        table = self._table.landmarks
+        lo = max(0, pos - cfg.ground_span)
+        uv_a, uv_b, pa = [], [], []
+        for tid in seen.tolist():
+            lm = table.get(tid)
+            if lm is None or pos not in lm.obs:
+                continue
+            u, v = lm.obs[pos]
+            if v < cfg.road_top * 2 * K[1, 2] or abs(u - K[0, 2]) > cfg.road_half_width * 2 * K[0, 2]:
+                continue
+            older = next((q for q in lm.obs if lo <= q < pos), None)  # keys ascend: the oldest in the span
+            if older is not None:
+                uv_a.append(lm.obs[older])
+                uv_b.append(lm.obs[pos])
+                pa.append(older)
+        if len(pa) < cfg.ground_min_points:
+            self._counts["road_not_found"] += 1
+            return
+        T_b = self._kf_est[pos]
+        T_a = np.stack([self._kf_est[q] for q in pa])
+        X, parallax, ok = triangulate_midpoint(T_a, np.array(uv_a, np.float64), np.repeat(T_b[None], len(pa), axis=0),
+                                               np.array(uv_b, np.float64), K)
+        ok &= parallax >= cfg.min_parallax_deg
+        Xc = (X[ok] - T_b[:3, 3]) @ T_b[:3, :3]  # R^T (X - c): keyframe pos's camera frame
+        plane = fit_ground_plane(Xc, min_inliers=cfg.ground_min_points)
+        if plane is None:
+            self._counts["road_not_found"] += 1
+            return
+        if len(self._road_heights) < cfg.ground_calibration:
+            self._road_heights.append(plane.height)
+            return
+        ref = float(np.median(self._road_heights))
+        if abs(np.log(ref / plane.height)) > cfg.ground_gate:
+            self._counts["road_gated"] += 1
+            return
+        length = float(np.linalg.norm(self._kf_est[pos][:3, 3] - self._kf_est[pos - 1][:3, 3]))
+        self._ground_length[pos] = length * ref / plane.height
+        self._counts["road_scaled_steps"] += 1
+        for q in [q for q in self._ground_length if q <= pos - cfg.window_keyframes]:
+            del self._ground_length[q]  # out of every window from here on: memory stays flat
+
     def _plausible(self, result, window, fixed) -> bool:
         """Whether every free keyframe's refined step agrees with the front end's within the guard
         (length factor ``guard_step_ratio``, direction ``guard_step_deg``)."""
@@ -377,6 +440,10 @@ class GtsamBABackend:
                                                gtsam.noiseModel.Diagonal.Sigmas(sig))
         graph.add(gtsam.BetweenFactorPose3(_X(p - 1), _X(p), gtsam.Pose3(T), noise))
         self._counts["odometry_factors"] += 1
+        target = self._ground_length.get(p)
+        if target is not None:
+            graph.add(gtsam.RangeFactorPose3(_X(p - 1), _X(p), target,
+                                             gtsam.noiseModel.Isotropic.Sigma(1, cfg.ground_sigma_rel * target)))
         if cfg.scale_sigma_rel > 0:
             graph.add(gtsam.RangeFactorPose3(_X(p - 1), _X(p), length,
                                              gtsam.noiseModel.Isotropic.Sigma(1, cfg.scale_sigma_rel * length)))
@@ -542,6 +609,9 @@ class GtsamBABackend:
             "landmarks_in_memory": len(self._table),
             "scale_ratio_last": self.ratio,
             "focal_scale": (float(self._K[0, 0]) / self._fx_given) if self._fx_given else 1.0,
+            # The road's height under the camera in the trajectory's unit (None: not measured, or off).
+            "road_reference_height": (float(np.median(self._road_heights))
+                                      if len(self._road_heights) >= self.config.ground_calibration else None),
             "ms_per_frame": {"mean": float(ms.mean()), "max": float(ms.max())},
             "ms_per_solve": {"mean": float(solve.mean()), "max": float(solve.max())},
             "warnings": [],

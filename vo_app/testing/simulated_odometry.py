@@ -21,12 +21,13 @@ __all__ = ["winding_trajectory", "Outlier", "simulate_steps"]
 
 
 def winding_trajectory(num_frames: int = 150, step_m: float = 1.0, turn_rad: float = 0.06,
-                       turn_period: int = 60) -> np.ndarray:
-    """N×4×4 ``T_world_cam``, first the identity; camera z forward, y down (yaw is about y)."""
+                       turn_period: int = 60, pitch_rad: float = 0.003) -> np.ndarray:
+    """N×4×4 ``T_world_cam``, first the identity; camera z forward, y down (yaw is about y); each
+    step also pitches by up to ``pitch_rad`` (0: the drive stays on one plane)."""
     poses = [np.eye(4)]
     for k in range(1, num_frames):
         yaw = turn_rad * np.sin(2 * np.pi * k / turn_period)
-        pitch = 0.003 * np.cos(k / 7.0)
+        pitch = pitch_rad * np.cos(k / 7.0)
         poses.append(poses[-1] @ make_pose(so3_exp([pitch, yaw, 0.0]), [0.02 * np.sin(k / 5.0), 0.0, step_m]))
     return np.stack(poses)
 

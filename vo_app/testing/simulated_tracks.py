@@ -19,11 +19,13 @@ from vo_core.frontend import StepResult, TrackObservations
 from vo_app.backend.landmarks import project
 from .simulated_odometry import simulate_steps
 
-__all__ = ["street_points", "simulate_track_steps", "SIM_K"]
+__all__ = ["street_points", "simulate_track_steps", "SIM_K", "ROAD_HEIGHT_M"]
 
 #: A KITTI-like camera (1241×376 px, focal 718 px).
 SIM_K = np.array([[718.0, 0.0, 620.0], [0.0, 718.0, 188.0], [0.0, 0.0, 1.0]])
 SIM_SIZE = (1241, 376)
+#: The camera's height above the street's road (m).
+ROAD_HEIGHT_M = 1.6
 
 
 def street_points(gt: np.ndarray, per_frame: int = 30, seed: int = 0) -> np.ndarray:
@@ -34,10 +36,10 @@ def street_points(gt: np.ndarray, per_frame: int = 30, seed: int = 0) -> np.ndar
     for T in gt:
         side = rng.choice([-1.0, 1.0], per_frame)
         x = side * rng.uniform(4.0, 15.0, per_frame)
-        y = rng.uniform(-6.0, 1.6, per_frame)
+        y = rng.uniform(-6.0, ROAD_HEIGHT_M, per_frame)
         road = rng.random(per_frame) < 0.3
         x[road] = rng.uniform(-6.0, 6.0, road.sum())
-        y[road] = 1.6
+        y[road] = ROAD_HEIGHT_M
         z = rng.uniform(5.0, 40.0, per_frame)
         local = np.column_stack([x, y, z])
         pts.append(local @ T[:3, :3].T + T[:3, 3])
