@@ -229,6 +229,12 @@ options:
                                   # synthetic path -6.5 %; with the culling: 0.173 m and -6.7 %
   focal_calibration_sigma: 0.01   # the prior sigma during that phase (with it held, KITTI 01 0.522 m)
   focal_max_change: 0.2           # the estimate stays within +-20 % of the given focal length
+  # Tried 2026-12-25 and removed: the bundle-adjustment back end's road prior inside orb-map (each keyframe's
+  # step held in the local BA, a 5 % prior, to the length that keeps the road plane of its map points at the
+  # first 10 keyframes' median height). With the points' own positions it fed back (their heights do not
+  # follow a stretched step): seed 7 path +37 %. Triangulated afresh against the last 3 keyframes, the
+  # 416x128 drive's road heights spread 0.5-2.2 units from keyframe to keyframe: seeds 7 / 1 -14.6 / -3.2 %
+  # (2 % prior: -9.0 / -17.0 %) against -4.4 / -9.0 % without.
   # --- the local map and culling (ORB-SLAM's MapPointCulling) ---
   local_keyframes: 5              # points seen in the last 5 keyframes are searched in every frame
                                   # (10: KITTI 00/01/03 0.21/0.38/3.18 m against 0.22/0.62/0.62 m; 15, 20 as 10)
