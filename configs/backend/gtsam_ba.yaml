@@ -206,6 +206,9 @@ options:
   #   (klt alone 0.191 / 0.441 / 0.787, hybrid 0.263 / 0.305 / 0.961, orb-map 0.156 / 0.223 / 0.473;
   #   COLMAP 0.347 / 0.383 / 0.524); klt 0.02 -> 0.251 / 0.255 / 0.402, 0.01 -> 0.251 / 0.432 / 0.716;
   #   klt with ground_calibration 5 -> 0.250 / 0.227 / 0.466, 3 -> 0.253 / 0.221 / 0.466.
+  # The 25 fps synthetic dashcam (bench_real_clips' dash25, 960x540, exact GT): klt+gtsam-ba 0.196 -> 0.100 m,
+  # hybrid+gtsam-ba 0.374 -> 0.117 (klt alone 0.221, hybrid 0.156; 39 steps held); the 416x128 synth25 finds no
+  # road (too few road tracks at that size) and stays as it was.
   # KITTI 01 does not change: its 50-frame highway gives 17 keyframes, 7 with too few road tracks, so at
   # most 4 steps are held after the reference; orb-map's keyframes see few road points (100 of 128 on
   # KITTI 03 found no road; its change there is the back end's chaos: 4 steps held). The landmarks of
