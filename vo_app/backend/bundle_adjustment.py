@@ -370,13 +370,12 @@ class GtsamBABackend:
         K = self._K
         table = self._table.landmarks
         lo = max(0, pos - cfg.ground_span)
+        uv = self._table.seen_uv[pos]
+        road = (uv[:, 1] >= cfg.road_top * 2 * K[1, 2]) & (np.abs(uv[:, 0] - K[0, 2]) <= cfg.road_half_width * 2 * K[0, 2])
         uv_a, uv_b, pa = [], [], []
-        for tid in seen.tolist():
+        for tid in seen[road].tolist():
             lm = table.get(tid)
             if lm is None or pos not in lm.obs:
-                continue
-            u, v = lm.obs[pos]
-            if v < cfg.road_top * 2 * K[1, 2] or abs(u - K[0, 2]) > cfg.road_half_width * 2 * K[0, 2]:
                 continue
             older = next((q for q in lm.obs if lo <= q < pos), None)  # keys ascend: the oldest in the span
             if older is not None:

@@ -55,6 +55,7 @@ class LandmarkTable:
     def __init__(self, max_span: int = 0, max_px: float = 0.0):
         self.landmarks: dict[int, Landmark] = {}
         self.seen: dict[int, np.ndarray] = {}  # keyframe position → (N,) track ids it observed
+        self.seen_uv: dict[int, np.ndarray] = {}  # keyframe position → N×2 pixels of those ids, as reported
         #: > 0: a track is cut into landmarks of at most this many keyframes (see :meth:`_segments`).
         self.max_span = max_span
         #: > 0: and a new landmark once the track moved this many pixels from its segment's first view.
@@ -72,6 +73,7 @@ class LandmarkTable:
         if self.max_span > 0 or self.max_px > 0:
             track_ids = self._segments(position, track_ids, pixels_uv)
         self.seen[position] = track_ids
+        self.seen_uv[position] = np.asarray(pixels_uv, np.float64).reshape(-1, 2)
         get = self.landmarks.get
         # Plain floats: numpy scalar tests per track cost more than the rest of the loop.
         depth_list = None if depths is None else np.where(np.isfinite(depths) & (depths > 0), depths, 0.0).tolist()
@@ -103,6 +105,7 @@ class LandmarkTable:
     def forget_before(self, position: int) -> None:
         """Remove keyframes older than ``position`` from :attr:`seen` and landmarks only they saw."""
         for p in [p for p in self.seen if p < position]:
+            self.seen_uv.pop(p, None)
             for tid in self.seen.pop(p).tolist():
                 lm = self.landmarks.get(tid)
                 if lm is not None and (not lm.obs or next(reversed(lm.obs)) < position):
