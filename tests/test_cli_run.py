@@ -177,3 +177,25 @@ def test_the_default_front_end_is_klt(tmp_path, capsys):
     out = tmp_path / "run"
     assert _run(["--max-frames", "8", "--out", out], capsys)[0] == 0
     assert json.loads((out / "summary.json").read_text())["frontend"] == "klt"
+
+
+def test_gtsam_ba_drops_its_road_prior_for_a_camera_not_on_a_car(capsys):
+    """EuRoC (a MAV) and TUM (a hand): no road under the camera at one height, so vo-run gives gtsam-ba its
+    preset without the road prior and says so; a car's source, another back end or an explicit
+    --backend-config keep what they name."""
+    from argparse import Namespace
+
+    from vo_app.backend import GtsamBAConfig, build_backend
+    from vo_app.cli.run import backend_config_for
+
+    def args(**kw):
+        return Namespace(**{"backend": "gtsam-ba", "backend_config": None, "euroc": None, "tum": None, **kw})
+
+    config = backend_config_for(args(euroc="/data/V1_01_easy"))
+    assert "road prior" in capsys.readouterr().err
+    assert build_backend(config, kind="gtsam-ba").config == GtsamBAConfig(ground_sigma_rel=0.0)
+    assert backend_config_for(args(tum="/data/fr3")) == {"ground_sigma_rel": 0.0}
+    assert backend_config_for(args()) is None  # a video or KITTI: the preset, road prior on
+    assert backend_config_for(args(euroc="/data/V1_01_easy", backend="gtsam")) is None
+    assert backend_config_for(args(euroc="/data/V1_01_easy", backend_config="mine.yaml")) == "mine.yaml"
+    assert GtsamBAConfig().ground_sigma_rel > 0
