@@ -179,23 +179,25 @@ def test_the_default_front_end_is_klt(tmp_path, capsys):
     assert json.loads((out / "summary.json").read_text())["frontend"] == "klt"
 
 
-def test_gtsam_ba_drops_its_road_prior_for_a_camera_not_on_a_car(capsys):
-    """EuRoC (a MAV) and TUM (a hand): no road under the camera at one height, so vo-run gives gtsam-ba its
-    preset without the road prior and says so; a car's source, another back end or an explicit
-    --backend-config keep what they name."""
-    from argparse import Namespace
 
-    from vo_app.backend import GtsamBAConfig, build_backend
-    from vo_app.cli.run import backend_config_for
+def test_gtsam_ba_drops_its_road_prior_for_a_camera_not_on_a_car(shared_data):
+    """EuRoC (a MAV) and TUM (a hand): no road under the camera at one height, so the pipeline gives
+    gtsam-ba its preset without the road prior; a car's source, another back end or a named config keep
+    what they name."""
+    from vo_app.backend import GtsamBAConfig
+    from vo_app.pipeline import build_backend, road_prior_dropped
+    from vo_app.registry import build_frontend
+    from vo_core.sources.euroc import EurocSource
+    from vo_core.sources.synthetic import SyntheticSource
+    from vo_core.sources.tum import TumSource
+    from vo_core.synthetic import SyntheticConfig
 
-    def args(**kw):
-        return Namespace(**{"backend": "gtsam-ba", "backend_config": None, "euroc": None, "tum": None, **kw})
-
-    config = backend_config_for(args(euroc="/data/V1_01_easy"))
-    assert "road prior" in capsys.readouterr().err
-    assert build_backend(config, kind="gtsam-ba").config == GtsamBAConfig(ground_sigma_rel=0.0)
-    assert backend_config_for(args(tum="/data/fr3")) == {"ground_sigma_rel": 0.0}
-    assert backend_config_for(args()) is None  # a video or KITTI: the preset, road prior on
-    assert backend_config_for(args(euroc="/data/V1_01_easy", backend="gtsam")) is None
-    assert backend_config_for(args(euroc="/data/V1_01_easy", backend_config="mine.yaml")) == "mine.yaml"
+    klt = build_frontend("klt")
+    euroc = EurocSource(shared_data / "euroc_v101_micro95")
+    assert not euroc.vehicle_camera and not TumSource.vehicle_camera
+    assert build_backend("gtsam-ba", klt, source=euroc).config == GtsamBAConfig(ground_sigma_rel=0.0)
+    car = SyntheticSource(SyntheticConfig(num_frames=5))
+    assert build_backend("gtsam-ba", klt, source=car).config == GtsamBAConfig()
     assert GtsamBAConfig().ground_sigma_rel > 0
+    assert not road_prior_dropped("gtsam", None, euroc)
+    assert not road_prior_dropped("gtsam-ba", "mine.yaml", euroc)

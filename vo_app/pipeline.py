@@ -81,10 +81,12 @@ def _fitting_frontends(kind: str) -> str:
     return ", ".join(fits) or "none in this build"
 
 
-def build_backend(kind: str, frontend: FrontEnd, config=None):
+def build_backend(kind: str, frontend: FrontEnd, config=None, source=None):
     """The back end ``kind`` (``none``, ``gtsam``, ``gtsam-ba``) for ``frontend``, from ``config`` (a YAML
     path; default its preset in ``configs/backend/``); None for ``none``. One InputError line when it
-    does not apply to this front end, naming the ones it does apply to."""
+    does not apply to this front end, naming the ones it does apply to. Given the ``source`` and no
+    ``config``, ``gtsam-ba`` on a camera that is not on a road vehicle (``source.vehicle_camera``
+    False: EuRoC, TUM) gets its preset without the road prior (:func:`road_prior_dropped`)."""
     if kind not in BACKEND_CHOICES:
         raise InputError(f"unknown back end {kind!r}", f"choose one of: {', '.join(BACKEND_CHOICES)}")
     if kind == "none":
@@ -93,7 +95,15 @@ def build_backend(kind: str, frontend: FrontEnd, config=None):
     if reason is not None:
         raise InputError(f"--backend {kind} does not apply: {reason}",
                          f"drop the back end, or choose a front end it applies to ({_fitting_frontends(kind)})")
+    if road_prior_dropped(kind, config, source):
+        config = {"ground_sigma_rel": 0.0}
     return backends.build_backend(config, kind=kind, frontend=frontend.name)
+
+
+def road_prior_dropped(kind: str, config, source) -> bool:
+    """Whether :func:`build_backend` leaves ``gtsam-ba``'s road prior out: no ``config`` was named and
+    the source's camera is not on a road vehicle (a MAV's or a hand's floor does not stay at one height)."""
+    return kind == "gtsam-ba" and config is None and source is not None and not getattr(source, "vehicle_camera", True)
 
 
 def run(source, frontend: FrontEnd, backend=None, *,

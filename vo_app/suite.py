@@ -58,7 +58,7 @@ def run_method(method: MethodSpec, source, progress_bar: bool = True) -> RunOutc
     :func:`~vo_app.pipeline.build_backend`'s one-line InputError (:func:`run_suite` asks
     :func:`unavailable_reason` first, to make such a method a row instead)."""
     frontend = frontend_class(method.frontend)(**method.options)
-    backend = build_backend(method.backend, frontend)
+    backend = build_backend(method.backend, frontend, source=source)
     bar = tqdm(total=len(source), unit="frame", desc=method.label, file=sys.stderr, leave=False,
                disable=not progress_bar, dynamic_ncols=True)
     try:

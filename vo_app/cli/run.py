@@ -156,31 +156,13 @@ def evaluate(gt_traj, trajs: dict, final_name: str, gt_name, summary: dict, warn
     return evaluations, "no ground truth"
 
 
-#: Sources whose camera is not on a car (a MAV, a hand): gtsam-ba's road prior does not hold there.
-_NOT_ON_A_CAR = ("euroc", "tum")
-
-
-def backend_config_for(args):
-    """The back end's config: ``--backend-config`` as given; otherwise, for ``gtsam-ba`` on EuRoC or TUM,
-    its preset without the road prior (``ground_sigma_rel`` 0: the road under a car keeps one height, a
-    MAV's or a hand's floor does not), said in one line; else None (the preset)."""
-    if args.backend != "gtsam-ba" or args.backend_config is not None:
-        return args.backend_config
-    flag = next((f for f in _NOT_ON_A_CAR if getattr(args, f, None)), None)
-    if flag is None:
-        return None
-    print(f"vo-run: --{flag} is no camera on a car: gtsam-ba runs without its road prior "
-          "(ground_sigma_rel 0; --backend-config sets it)", file=sys.stderr)
-    return {"ground_sigma_rel": 0.0}
-
-
 def run(args) -> int:
     from tqdm import tqdm
 
     from vo_app import run_outputs as ro
     from vo_core import trajectory as tr
     from vo_core.calib import fov_warning
-    from vo_app.pipeline import build_backend
+    from vo_app.pipeline import build_backend, road_prior_dropped
     from vo_app.pipeline import run as run_pipeline
     from vo_app.registry import build_frontend
     from vo_core.sources.factory import source_from_args
@@ -231,7 +213,10 @@ def run(args) -> int:
                              "pass the ground truth of the same sequence")
         gt_poses = tr.poses_of(tr.rebase_to_first(tr.from_poses(gt_all[source.indices])))
 
-    backend = build_backend(args.backend, frontend, backend_config_for(args))
+    backend = build_backend(args.backend, frontend, args.backend_config, source)
+    if road_prior_dropped(args.backend, args.backend_config, source):
+        print(f"vo-run: {source.name}: the camera is not on a road vehicle, so gtsam-ba runs without its road "
+              "prior (ground_sigma_rel 0; --backend-config sets it)", file=sys.stderr)
 
     n = len(source)
     if n < 2:

@@ -57,6 +57,10 @@ class FrameSource(ABC):
     """Base class; subclasses set ``name`` and implement ``_indices``, ``_load`` and ``_camera``."""
 
     name: str = "source"
+    #: Whether the camera rides on a road vehicle, so the road under it stays at one height (what a road
+    #: prior assumes: ``gtsam-ba``'s ``ground_sigma_rel``). A dashcam video or KITTI is; EuRoC (a MAV) and
+    #: TUM (hand-held) are not.
+    vehicle_camera: bool = True
     #: Set by sources whose raw images are distorted (a :class:`~vo_core.calib.Undistorter`); frames
     #: are remapped through it and the yielded camera has zero distortion.
     _undistorter = None

@@ -97,6 +97,7 @@ class EurocSource(ListedFramesSource):
     """
 
     name = "euroc"
+    vehicle_camera = False  # a MAV: no road at one height under the camera
 
     def __init__(self, path, cam: int = 0, options: SourceOptions | None = None, undistort: bool = True,
                  gt=None, config: AssociationConfig | None = None):

@@ -88,6 +88,7 @@ class TumSource(ListedFramesSource):
     """
 
     name = "tum"
+    vehicle_camera = False  # hand-held: no road at one height under the camera
 
     def __init__(self, folder, options: SourceOptions | None = None, camera: CameraSpec | None = None,
                  undistort: bool = True, config: AssociationConfig | None = None):
