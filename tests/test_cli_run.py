@@ -179,7 +179,6 @@ def test_the_default_front_end_is_klt(tmp_path, capsys):
     assert json.loads((out / "summary.json").read_text())["frontend"] == "klt"
 
 
-
 def test_gtsam_ba_drops_its_road_prior_for_a_camera_not_on_a_car(shared_data):
     """EuRoC (a MAV) and TUM (a hand): no road under the camera at one height, so the pipeline gives
     gtsam-ba its preset without the road prior; a car's source, another back end or a named config keep

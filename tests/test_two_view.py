@@ -171,6 +171,15 @@ def test_ground_plane_fit_recovers_the_road_under_outliers():
     assert fit_ground_plane(road[:5]) is None
 
 
+def test_road_region_is_below_the_row_and_around_the_principal_column():
+    from vo_core.ground_plane import road_region
+
+    uv = np.array([[600.0, 300.0], [600.0, 200.0], [200.0, 300.0], [650.0, 225.6], [992.0, 376.0]])
+    # A 1241×376 image, principal column 620: rows from 0.6 × 376 = 225.6 down, columns 620 ± 0.3 × 1241.
+    assert road_region(uv, 620.0, 1241, 376, 0.6, 0.3).tolist() == [True, False, False, True, True]
+    assert road_region(np.zeros((0, 2)), 620.0, 1241, 376, 0.6, 0.3).shape == (0,)
+
+
 def _random_scene(K: np.ndarray, size: tuple[int, int], n: int, depth_range: tuple[float, float], seed: int):
     """``n`` pixels of view a uniform over a ``size`` (W, H) image at depths uniform in ``depth_range``, and
     ``view(T_a_b)``: where they are in a view b posed at ``T_a_b``."""

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["GroundPlane", "fit_ground_plane"]
+__all__ = ["GroundPlane", "fit_ground_plane", "road_region"]
 
 
 @dataclass
@@ -69,3 +69,10 @@ def fit_ground_plane(X: np.ndarray, *, down: np.ndarray = np.array([0.0, 1.0, 0.
     if h <= 0 or n @ down < cos_max:
         return None
     return GroundPlane(n, h, int(inl.sum()))
+
+
+def road_region(uv: np.ndarray, cx: float, width: float, height: float, top: float, half_width: float) -> np.ndarray:
+    """(N,) bool: which pixels ``uv`` (N×2) lie where a car's camera sees the road ahead: rows below
+    ``top`` × ``height``, within ``half_width`` × ``width`` of the principal point's column ``cx``."""
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    return (uv[:, 1] >= top * height) & (np.abs(uv[:, 0] - cx) <= half_width * width)

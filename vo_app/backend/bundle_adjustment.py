@@ -56,7 +56,7 @@ import numpy as np
 
 from vo_core.errors import InputError
 from vo_core.frontend import RunResult, StepResult
-from vo_core.ground_plane import fit_ground_plane
+from vo_core.ground_plane import fit_ground_plane, road_region
 from vo_core.pose import invert, make_pose, so3_exp, so3_log
 from .ba_config import GtsamBAConfig, load_ba_config
 from .landmarks import LandmarkTable, project, triangulate_midpoint
@@ -370,8 +370,9 @@ class GtsamBABackend:
         K = self._K
         table = self._table.landmarks
         lo = max(0, pos - cfg.ground_span)
-        uv = self._table.seen_uv[pos]
-        road = (uv[:, 1] >= cfg.road_top * 2 * K[1, 2]) & (np.abs(uv[:, 0] - K[0, 2]) <= cfg.road_half_width * 2 * K[0, 2])
+        # The image size is not reported with the tracks: twice the principal point stands for it.
+        road = road_region(self._table.seen_uv[pos], K[0, 2], 2 * K[0, 2], 2 * K[1, 2], cfg.road_top,
+                           cfg.road_half_width)
         uv_a, uv_b, pa = [], [], []
         for tid in seen[road].tolist():
             lm = table.get(tid)

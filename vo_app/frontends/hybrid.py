@@ -51,7 +51,8 @@ import cv2
 import numpy as np
 
 from baselines.opencv_vo import Features, KltConfig, KltFrontEnd, _Keyframe, _PairEstimate, load_config, tracks_return
-from baselines.two_view import depth_scale_ratio, fit_ground_plane
+from baselines.two_view import depth_scale_ratio
+from vo_core.ground_plane import fit_ground_plane, road_region
 from vo_core.frame import Frame
 from vo_core.pose import invert
 from vo_core.presets import at_least, in_range, non_negative, one_of, positive, require
@@ -509,7 +510,7 @@ class HybridFrontEnd(KltFrontEnd):
         cfg: HybridConfig = self.config
         K = frame.camera.K
         H, W = frame.image.shape[:2]
-        road = (pts[:, 1] >= cfg.road_top * H) & (np.abs(pts[:, 0] - K[0, 2]) <= cfg.road_half_width * W)
+        road = road_region(pts, K[0, 2], W, H, cfg.road_top, cfg.road_half_width)
         return fit_ground_plane(back_project(pts[road], depth[road], K), min_inliers=cfg.ground_min_points)
 
     def _ground_reference_height(self, kf: _Keyframe, frame: Frame, plane) -> float | None:
@@ -533,7 +534,8 @@ class HybridFrontEnd(KltFrontEnd):
         if self._road_rays is None or self._road_rays[0] != key:
             Kn = frame.camera.rescaled(w, h).K
             v, u = np.mgrid[0:h, 0:w]
-            sel = (v >= cfg.road_top * h) & (np.abs(u - Kn[0, 2]) <= cfg.road_half_width * w)
+            sel = road_region(np.c_[u.ravel(), v.ravel()], Kn[0, 2], w, h, cfg.road_top,
+                              cfg.road_half_width).reshape(h, w)
             rays = np.stack([u[sel], v[sel], np.ones(sel.sum())], axis=1) @ np.linalg.inv(Kn).T
             self._road_rays = (key, sel, rays)
         _, sel, rays = self._road_rays
